@@ -1,0 +1,42 @@
+# EXT_scml: the two entry points are `make demo` and `make test`.
+# Both bootstrap .venv (Python, pinned by constraints.txt) and node_modules
+# (the Khronos glTF-Validator, pinned by package-lock.json) when missing or stale.
+
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+PY_STAMP := $(VENV)/.installed
+NODE_STAMP := node_modules/.installed
+PYTEST_ARGS ?=
+
+.PHONY: demo test docs examples generated clean
+
+$(PY_STAMP): constraints.txt requirements-dev.txt reference/pyproject.toml validator/pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -c constraints.txt \
+		-e ./reference -e ./validator -r requirements-dev.txt
+	@touch $@
+
+$(NODE_STAMP): package.json package-lock.json
+	npm ci --no-audit --no-fund --loglevel=error
+	@touch $@
+
+demo: $(PY_STAMP) $(NODE_STAMP)
+	$(BIN)/scml demo
+
+# pytest exits 5 when it collects no test: that is a failure here, never hidden.
+test: $(PY_STAMP) $(NODE_STAMP)
+	$(BIN)/python -m pytest -n 2 $(PYTEST_ARGS)
+
+docs: $(PY_STAMP)
+	$(BIN)/mkdocs build --strict --site-dir build/site
+
+# Regenerate every committed generated file (the tests fail when one is stale).
+generated: $(PY_STAMP)
+	$(BIN)/python tools/schema_docs.py
+	$(BIN)/python tools/requirements_index.py
+	$(BIN)/python tools/requirements_page.py
+	$(BIN)/python tools/make_examples.py
+
+clean:
+	rm -rf build .pytest_cache

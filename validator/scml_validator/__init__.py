@@ -1,0 +1,6 @@
+"""Independent validator for EXT_scml files.
+
+It depends on the JSON Schemas of ``schemas/`` and well-kept libraries only,
+never on the reference encoder, so that one shared bug cannot hide in both.
+"""
+__version__ = "0.1.0"
