@@ -1,0 +1,194 @@
+"""Reading acquisitions: light files and the image stack they describe.
+
+An :class:`Acquisition` pairs N unit light directions (view frame: +X image
+right, +Y image top, +Z toward the camera) with N image files.  Images are
+read one at a time (:meth:`Acquisition.iter_images`), each decoded once, so
+that fitting never holds a lights × pixels array.
+"""
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path, PureWindowsPath
+from typing import Iterator
+
+import numpy as np
+from PIL import Image
+
+from .bases import srgb_to_linear
+from .errors import AcquisitionError, ScmlWarning
+
+UNIT_TOLERANCE = 1e-3
+NEAR_ZERO = 1e-6
+
+
+@dataclass
+class LightFile:
+    """The content of a light file: directions (N×3, unit) and optional file names."""
+
+    directions: np.ndarray
+    filenames: list[str] | None
+
+
+@dataclass
+class Acquisition:
+    """Light directions plus the images taken under them.
+
+    ``signal`` is the space of the image values: ``"srgb"`` (sRGB-encoded, the
+    default for 8-bit JPEG/PNG photographs) or ``"linear"``.
+    """
+
+    directions: np.ndarray
+    images: list[Path]
+    signal: str = "srgb"
+    intensities: np.ndarray | None = None
+    mask: np.ndarray | None = None
+    shape: tuple[int, int, int] = field(default=(0, 0, 0))
+
+    def __post_init__(self) -> None:
+        if len(self.directions) != len(self.images):
+            raise AcquisitionError(f"{len(self.directions)} light directions but {len(self.images)} images")
+        if self.signal not in ("srgb", "linear"):
+            raise AcquisitionError(f"signal space must be 'srgb' or 'linear', not {self.signal!r}")
+
+    def __len__(self) -> int:
+        return len(self.images)
+
+    def iter_images(self, linear: bool = False) -> Iterator[np.ndarray]:
+        """Yield each image once as float32 H×W×C in [0, 1], converted to linear values when asked."""
+        expected = None
+        for index, path in enumerate(self.images):
+            image = read_image(path)
+            if expected is None:
+                expected = image.shape
+                self.shape = image.shape
+            elif image.shape != expected:
+                raise AcquisitionError(f"{path.name}: size {image.shape[1]}x{image.shape[0]} differs from "
+                                       f"the first image's {expected[1]}x{expected[0]}")
+            if linear and self.signal == "srgb":
+                image = srgb_to_linear(image).astype(np.float32)
+            if self.intensities is not None:
+                image = image / self.intensities[index].astype(np.float32)
+            yield image
+
+
+def read_image(path: Path) -> np.ndarray:
+    """Decode one image (JPEG, 8/16-bit PNG, TIFF, TGA) to float32 H×W×C in [0, 1]."""
+    path = Path(path)
+    try:
+        if path.suffix.lower() in (".tif", ".tiff"):
+            import tifffile
+            pixels = tifffile.imread(path)
+        else:
+            with Image.open(path) as image:
+                pixels = np.asarray(image if image.mode in ("L", "RGB", "I;16", "I;16B", "I") else image.convert("RGB"))
+    except FileNotFoundError:
+        raise AcquisitionError(f"{path}: image file not found") from None
+    except (OSError, ValueError, SyntaxError) as error:
+        raise AcquisitionError(f"{path}: cannot decode image ({error})") from None
+    if pixels.ndim == 2:
+        pixels = pixels[:, :, None]
+    if pixels.shape[2] == 4:
+        pixels = pixels[:, :, :3]
+    if pixels.dtype == np.uint8:
+        return pixels.astype(np.float32) / 255.0
+    if pixels.dtype in (np.uint16, np.int32) or pixels.max(initial=0) > 255:
+        return pixels.astype(np.float32) / 65535.0
+    return pixels.astype(np.float32)
+
+
+def _normalise(directions: np.ndarray, source: str) -> np.ndarray:
+    lengths = np.linalg.norm(directions, axis=1)
+    if np.any(lengths < NEAR_ZERO):
+        first = int(np.argmax(lengths < NEAR_ZERO))
+        raise AcquisitionError(f"{source}: light {first + 1} has a near-zero direction vector")
+    off = np.abs(lengths - 1) > UNIT_TOLERANCE
+    if np.any(off):
+        warnings.warn(f"{source}: {int(off.sum())} light directions were not unit vectors "
+                      f"(lengths {lengths.min():.3f}-{lengths.max():.3f}); normalised", ScmlWarning, stacklevel=3)
+    return directions / lengths[:, None]
+
+
+def read_lp(path: Path) -> LightFile:
+    """Read an RTIBuilder/Relight ``.lp`` light file, or a list of bare ``x y z`` lines.
+
+    Accepts a count line (with trailing spaces), blank lines, CRLF line ends,
+    Windows backslash paths and file names with spaces; non-unit vectors are
+    normalised with a :class:`ScmlWarning`.  A count that does not match the
+    lines, a near-zero vector or an unparsable line raises :class:`AcquisitionError`.
+    """
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8-sig", errors="replace")
+    except OSError as error:
+        raise AcquisitionError(f"{path}: cannot read light file ({error.strerror})") from None
+    lines = [line.strip() for line in text.splitlines() if line.strip()]
+    if not lines:
+        raise AcquisitionError(f"{path}: empty light file")
+    count = None
+    first = lines[0].split()
+    if len(first) == 1 and first[0].isdigit():
+        count = int(first[0])
+        lines = lines[1:]
+    names, vectors = [], []
+    for number, line in enumerate(lines, start=2 if count is not None else 1):
+        tokens = line.split()
+        try:
+            vector = [float(token) for token in tokens[-3:]]
+        except ValueError:
+            raise AcquisitionError(f"{path}:{number}: expected 'filename x y z' or 'x y z', got {line[:60]!r}") from None
+        if len(tokens) < 3:
+            raise AcquisitionError(f"{path}:{number}: expected three numbers, got {line[:60]!r}")
+        vectors.append(vector)
+        names.append(line.rsplit(None, 3)[0] if len(tokens) > 3 else None)
+    if count is not None and count != len(vectors):
+        raise AcquisitionError(f"{path}: the count line says {count} lights but {len(vectors)} are listed")
+    if any(name is None for name in names) and not all(name is None for name in names):
+        raise AcquisitionError(f"{path}: some lines name an image and others do not")
+    directions = _normalise(np.array(vectors, dtype=np.float64), str(path))
+    filenames = None if names[0] is None else [PureWindowsPath(name).as_posix() if "\\" in name else name
+                                               for name in names]
+    return LightFile(directions, filenames)
+
+
+def open_lp(path: Path, signal: str | None = None) -> Acquisition:
+    """Open an acquisition from a ``.lp`` file (or a folder holding exactly one) and its images."""
+    path = Path(path)
+    if path.is_dir():
+        candidates = sorted(path.glob("*.lp"))
+        if len(candidates) != 1:
+            raise AcquisitionError(f"{path}: expected one .lp file in the folder, found {len(candidates)}")
+        path = candidates[0]
+    lights = read_lp(path)
+    if lights.filenames is None:
+        raise AcquisitionError(f"{path}: the light file names no images")
+    images = [_locate(path.parent, name) for name in lights.filenames]
+    suffixes = {image.suffix.lower() for image in images}
+    return Acquisition(lights.directions, images, signal=signal or ("srgb" if suffixes <= {".jpg", ".jpeg", ".png"} else "linear"))
+
+
+def _locate(folder: Path, name: str) -> Path:
+    candidate = folder / name
+    if candidate.is_file():
+        return candidate
+    fallback = folder / Path(name).name
+    if fallback.is_file():
+        return fallback
+    raise AcquisitionError(f"{folder}: image {name!r} named in the light file is missing")
+
+
+class ArrayAcquisition(Acquisition):
+    """An acquisition whose images are already in memory (N×H×W×C float array in [0, 1]).
+
+    For tests and for callers that render or import stacks themselves.
+    """
+
+    def __init__(self, directions: np.ndarray, stack: np.ndarray, signal: str = "linear") -> None:
+        self.stack = np.asarray(stack, dtype=np.float32)
+        super().__init__(np.asarray(directions, dtype=np.float64), [Path(f"<array {i}>") for i in range(len(stack))],
+                         signal=signal)
+
+    def iter_images(self, linear: bool = False) -> Iterator[np.ndarray]:
+        self.shape = self.stack.shape[1:]
+        for image in self.stack:
+            yield srgb_to_linear(image).astype(np.float32) if linear and self.signal == "srgb" else image

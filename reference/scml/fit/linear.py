@@ -1,0 +1,53 @@
+"""PTM and HSH fitting by least squares, accumulated in one pass over the images."""
+from __future__ import annotations
+
+import numpy as np
+
+from ..acquisition import Acquisition
+from ..bases import hsh_basis, hsh_terms, ptm_basis
+from ..models import HSHModel, PTMModel
+from ..progress import progress_bar
+from ._streaming import accumulate, solve_operator
+
+
+def fit_ptm(acquisition: Acquisition, color_model: str = "rgb") -> PTMModel:
+    """Fit a PTM (HP basis order) in the acquisition's signal space.
+
+    ``color_model`` is ``"rgb"`` (6 coefficients per channel) or ``"lrgb"``
+    (6 luminance coefficients; per-pixel colour = mean over lights of
+    image / luminance fit, so that colour · L(l) reproduces the images).
+    """
+    if color_model not in ("rgb", "lrgb"):
+        raise ValueError(f"PTM colour model must be 'rgb' or 'lrgb', not {color_model!r}")
+    operator, condition = solve_operator(ptm_basis(acquisition.directions), "PTM")
+    with progress_bar(len(acquisition), "fit PTM") as bar:
+        coefficients = accumulate(acquisition.iter_images(), operator, bar)
+    if color_model == "rgb":
+        return PTMModel(coefficients, "rgb", acquisition.signal, condition)
+    return PTMModel(lrgb_from_rgb(coefficients, ptm_basis(acquisition.directions)), "lrgb",
+                    acquisition.signal, condition)
+
+
+def lrgb_from_rgb(coefficients: np.ndarray, design: np.ndarray) -> np.ndarray:
+    """Turn H×W×3×6 RGB PTM coefficients into the spec's H×W×9 LRGB vector.
+
+    Luminance a_L is the channel mean; colour_c = a_cᵀ G a_L / a_Lᵀ G a_L with
+    G = DᵀD, the least-squares colour over the capture lights of the fitted
+    RGB functions, computed from the coefficients alone (no second pass).
+    """
+    luminance = coefficients.mean(axis=2)
+    gram = (design.T @ design).astype(np.float32)
+    weighted = luminance @ gram
+    energy = np.einsum("hwm,hwm->hw", weighted, luminance)
+    projection = np.einsum("hwcm,hwm->hwc", coefficients, weighted)
+    colour = np.where(energy[..., None] > 1e-12, projection / np.maximum(energy[..., None], 1e-12), 0.0)
+    return np.concatenate([luminance, colour], axis=-1).astype(np.float32)
+
+
+def fit_hsh(acquisition: Acquisition, order: int = 2) -> HSHModel:
+    """Fit hemispherical harmonics of ``order`` (1-3) per channel in the acquisition's signal space."""
+    terms = hsh_terms(order)
+    operator, condition = solve_operator(hsh_basis(acquisition.directions, order), f"HSH order {order} ({terms} terms)")
+    with progress_bar(len(acquisition), f"fit HSH{terms}") as bar:
+        coefficients = accumulate(acquisition.iter_images(), operator, bar)
+    return HSHModel(coefficients, order, acquisition.signal, condition)

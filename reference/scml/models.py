@@ -1,0 +1,125 @@
+"""Model objects: relight at any light direction, derive normals.
+
+Every model stores per-pixel coefficients as float32 arrays H×W×…; relight
+returns H×W×C values in the model's signal space, clamped to [0, 1]
+(SCML-MODEL-3).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .bases import hsh_basis, ptm_basis, unit
+
+RIM_SAMPLES = 720
+PIXEL_CHUNK = 1 << 16
+
+
+def _light(direction) -> np.ndarray:
+    direction = unit(np.asarray(direction, dtype=np.float64).reshape(3))
+    if direction[2] <= 0:
+        raise ValueError("a light direction must have a positive Z component")
+    return direction
+
+
+@dataclass
+class PTMModel:
+    """PTM coefficients: H×W×C×6 for ``rgb``, H×W×9 (6 luminance + RGB) for ``lrgb``."""
+
+    coefficients: np.ndarray
+    color_model: str = "rgb"
+    signal: str = "srgb"
+    condition: float = float("nan")
+
+    def relight(self, direction) -> np.ndarray:
+        """Values H×W×C at the unit light ``direction`` (lz > 0), clamped to [0, 1]."""
+        basis = ptm_basis(_light(direction)).astype(np.float32)
+        if self.color_model == "rgb":
+            return np.clip(self.coefficients @ basis, 0, 1)
+        luminance = self.coefficients[..., :6] @ basis
+        return np.clip(self.coefficients[..., 6:9] * luminance[..., None], 0, 1)
+
+    def luminance_coefficients(self) -> np.ndarray:
+        """H×W×6 coefficients of the luminance polynomial."""
+        return self.coefficients[..., :6] if self.color_model == "lrgb" else self.coefficients.mean(axis=2)
+
+    def normals(self) -> np.ndarray:
+        """Unit normals H×W×3: direction of the luminance maximum (closed form, rim fallback)."""
+        return ptm_normals(self.luminance_coefficients())
+
+
+def ptm_normals(a: np.ndarray) -> np.ndarray:
+    """Normals from H×W×6 PTM luminance coefficients (SCML-PTM-5)."""
+    a = a.astype(np.float64)
+    a0, a1, a2, a3, a4 = (a[..., k] for k in range(5))
+    det = 4 * a0 * a1 - a2 * a2
+    safe = np.where(np.abs(det) > 1e-12, det, 1.0)
+    lu0 = (a2 * a4 - 2 * a1 * a3) / safe
+    lv0 = (a2 * a3 - 2 * a0 * a4) / safe
+    interior = (det > 1e-12) & (a0 < 0) & (lu0 * lu0 + lv0 * lv0 < 1)
+    normals = np.empty(a.shape[:-1] + (3,))
+    normals[..., 0] = np.where(interior, lu0, 0)
+    normals[..., 1] = np.where(interior, lv0, 0)
+    normals[..., 2] = np.sqrt(np.clip(1 - normals[..., 0] ** 2 - normals[..., 1] ** 2, 0, 1))
+    rim = ~interior
+    if np.any(rim):
+        angles = np.linspace(0, 2 * math.pi, RIM_SAMPLES, endpoint=False)
+        circle = np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)], -1)
+        basis = ptm_basis(circle)
+        rim_coefficients = a[rim]
+        best = np.empty(len(rim_coefficients), np.int64)
+        for start in range(0, len(rim_coefficients), PIXEL_CHUNK):
+            best[start:start + PIXEL_CHUNK] = np.argmax(rim_coefficients[start:start + PIXEL_CHUNK] @ basis.T, axis=1)
+        normals[rim] = circle[best]
+    return normals.astype(np.float32)
+
+
+@dataclass
+class HSHModel:
+    """HSH coefficients H×W×C×n, n = (order + 1)²."""
+
+    coefficients: np.ndarray
+    order: int = 2
+    signal: str = "srgb"
+    condition: float = float("nan")
+
+    def relight(self, direction) -> np.ndarray:
+        """Values H×W×C at the unit light ``direction`` (lz > 0), clamped to [0, 1]."""
+        basis = hsh_basis(_light(direction), self.order).astype(np.float32)
+        return np.clip(self.coefficients @ basis, 0, 1)
+
+    def normals(self) -> np.ndarray:
+        """Unit normals by the three-light method (SCML-HSH-4)."""
+        theta = math.pi / 4
+        lights = np.array([[math.sin(theta) * math.cos(p), math.sin(theta) * math.sin(p), math.cos(theta)]
+                           for p in (math.pi / 6, 5 * math.pi / 6, 3 * math.pi / 2)])
+        luminance = self.coefficients.mean(axis=2) @ hsh_basis(lights, self.order).T.astype(np.float32)
+        normals = luminance @ np.linalg.inv(lights).T.astype(np.float32)
+        return _normalise_field(normals)
+
+
+@dataclass
+class LambertianModel:
+    """Photometric-stereo model: unit normals H×W×3 and linear albedo H×W×C."""
+
+    normal: np.ndarray
+    albedo: np.ndarray
+    signal: str = "linear"
+    condition: float = float("nan")
+
+    def relight(self, direction) -> np.ndarray:
+        """Linear values albedo · max(0, n·l), H×W×C, clamped to [0, 1]."""
+        shading = np.clip(self.normal @ _light(direction).astype(np.float32), 0, None)
+        return np.clip(self.albedo * shading[..., None], 0, 1)
+
+    def normals(self) -> np.ndarray:
+        return self.normal
+
+
+def _normalise_field(vectors: np.ndarray) -> np.ndarray:
+    length = np.linalg.norm(vectors, axis=-1, keepdims=True)
+    fallback = np.zeros_like(vectors)
+    fallback[..., 2] = 1
+    return np.where(length > 1e-12, vectors / np.maximum(length, 1e-12), fallback).astype(np.float32)
