@@ -93,7 +93,8 @@ def write_acquisition(scene: Scene, directions: np.ndarray, folder: Path, fmt: s
     for index, image in enumerate(scene.render(directions)):
         name = f"light{index + 1:03d}.{fmt}"
         pixels = np.rint(linear_to_srgb(image) * 255).astype(np.uint8)
-        Image.fromarray(pixels).save(folder / name, quality=95) if fmt == "jpg" else Image.fromarray(pixels).save(folder / name)
+        options = {"quality": 95, "subsampling": 0} if fmt == "jpg" else {}
+        Image.fromarray(pixels).save(folder / name, **options)
         names.append(name)
     lines = [str(len(names))] + [f"{n} {d[0]:.6f} {d[1]:.6f} {d[2]:.6f}" for n, d in zip(names, directions)]
     (folder / "dirs.lp").write_text("\n".join(lines) + "\n")

@@ -14,8 +14,7 @@ def fit_ptm(acquisition: Acquisition, color_model: str = "rgb") -> PTMModel:
     """Fit a PTM (HP basis order) in the acquisition's signal space.
 
     ``color_model`` is ``"rgb"`` (6 coefficients per channel) or ``"lrgb"``
-    (6 luminance coefficients; per-pixel colour = mean over lights of
-    image / luminance fit, so that colour · L(l) reproduces the images).
+    (6 luminance coefficients and a per-pixel colour, see :func:`lrgb_from_rgb`).
     """
     if color_model not in ("rgb", "lrgb"):
         raise ValueError(f"PTM colour model must be 'rgb' or 'lrgb', not {color_model!r}")
