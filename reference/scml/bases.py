@@ -74,3 +74,51 @@ def unit(directions: np.ndarray) -> np.ndarray:
     """Normalise directions to unit length along the last axis."""
     directions = np.asarray(directions, dtype=np.float64)
     return directions / np.linalg.norm(directions, axis=-1, keepdims=True)
+
+
+RBF_DEFAULT_CUTOFF = 0.001
+
+
+def rbf_weights(direction: np.ndarray, centres: np.ndarray, sigma: float, cutoff: float = RBF_DEFAULT_CUTOFF) -> np.ndarray:
+    """Kernel weights ŵ (N,) at one unit ``direction`` over unit ``centres`` (N×3), SCML-RBF-1 and -2.
+
+    u_i = exp(−‖l − l_i‖² / σ²), normalised to sum 1, weights ≤ ``cutoff``
+    dropped, renormalised; when none survives, the nearest centre gets 1.
+    """
+    distances = np.sum((centres - direction[None, :]) ** 2, axis=1)
+    raw = np.exp(-(distances - distances.min()) / (sigma * sigma))  # shifted: the ratio is what counts
+    weights = raw / raw.sum()
+    weights = np.where(weights > cutoff, weights, 0.0)
+    total = weights.sum()
+    if total <= 0:
+        weights = np.zeros(len(centres))
+        weights[int(np.argmin(distances))] = 1.0
+        return weights
+    return weights / total
+
+
+def median_nearest_chord(directions: np.ndarray) -> float:
+    """Median over lights of the chord distance to the nearest other light (unit vectors)."""
+    if len(directions) < 2:
+        return 1.0
+    distances = np.linalg.norm(directions[:, None, :] - directions[None, :, :], axis=-1)
+    np.fill_diagonal(distances, np.inf)
+    return float(np.median(distances.min(axis=1)))
+
+
+YCC_FROM_RGB = np.array([[0.299, 0.587, 0.114],
+                         [-0.168736, -0.331264, 0.5],
+                         [0.5, -0.418688, -0.081312]])
+RGB_FROM_YCC = np.array([[1.0, 0.0, 1.402],
+                         [1.0, -0.344136, -0.714136],
+                         [1.0, 1.772, 0.0]])
+
+
+def rgb_to_ycc(values: np.ndarray) -> np.ndarray:
+    """Full-range YCbCr (BT.601 weights, no offsets) of RGB values along the last axis."""
+    return values @ YCC_FROM_RGB.T.astype(values.dtype)
+
+
+def ycc_to_rgb(values: np.ndarray) -> np.ndarray:
+    """RGB from full-range YCbCr, the spec's inverse (SCML-RBF ycc output)."""
+    return values @ RGB_FROM_YCC.T.astype(values.dtype)

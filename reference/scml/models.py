@@ -123,3 +123,78 @@ def _normalise_field(vectors: np.ndarray) -> np.ndarray:
     fallback = np.zeros_like(vectors)
     fallback[..., 2] = 1
     return np.where(length > 1e-12, vectors / np.maximum(length, 1e-12), fallback).astype(np.float32)
+
+
+@dataclass
+class RBFModel:
+    """PCA-RBF model: per-pixel coefficients H×W×K, the basis in the spec's layout, kernel centres and σ.
+
+    ``components`` is [k] for ``rgb`` and [kY, kCb, kCr] for ``ycc``; ``basis``
+    is the flat array of SCML-RBF-3.
+    """
+
+    coefficients: np.ndarray
+    basis: np.ndarray
+    components: list
+    centres: np.ndarray
+    sigma: float
+    cutoff: float = 0.001
+    color_model: str = "rgb"
+    signal: str = "srgb"
+    condition: float = float("nan")
+
+    def blended_basis(self, direction) -> tuple[np.ndarray, np.ndarray]:
+        """(mean (3,), components K×3) at ``direction``: the per-frame blend a decoder computes once."""
+        from .bases import rbf_weights
+        weights = rbf_weights(_light(direction), self.centres, self.sigma, self.cutoff)
+        n = len(self.centres)
+        if self.color_model == "rgb":
+            rows = self.basis.reshape(self.components[0] + 1, n, 3)
+            blended = np.einsum("i,pic->pc", weights, rows)
+            return blended[0], blended[1:]
+        mean = np.zeros(3)
+        parts = []
+        offset = 0
+        for channel, k in enumerate(self.components):
+            rows = self.basis[offset:offset + (k + 1) * n].reshape(k + 1, n)
+            offset += (k + 1) * n
+            blended = rows @ weights
+            mean[channel] = blended[0]
+            part = np.zeros((k, 3))
+            part[:, channel] = blended[1:]
+            parts.append(part)
+        return mean, np.concatenate(parts)
+
+    def relight(self, direction) -> np.ndarray:
+        """Values H×W×3 at ``direction``: 3k multiply-adds per pixel after the blend, clamped to [0, 1]."""
+        from .bases import ycc_to_rgb
+        mean, components = self.blended_basis(direction)
+        values = self.coefficients @ components.astype(np.float32) + mean.astype(np.float32)
+        if self.color_model == "ycc":
+            values = ycc_to_rgb(values)
+        return np.clip(values, 0, 1)
+
+    def normals(self) -> np.ndarray:
+        """Normals by least-squares photometric stereo on the model's own responses at its kernel centres.
+
+        The responses are linearised first when the model's signal is sRGB.
+        """
+        from .bases import srgb_to_linear
+        operator = np.linalg.pinv(self.centres)  # 3×N
+        h, w, _ = self.coefficients.shape
+        flat = self.coefficients.reshape(-1, self.coefficients.shape[-1])
+        out = np.empty((len(flat), 3), np.float32)
+        responses_basis = [self.blended_basis(light) for light in self.centres]
+        means = np.stack([m for m, _ in responses_basis])  # N×3
+        comps = np.stack([c for _, c in responses_basis])  # N×K×3
+        for start in range(0, len(flat), PIXEL_CHUNK):
+            chunk = flat[start:start + PIXEL_CHUNK].astype(np.float64)
+            values = np.einsum("pk,nkc->pnc", chunk, comps) + means[None]
+            if self.color_model == "ycc":
+                from .bases import ycc_to_rgb
+                values = ycc_to_rgb(values)
+            values = np.clip(values, 0, 1)
+            if self.signal == "srgb":
+                values = srgb_to_linear(values)
+            out[start:start + PIXEL_CHUNK] = values.mean(axis=-1) @ operator.T
+        return _normalise_field(out.reshape(h, w, 3))

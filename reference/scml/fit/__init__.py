@@ -1,5 +1,6 @@
 """Fitters: one module per method, each a function from an acquisition to a model."""
 from .linear import fit_hsh, fit_ptm
 from .photometric_stereo import fit_lambertian
+from .rbf import fit_rbf
 
-__all__ = ["fit_ptm", "fit_hsh", "fit_lambertian"]
+__all__ = ["fit_ptm", "fit_hsh", "fit_lambertian", "fit_rbf"]

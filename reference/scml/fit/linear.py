@@ -10,21 +10,26 @@ from ..progress import progress_bar
 from ._streaming import accumulate, solve_operator
 
 
-def fit_ptm(acquisition: Acquisition, color_model: str = "rgb") -> PTMModel:
-    """Fit a PTM (HP basis order) in the acquisition's signal space.
+def _signal(acquisition: Acquisition, linear: bool) -> str:
+    return "linear" if linear or acquisition.signal == "linear" else "srgb"
+
+
+def fit_ptm(acquisition: Acquisition, color_model: str = "rgb", linear: bool = False) -> PTMModel:
+    """Fit a PTM (HP basis order) to the images, or to their linear values when ``linear``.
 
     ``color_model`` is ``"rgb"`` (6 coefficients per channel) or ``"lrgb"``
     (6 luminance coefficients and a per-pixel colour, see :func:`lrgb_from_rgb`).
+    The model's output signal is ``linear`` when fitted on linear values.
     """
     if color_model not in ("rgb", "lrgb"):
         raise ValueError(f"PTM colour model must be 'rgb' or 'lrgb', not {color_model!r}")
     operator, condition = solve_operator(ptm_basis(acquisition.directions), "PTM")
     with progress_bar(len(acquisition), "fit PTM") as bar:
-        coefficients = accumulate(acquisition.iter_images(), operator, bar)
+        coefficients = accumulate(acquisition.iter_images(linear=linear), operator, bar)
+    signal = _signal(acquisition, linear)
     if color_model == "rgb":
-        return PTMModel(coefficients, "rgb", acquisition.signal, condition)
-    return PTMModel(lrgb_from_rgb(coefficients, ptm_basis(acquisition.directions)), "lrgb",
-                    acquisition.signal, condition)
+        return PTMModel(coefficients, "rgb", signal, condition)
+    return PTMModel(lrgb_from_rgb(coefficients, ptm_basis(acquisition.directions)), "lrgb", signal, condition)
 
 
 def lrgb_from_rgb(coefficients: np.ndarray, design: np.ndarray) -> np.ndarray:
@@ -43,10 +48,10 @@ def lrgb_from_rgb(coefficients: np.ndarray, design: np.ndarray) -> np.ndarray:
     return np.concatenate([luminance, colour], axis=-1).astype(np.float32)
 
 
-def fit_hsh(acquisition: Acquisition, order: int = 2) -> HSHModel:
-    """Fit hemispherical harmonics of ``order`` (1-3) per channel in the acquisition's signal space."""
+def fit_hsh(acquisition: Acquisition, order: int = 2, linear: bool = False) -> HSHModel:
+    """Fit hemispherical harmonics of ``order`` (1-3) per channel, on linear values when ``linear``."""
     terms = hsh_terms(order)
     operator, condition = solve_operator(hsh_basis(acquisition.directions, order), f"HSH order {order} ({terms} terms)")
     with progress_bar(len(acquisition), f"fit HSH{terms}") as bar:
-        coefficients = accumulate(acquisition.iter_images(), operator, bar)
-    return HSHModel(coefficients, order, acquisition.signal, condition)
+        coefficients = accumulate(acquisition.iter_images(linear=linear), operator, bar)
+    return HSHModel(coefficients, order, _signal(acquisition, linear), condition)
