@@ -163,8 +163,18 @@ def open_lp(path: Path, signal: str | None = None) -> Acquisition:
     if lights.filenames is None:
         raise AcquisitionError(f"{path}: the light file names no images")
     images = [_locate(path.parent, name) for name in lights.filenames]
-    suffixes = {image.suffix.lower() for image in images}
-    return Acquisition(lights.directions, images, signal=signal or ("srgb" if suffixes <= {".jpg", ".jpeg", ".png"} else "linear"))
+    return Acquisition(lights.directions, images, signal=signal or default_signal(images[0]))
+
+
+def default_signal(image: Path) -> str:
+    """The assumed signal space of an image file: ``srgb`` for JPEG and 8-bit PNG photographs,
+    ``linear`` for 16-bit images, TGA and TIFF (the classic photometric-stereo and DiLiGenT sets)."""
+    suffix = Path(image).suffix.lower()
+    if suffix in (".jpg", ".jpeg"):
+        return "srgb"
+    if suffix == ".png":
+        return "linear" if read_image_bits(image) == 16 else "srgb"
+    return "linear"
 
 
 def _locate(folder: Path, name: str) -> Path:
@@ -192,3 +202,93 @@ class ArrayAcquisition(Acquisition):
         self.shape = self.stack.shape[1:]
         for image in self.stack:
             yield srgb_to_linear(image).astype(np.float32) if linear and self.signal == "srgb" else image
+
+
+def read_vectors(path: Path, with_count: bool | None = None) -> np.ndarray:
+    """Read lines of three numbers (optionally after a count line), e.g. DiLiGenT or classic PS light files."""
+    path = Path(path)
+    try:
+        lines = [line.split() for line in path.read_text(encoding="utf-8-sig", errors="replace").splitlines() if line.strip()]
+    except OSError as error:
+        raise AcquisitionError(f"{path}: cannot read ({error.strerror})") from None
+    count = None
+    if lines and len(lines[0]) == 1 and with_count is not False:
+        count = int(float(lines[0][0]))
+        lines = lines[1:]
+    try:
+        values = np.array([[float(v) for v in line[:3]] for line in lines], dtype=np.float64)
+    except ValueError:
+        raise AcquisitionError(f"{path}: expected lines of three numbers") from None
+    if values.ndim != 2 or values.shape[1] != 3:
+        raise AcquisitionError(f"{path}: expected lines of three numbers")
+    if count is not None and count != len(values):
+        raise AcquisitionError(f"{path}: the count line says {count} but {len(values)} lines follow")
+    return values
+
+
+def _read_mask(path: Path) -> np.ndarray:
+    return read_image(path)[..., 0] > 0.5
+
+
+def open_diligent(folder: Path, signal: str | None = None) -> Acquisition:
+    """A DiLiGenT-style folder: ``filenames.txt``, ``light_directions.txt``, optional ``light_intensities.txt`` and ``mask.png``."""
+    folder = Path(folder)
+    names = [line.strip() for line in (folder / "filenames.txt").read_text().splitlines() if line.strip()]
+    directions = _normalise(read_vectors(folder / "light_directions.txt", with_count=False), str(folder))
+    intensities = None
+    if (folder / "light_intensities.txt").is_file():
+        intensities = read_vectors(folder / "light_intensities.txt", with_count=False)
+        if np.any(intensities <= 0):
+            raise AcquisitionError(f"{folder}: light intensities must be positive")
+    if len(names) != len(directions):
+        raise AcquisitionError(f"{folder}: {len(names)} file names but {len(directions)} light directions")
+    images = [_locate(folder, name) for name in names]
+    mask = _read_mask(folder / "mask.png") if (folder / "mask.png").is_file() else None
+    return Acquisition(directions, images, signal=signal or default_signal(images[0]), intensities=intensities, mask=mask)
+
+
+def read_image_bits(path: Path) -> int:
+    """Bits per channel of an image file, from its header (8 or 16)."""
+    try:
+        with Image.open(path) as image:
+            return 16 if image.mode.startswith("I") else 8
+    except (OSError, ValueError):
+        raise AcquisitionError(f"{path}: cannot read image header") from None
+
+
+def open_ps_set(image_list: Path, lights: Path, signal: str | None = None) -> Acquisition:
+    """A classic photometric-stereo set: a light file (count, then ``x y z``) and an image list (count, paths, optional mask)."""
+    image_list, lights = Path(image_list), Path(lights)
+    directions = _normalise(read_vectors(lights), str(lights))
+    entries = [line.strip() for line in image_list.read_text().splitlines() if line.strip()]
+    if entries and entries[0].isdigit():
+        count, entries = int(entries[0]), entries[1:]
+    else:
+        count = len(entries)
+    names, rest = entries[:count], entries[count:]
+    if len(names) != len(directions):
+        raise AcquisitionError(f"{image_list}: {len(names)} images but {lights.name} has {len(directions)} lights")
+    base = image_list.parent
+    images = [_locate_any(base, name) for name in names]
+    mask = _read_mask(_locate_any(base, rest[0])) if rest else None
+    return Acquisition(directions, images, signal=signal or default_signal(images[0]), mask=mask)
+
+
+def _locate_any(base: Path, name: str) -> Path:
+    """Find ``name`` relative to ``base``, its parent, or by its last two path parts."""
+    posix = PureWindowsPath(name).as_posix() if "\\" in name else name
+    for candidate in (base / posix, base.parent / posix, base / Path(posix).parent.name / Path(posix).name,
+                      base / Path(posix).name):
+        if candidate.is_file():
+            return candidate
+    raise AcquisitionError(f"{base}: image {name!r} not found")
+
+
+def open_acquisition(path: Path, signal: str | None = None) -> Acquisition:
+    """Open any supported acquisition: a ``.lp`` file, a folder with one ``.lp``, or a DiLiGenT-style folder."""
+    path = Path(path)
+    if not path.exists():
+        raise AcquisitionError(f"{path}: no such file or folder")
+    if path.is_dir() and (path / "filenames.txt").is_file() and (path / "light_directions.txt").is_file():
+        return open_diligent(path, signal)
+    return open_lp(path, signal)
