@@ -8,7 +8,10 @@ that fitting never holds a lights × pixels array.
 from __future__ import annotations
 
 import warnings
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path, PureWindowsPath
 from typing import Iterator
 
@@ -19,6 +22,7 @@ from .bases import srgb_to_linear
 from .errors import AcquisitionError, ScmlWarning
 
 UNIT_TOLERANCE = 1e-3
+PREFETCH = 3  # images decoded ahead of the consumer, on one worker thread
 NEAR_ZERO = 1e-6
 
 
@@ -54,26 +58,60 @@ class Acquisition:
     def __len__(self) -> int:
         return len(self.images)
 
+    def iter_pixels(self) -> Iterator[np.ndarray]:
+        """Yield each image once as its integer texels (uint8 or uint16, H×W×C), in light order.
+
+        The next image is decoded on a second thread while the caller works on
+        the current one, so decoding overlaps fitting.  All images must have
+        the size of the first.
+        """
+        expected = None
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            pending = deque(pool.submit(read_pixels, path) for path in self.images[:PREFETCH])
+            for index, path in enumerate(self.images):
+                pixels = pending.popleft().result()
+                if index + PREFETCH < len(self.images):
+                    pending.append(pool.submit(read_pixels, self.images[index + PREFETCH]))
+                if expected is None:
+                    expected = pixels.shape
+                    self.shape = pixels.shape
+                elif pixels.shape != expected:
+                    for future in pending:
+                        future.cancel()
+                    raise AcquisitionError(f"{path.name}: size {pixels.shape[1]}x{pixels.shape[0]} differs from "
+                                           f"the first image's {expected[1]}x{expected[0]}")
+                yield pixels
+
     def iter_images(self, linear: bool = False) -> Iterator[np.ndarray]:
         """Yield each image once as float32 H×W×C in [0, 1], converted to linear values when asked."""
-        expected = None
-        for index, path in enumerate(self.images):
-            image = read_image(path)
-            if expected is None:
-                expected = image.shape
-                self.shape = image.shape
-            elif image.shape != expected:
-                raise AcquisitionError(f"{path.name}: size {image.shape[1]}x{image.shape[0]} differs from "
-                                       f"the first image's {expected[1]}x{expected[0]}")
-            if linear and self.signal == "srgb":
-                image = srgb_to_linear(image).astype(np.float32)
+        for index, pixels in enumerate(self.iter_pixels()):
+            image = to_float(pixels, linear=linear and self.signal == "srgb")
             if self.intensities is not None:
-                image = image / self.intensities[index].astype(np.float32)
+                intensity = np.atleast_1d(self.intensities[index]).astype(np.float32)
+                image = image / (intensity.mean() if image.shape[-1] != intensity.size else intensity)
             yield image
 
 
-def read_image(path: Path) -> np.ndarray:
-    """Decode one image (JPEG, 8/16-bit PNG, TIFF, TGA) to float32 H×W×C in [0, 1]."""
+@lru_cache(maxsize=4)
+def _lookup_table(levels: int, linear: bool) -> np.ndarray:
+    values = np.arange(levels, dtype=np.float64) / (levels - 1)
+    return (srgb_to_linear(values) if linear else values).astype(np.float32)
+
+
+def linear_lookup_table(dtype) -> np.ndarray:
+    """float32 table from every texel value of ``dtype`` (uint8 or uint16) to its linear value."""
+    return _lookup_table(np.iinfo(dtype).max + 1, True)
+
+
+def to_float(pixels: np.ndarray, linear: bool = False) -> np.ndarray:
+    """Integer texels to float32 in [0, 1] by table look-up, undoing the sRGB transfer when ``linear``."""
+    if pixels.dtype == np.float32:
+        return srgb_to_linear(pixels).astype(np.float32) if linear else pixels
+    return np.take(_lookup_table(np.iinfo(pixels.dtype).max + 1, linear), pixels)
+
+
+def read_pixels(path: Path) -> np.ndarray:
+    """Decode one image (JPEG, 8/16-bit PNG, TIFF, TGA) to its integer texels, uint8 or uint16 H×W×C (C = 1 or 3)."""
     path = Path(path)
     try:
         if path.suffix.lower() in (".tif", ".tiff"):
@@ -81,20 +119,32 @@ def read_image(path: Path) -> np.ndarray:
             pixels = tifffile.imread(path)
         else:
             with Image.open(path) as image:
-                pixels = np.asarray(image if image.mode in ("L", "RGB", "I;16", "I;16B", "I") else image.convert("RGB"))
+                if image.mode in ("I;16", "I;16B", "I;16L"):
+                    pixels = np.asarray(image).astype(np.uint16)
+                elif image.mode == "I":
+                    pixels = np.clip(np.asarray(image), 0, 65535).astype(np.uint16)
+                else:
+                    pixels = np.asarray(image if image.mode in ("L", "RGB") else image.convert("RGB"))
     except FileNotFoundError:
         raise AcquisitionError(f"{path}: image file not found") from None
-    except (OSError, ValueError, SyntaxError) as error:
+    except (OSError, ValueError, SyntaxError, Image.DecompressionBombError) as error:
         raise AcquisitionError(f"{path}: cannot decode image ({error})") from None
     if pixels.ndim == 2:
         pixels = pixels[:, :, None]
+    if pixels.ndim != 3 or pixels.shape[2] not in (1, 3, 4):
+        raise AcquisitionError(f"{path}: unsupported image layout {pixels.shape}")
     if pixels.shape[2] == 4:
         pixels = pixels[:, :, :3]
-    if pixels.dtype == np.uint8:
-        return pixels.astype(np.float32) / 255.0
-    if pixels.dtype in (np.uint16, np.int32) or pixels.max(initial=0) > 255:
-        return pixels.astype(np.float32) / 65535.0
-    return pixels.astype(np.float32)
+    if pixels.dtype not in (np.uint8, np.uint16):
+        if pixels.dtype.kind == "f":
+            return np.clip(pixels, 0, 1).astype(np.float32)
+        pixels = np.clip(pixels, 0, 65535).astype(np.uint16)
+    return np.ascontiguousarray(pixels)
+
+
+def read_image(path: Path) -> np.ndarray:
+    """Decode one image to float32 H×W×C in [0, 1] (texel / 255 or / 65535)."""
+    return to_float(read_pixels(path))
 
 
 def _normalise(directions: np.ndarray, source: str) -> np.ndarray:
@@ -198,9 +248,12 @@ class ArrayAcquisition(Acquisition):
         super().__init__(np.asarray(directions, dtype=np.float64), [Path(f"<array {i}>") for i in range(len(stack))],
                          signal=signal)
 
-    def iter_images(self, linear: bool = False) -> Iterator[np.ndarray]:
+    def iter_pixels(self) -> Iterator[np.ndarray]:
         self.shape = self.stack.shape[1:]
-        for image in self.stack:
+        yield from self.stack
+
+    def iter_images(self, linear: bool = False) -> Iterator[np.ndarray]:
+        for image in self.iter_pixels():
             yield srgb_to_linear(image).astype(np.float32) if linear and self.signal == "srgb" else image
 
 

@@ -2,13 +2,15 @@
 from __future__ import annotations
 
 import warnings
-from typing import Iterable
-
 import numpy as np
+from scipy.linalg.blas import sgemm
 
+from ..acquisition import linear_lookup_table
+from ..bases import srgb_to_linear
 from ..errors import FitError, ScmlWarning
 
 CONDITION_WARNING = 1e3
+DEFAULT_BLOCK_BYTES = 256 * 1024 * 1024
 
 
 def solve_operator(design: np.ndarray, what: str, ridge: float | None = None) -> tuple[np.ndarray, float]:
@@ -33,19 +35,80 @@ def solve_operator(design: np.ndarray, what: str, ridge: float | None = None) ->
     return np.linalg.solve(gram, design.T), condition
 
 
-def accumulate(images: Iterable[np.ndarray], operator: np.ndarray, progress=None) -> np.ndarray:
-    """Σ_i operator[:, i] ⊗ image_i in one pass: returns float32 H×W×C×M coefficients.
+def accumulate(acquisition, operator: np.ndarray, linear: bool = False, progress=None,
+               block_bytes: int = DEFAULT_BLOCK_BYTES) -> np.ndarray:
+    """Σ_i operator[:, i] ⊗ image_i in one pass over the images: float32 H×W×C×M coefficients.
 
-    Memory is M coefficient planes; each image is used once and dropped.
+    Each image is decoded once and its texels are kept, as integers, in a
+    block of up to ``block_bytes``.  A full block is folded into the
+    coefficients tile by tile: a tile of texels is turned into floats (cast,
+    or for ``linear`` on sRGB inputs looked up in the sRGB table) and added
+    by one in-place BLAS product, so the coefficients are read and written
+    once per block rather than once per image.  Texel normalisation and
+    per-light intensities are folded into the operator.  Memory holds the M
+    coefficient planes plus one block, whatever the number of lights.
     """
-    result = None
-    for index, image in enumerate(images):
+    result = block = None
+    filled, columns = 0, []
+    convert_linear = linear and acquisition.signal == "srgb"
+    shape = None
+    for index, pixels in enumerate(acquisition.iter_pixels()):
         if result is None:
-            result = np.zeros(image.shape + (operator.shape[0],), np.float32)
-        weights = operator[:, index].astype(np.float32)
-        result += image[..., None] * weights
+            shape = pixels.shape
+            values = int(np.prod(shape))
+            result = np.zeros((values, operator.shape[0]), np.float32)
+            per_image = values * pixels.dtype.itemsize
+            capacity = max(1, min(operator.shape[1], block_bytes // per_image))
+            block, dtype = [], pixels.dtype
+            channel_scale = np.ones((capacity, shape[-1]), np.float32)
+        if pixels.dtype != dtype or pixels.shape != shape:
+            raise FitError("all images of an acquisition must have the same size and bit depth")
+        block.append(pixels.reshape(-1))  # the decoded array itself: no copy
+        factor = 1.0 if pixels.dtype == np.float32 or convert_linear else 1.0 / np.iinfo(pixels.dtype).max
+        channel_scale[filled] = 1.0
+        if acquisition.intensities is not None:
+            intensity = np.atleast_1d(np.asarray(acquisition.intensities[index], np.float32))
+            if intensity.size == shape[-1]:
+                channel_scale[filled] = 1.0 / intensity
+            else:
+                factor /= float(intensity.mean())
+        columns.append(operator[:, index] * factor)
+        filled += 1
+        if filled == capacity:
+            _fold(result, block, columns, channel_scale[:filled], convert_linear)
+            filled, columns, block = 0, [], []
         if progress is not None:
             progress.update(1)
     if result is None:
         raise FitError("the acquisition has no images")
-    return result
+    if filled:
+        _fold(result, block, columns, channel_scale[:filled], convert_linear)
+    return result.reshape(shape + (operator.shape[0],))
+
+
+TILE_VALUES = 1 << 16
+
+
+def _fold(result: np.ndarray, block: list, columns: list, channel_scale: np.ndarray, linear: bool) -> None:
+    """result (P×M, C order) += float(block)ᵀ (P×b) @ weights (b×M), in place, one tile of P at a time."""
+    weights = np.asfortranarray(np.stack(columns, axis=1).astype(np.float32))  # M×b
+    channels = channel_scale.shape[1]
+    scaled = not np.all(channel_scale == 1.0)
+    dtype = block[0].dtype
+    table = linear_lookup_table(dtype) if linear and dtype != np.float32 else None
+    tile = TILE_VALUES - TILE_VALUES % channels
+    floats = np.empty((len(block), tile), np.float32)
+    for start in range(0, len(block[0]), tile):
+        width = min(tile, len(block[0]) - start)
+        out = floats[:, :width]
+        for row, image in zip(out, block):
+            part = image[start:start + width]
+            if table is not None:
+                np.take(table, part, out=row)
+            elif linear:
+                row[:] = srgb_to_linear(part)
+            else:
+                np.copyto(row, part, casting="unsafe")
+        if scaled:
+            out.reshape(len(block), -1, channels)[:] *= channel_scale[:, None, :]
+        sgemm(1.0, weights, out.T, beta=1.0, c=result[start:start + width].T, trans_b=1, overwrite_c=1)

@@ -25,7 +25,7 @@ def fit_ptm(acquisition: Acquisition, color_model: str = "rgb", linear: bool = F
         raise ValueError(f"PTM colour model must be 'rgb' or 'lrgb', not {color_model!r}")
     operator, condition = solve_operator(ptm_basis(acquisition.directions), "PTM")
     with progress_bar(len(acquisition), "fit PTM") as bar:
-        coefficients = accumulate(acquisition.iter_images(linear=linear), operator, bar)
+        coefficients = accumulate(acquisition, operator, linear, bar)
     signal = _signal(acquisition, linear)
     if color_model == "rgb":
         return PTMModel(coefficients, "rgb", signal, condition)
@@ -53,5 +53,5 @@ def fit_hsh(acquisition: Acquisition, order: int = 2, linear: bool = False) -> H
     terms = hsh_terms(order)
     operator, condition = solve_operator(hsh_basis(acquisition.directions, order), f"HSH order {order} ({terms} terms)")
     with progress_bar(len(acquisition), f"fit HSH{terms}") as bar:
-        coefficients = accumulate(acquisition.iter_images(linear=linear), operator, bar)
+        coefficients = accumulate(acquisition, operator, linear, bar)
     return HSHModel(coefficients, order, _signal(acquisition, linear), condition)

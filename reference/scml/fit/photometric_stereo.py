@@ -25,7 +25,7 @@ def fit_lambertian(acquisition: Acquisition, method: str = "ls",
     if method == "ls":
         operator, condition = solve_operator(acquisition.directions, "photometric stereo")
         with progress_bar(len(acquisition), "fit PS") as bar:
-            g = accumulate(acquisition.iter_images(linear=True), operator, bar)
+            g = accumulate(acquisition, operator, True, bar)
         return _from_scaled_normals(g, condition)
     if method == "robust":
         return _fit_robust(acquisition, budget_bytes)
@@ -52,13 +52,13 @@ def _fit_robust(acquisition: Acquisition, budget_bytes: int = DEFAULT_BUDGET_BYT
     directions = acquisition.directions.astype(np.float64)
     _, condition = solve_operator(directions, "photometric stereo")
     n = len(acquisition)
-    with memory_mapped_stack(acquisition, linear=True) as stack:
+    with memory_mapped_stack(acquisition) as stack:
         _, h, w, c = stack.shape
         normal = np.zeros((h, w, 3), np.float32)
         albedo = np.zeros((h, w, c), np.float32)
         rows = band_rows(stack.shape, budget_bytes, copies=8)
         for top in range(0, h, rows):
-            block = np.asarray(stack[:, top:top + rows], dtype=np.float64)  # N×r×W×C
+            block = stack.band(top, rows, linear=True).astype(np.float64)  # N×r×W×C
             band = block.shape[1]
             samples = block.mean(axis=-1).reshape(n, -1).T  # P×N luminance
             normals, weights = robust_normals(samples, directions)

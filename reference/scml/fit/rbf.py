@@ -40,7 +40,7 @@ def fit_rbf(acquisition: Acquisition, components: int = 18, color_model: str = "
     n = len(directions)
     sigma = float(sigma) if sigma is not None else default_sigma(directions)
     rng = np.random.default_rng(seed)
-    with memory_mapped_stack(acquisition, linear=linear) as stack:
+    with memory_mapped_stack(acquisition) as stack:
         _, height, width, channels = stack.shape
         if channels != 3:
             raise ValueError("PCA-RBF needs 3-channel images")
@@ -51,7 +51,7 @@ def fit_rbf(acquisition: Acquisition, components: int = 18, color_model: str = "
         grams = [np.zeros((size * n, size * n)) for size in (g[1] for g in groups)]
         count = 0
         for top in range(0, height, rows):
-            vectors = _vectors(stack[:, top:top + rows], color_model)
+            vectors = _vectors(stack.band(top, rows, linear), color_model)
             chosen = rng.random(vectors[0].shape[0]) < keep
             count += int(chosen.sum())
             for g, block in enumerate(vectors):
@@ -69,7 +69,7 @@ def fit_rbf(acquisition: Acquisition, components: int = 18, color_model: str = "
             bases.append(vectors_[:, order].T)
         coefficients = np.zeros((height, width, sum(b.shape[0] for b in bases)), np.float32)
         for top in range(0, height, rows):
-            vectors = _vectors(stack[:, top:top + rows], color_model)
+            vectors = _vectors(stack.band(top, rows, linear), color_model)
             band = vectors[0].shape[0] // width
             parts = [(block - means[g]) @ bases[g].T for g, block in enumerate(vectors)]
             coefficients[top:top + band] = np.concatenate(parts, axis=1).reshape(band, width, -1)
