@@ -16,9 +16,11 @@ from pathlib import Path, PureWindowsPath
 from typing import Iterator
 
 import numpy as np
+import png
 from PIL import Image
 
 from .bases import srgb_to_linear
+from .imageio import png_bit_depth, read_file_pixels
 from .errors import AcquisitionError, ScmlWarning
 
 UNIT_TOLERANCE = 1e-3
@@ -117,6 +119,8 @@ def read_pixels(path: Path) -> np.ndarray:
         if path.suffix.lower() in (".tif", ".tiff"):
             import tifffile
             pixels = tifffile.imread(path)
+        elif path.suffix.lower() == ".png" and png_bit_depth(path.read_bytes()[:32]) == 16:
+            pixels = read_file_pixels(path)  # Pillow would truncate 16-bit RGB to 8 bits
         else:
             with Image.open(path) as image:
                 if image.mode in ("I;16", "I;16B", "I;16L"):
@@ -127,7 +131,7 @@ def read_pixels(path: Path) -> np.ndarray:
                     pixels = np.asarray(image if image.mode in ("L", "RGB") else image.convert("RGB"))
     except FileNotFoundError:
         raise AcquisitionError(f"{path}: image file not found") from None
-    except (OSError, ValueError, SyntaxError, Image.DecompressionBombError) as error:
+    except (OSError, ValueError, SyntaxError, Image.DecompressionBombError, png.Error) as error:
         raise AcquisitionError(f"{path}: cannot decode image ({error})") from None
     if pixels.ndim == 2:
         pixels = pixels[:, :, None]

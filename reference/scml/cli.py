@@ -1,28 +1,308 @@
-"""The ``scml`` command line: a thin layer over the library functions."""
+"""The ``scml`` command line: a thin layer over the library functions.
+
+Every failure caused by the input is one line on stderr and a non-zero exit
+status (1 for bad input, 2 for bad usage); outputs are written atomically.
+"""
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import sys
+import tempfile
+import warnings
+from pathlib import Path
+
+import numpy as np
 
 from . import __version__
+from .errors import ScmlError, ScmlWarning
+
+EXAMPLES = {
+    "encode": """examples:
+  scml encode photos/dirs.lp -o object.glb --models hsh2,ps
+  scml encode photos/ -o object.gltf --models auto --bits 16 --metadata dc.json
+  scml encode diligent/ballPNG -o ball.glb --models ps,rbf --jpeg 92""",
+    "relight": """examples:
+  scml relight object.glb --light 0.5,0.3,0.81 -o relit.png
+  scml relight object.gltf --light 0,0,1 --model hsh2 --bits 16 -o front.png""",
+    "maps": "example:\n  scml maps object.glb -o maps/",
+    "info": "example:\n  scml info object.glb",
+    "demo": "example:\n  scml demo --size 96",
+    "validate": "example:\n  scml validate object.glb --format json",
+}
+
+
+def _light(text: str) -> np.ndarray:
+    try:
+        values = np.array([float(v) for v in text.split(",")])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z numbers, got {text!r}") from None
+    if values.shape != (3,) or values[2] <= 0 or np.linalg.norm(values) < 1e-9:
+        raise argparse.ArgumentTypeError(f"a light is three numbers X,Y,Z with Z > 0, got {text!r}")
+    return values / np.linalg.norm(values)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="scml", description="EXT_scml reference tools.")
+    parser = argparse.ArgumentParser(prog="scml", description="EXT_scml reference tools: fit, encode, relight, inspect.")
     parser.add_argument("--version", action="version", version=f"scml {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="synthesise a small acquisition, fit every model, print speed and accuracy")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    formatter = argparse.RawDescriptionHelpFormatter
+
+    encode = sub.add_parser("encode", help="fit models to an acquisition and write an EXT_scml file",
+                            epilog=EXAMPLES["encode"], formatter_class=formatter)
+    encode.add_argument("acquisition", type=Path, help="a .lp file, a folder holding one, or a DiLiGenT-style folder")
+    encode.add_argument("-o", "--output", type=Path, required=True, help="output .gltf (external files) or .glb")
+    encode.add_argument("--models", default="hsh2,ps",
+                        help="comma-separated: ptm, ptm-lrgb, hsh1, hsh2, hsh3, rbf, rbf-ycc, ps, ps-ls, auto (default: hsh2,ps)")
+    encode.add_argument("--bits", type=int, choices=(8, 16), default=8, help="bits per coefficient texel (default 8)")
+    encode.add_argument("--jpeg", type=int, metavar="QUALITY", help="store coefficient planes as JPEG of this quality (1-100)")
+    encode.add_argument("--signal", choices=("srgb", "linear"), help="signal space of the input images (default: from the file type)")
+    encode.add_argument("--metadata", type=Path, help="JSON of Dublin Core fields (title, creator, rights, ...)")
+    encode.add_argument("--annotations", type=Path, help="W3C Web Annotation JSON (one, a list or a collection)")
+    encode.add_argument("--maps", default="normal,albedo,ambient",
+                        help="maps to store: normal, albedo, ambient, depth, or none (default: normal,albedo,ambient)")
+    encode.add_argument("--style", help="viewer style: color, shaded, shadedExaggerated, sketch, specularEnhancement, normals, albedo, ambient, depth")
+    encode.add_argument("--view-light", type=_light, metavar="X,Y,Z", help="initial viewer light direction")
+
+    relight = sub.add_parser("relight", help="render a model of a file at a light direction",
+                             epilog=EXAMPLES["relight"], formatter_class=formatter)
+    relight.add_argument("file", type=Path)
+    relight.add_argument("--light", type=_light, required=True, metavar="X,Y,Z", help="light direction, Z > 0")
+    relight.add_argument("--model", help="model id (default: the viewer's model, else the first supported)")
+    relight.add_argument("--view", type=int, default=0, help="view index (default 0)")
+    relight.add_argument("--bits", type=int, choices=(8, 16), default=8, help="bits per channel of the PNG (default 8)")
+    relight.add_argument("-o", "--output", type=Path, required=True, help="output PNG (sRGB display values)")
+
+    maps = sub.add_parser("maps", help="export normal, albedo, ambient and depth maps as PNG",
+                          epilog=EXAMPLES["maps"], formatter_class=formatter)
+    maps.add_argument("file", type=Path)
+    maps.add_argument("-o", "--output", type=Path, required=True, help="output folder (created if missing)")
+    maps.add_argument("--view", type=int, default=0, help="view index (default 0)")
+
+    info = sub.add_parser("info", help="print what a file holds", epilog=EXAMPLES["info"], formatter_class=formatter)
+    info.add_argument("file", type=Path)
+
+    demo = sub.add_parser("demo", help="synthesise an acquisition, encode every model, validate, relight, compare",
+                          epilog=EXAMPLES["demo"], formatter_class=formatter)
     demo.add_argument("--size", type=int, default=128, help="side of the synthetic image in pixels (default 128)")
     demo.add_argument("--seed", type=int, default=1, help="random seed of the scene (default 1)")
+    demo.add_argument("--keep", type=Path, help="keep the demo's files in this folder")
+
+    validate = sub.add_parser("validate", help="run the independent validator (scml-validate)",
+                              epilog=EXAMPLES["validate"], formatter_class=formatter, add_help=False)
+    validate.add_argument("arguments", nargs=argparse.REMAINDER)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    if args.command == "demo":
-        from .demo import run_demo
-        return run_demo(size=args.size, seed=args.seed)
-    return 2
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    warnings.simplefilter("default", ScmlWarning)
+    warnings.showwarning = lambda message, *rest, **kw: print(f"scml: warning: {message}", file=sys.stderr)
+    try:
+        return COMMANDS[args.command](args)
+    except ScmlError as error:
+        print(f"scml: error: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("scml: interrupted", file=sys.stderr)
+        return 130
+    except OSError as error:
+        print(f"scml: error: {error.filename or ''}: {error.strerror or error}", file=sys.stderr)
+        return 1
+
+
+def _read_json(path: Path, what: str):
+    try:
+        return json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as error:
+        raise ScmlError(f"{path}: cannot read {what} ({error})") from None
+
+
+def cmd_encode(args) -> int:
+    from .acquisition import open_acquisition
+    from .pipeline import dublin_core_packet, encode_acquisition, load_annotations, parse_models
+
+    names = parse_models(args.models)
+    if args.jpeg is not None and not 1 <= args.jpeg <= 100:
+        raise ScmlError(f"--jpeg quality must be 1-100, not {args.jpeg}")
+    metadata = dublin_core_packet(_read_json(args.metadata, "metadata")) if args.metadata else None
+    annotations = load_annotations(args.annotations) if args.annotations else None
+    viewer = {}
+    if args.style:
+        viewer["style"] = args.style
+    if args.view_light is not None:
+        viewer["lights"] = [[round(float(v), 6) for v in args.view_light]]
+    if args.output.suffix.lower() not in (".gltf", ".glb"):
+        raise ScmlError(f"{args.output}: the output must end in .gltf or .glb")
+    acquisition = open_acquisition(args.acquisition, signal=args.signal)
+    maps = () if args.maps.strip() == "none" else tuple(m.strip() for m in args.maps.split(",") if m.strip())
+    report = encode_acquisition(acquisition, args.output, names, bits=args.bits, jpeg_quality=args.jpeg,
+                                metadata=metadata, annotations=annotations, viewer=viewer or None, maps=maps)
+    if report.auto:
+        scores = ", ".join(f"{k} {v:.2f}" for k, v in report.auto["scores"].items())
+        print(f"auto: chose {report.auto['chosen']} (cross-validated PSNR dB: {scores})")
+    for name, row in report.models.items():
+        print(f"{name:<10} fit {row['seconds']:6.2f} s   PSNR on fitting lights {row['fitPsnr']:6.2f} dB")
+    size = sum(path.stat().st_size for path in report.files)
+    print(f"wrote {args.output} ({len(report.files)} file{'s' if len(report.files) > 1 else ''}, {size / 1024:.1f} KiB)")
+    return 0
+
+
+def _choose(decoded, view_index: int, model_id: str | None):
+    if not 0 <= view_index < len(decoded.views):
+        raise ScmlError(f"view {view_index} does not exist (the file has {len(decoded.views)})")
+    view = decoded.views[view_index]
+    if model_id is not None:
+        if model_id not in view.models:
+            known = ", ".join(view.models) or "none"
+            raise ScmlError(f"model {model_id!r} is not in view {view_index} (supported models: {known})")
+        return model_id, view.models[model_id]
+    preferred = decoded.root.get("viewer", {}).get("model")
+    if preferred in view.models:
+        return preferred, view.models[preferred]
+    if not view.models:
+        raise ScmlError(f"view {view_index} has no model this decoder supports")
+    return next(iter(view.models.items()))
+
+
+def _write_png_atomically(path: Path, pixels: np.ndarray, srgb: bool = False) -> None:
+    from .imageio import encode_png
+
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if path.suffix.lower() != ".png":
+        raise ScmlError(f"{path}: the output must be a .png file")
+    if not folder.is_dir():
+        raise ScmlError(f"{folder}: output folder does not exist")
+    data = encode_png(pixels, srgb=srgb)
+    try:
+        handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    except OSError as error:
+        raise ScmlError(f"{folder}: cannot write there ({error.strerror})") from None
+    try:
+        with os.fdopen(handle, "wb") as stream:
+            stream.write(data)
+        os.replace(temporary, path)
+    except OSError as error:
+        Path(temporary).unlink(missing_ok=True)
+        raise ScmlError(f"{path}: cannot write ({error.strerror})") from None
+
+
+def display(model, light) -> np.ndarray:
+    """Display (sRGB) values of a model at ``light``."""
+    from .bases import linear_to_srgb
+    values = model.relight(light)
+    return linear_to_srgb(values) if model.signal == "linear" else values
+
+
+def cmd_relight(args) -> int:
+    from .gltf import read_file
+
+    decoded = read_file(args.file)
+    model_id, model = _choose(decoded, args.view, args.model)
+    values = display(model, args.light)
+    levels = 65535 if args.bits == 16 else 255
+    texels = np.rint(np.clip(values, 0, 1) * levels).astype(np.uint16 if args.bits == 16 else np.uint8)
+    _write_png_atomically(args.output, texels, srgb=True)
+    print(f"wrote {args.output} ({model_id}, light {', '.join(f'{v:.4f}' for v in args.light)})")
+    return 0
+
+
+def cmd_maps(args) -> int:
+    from .bases import linear_to_srgb
+    from .gltf import read_file
+
+    decoded = read_file(args.file)
+    if not 0 <= args.view < len(decoded.views):
+        raise ScmlError(f"view {args.view} does not exist (the file has {len(decoded.views)})")
+    view = decoded.views[args.view]
+    folder = Path(args.output)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ScmlError(f"{folder}: cannot create output folder ({error.strerror})") from None
+    written = []
+    for entry in view.maps:
+        name = f"{entry.semantic}" + (f"_band{entry.band}" if entry.band else "") + ".png"
+        if any(w == name for w in written):
+            name = name.replace(".png", f"_{entry.method}.png")
+        if entry.semantic == "normal":
+            texels = np.rint((entry.values + 1) / 2 * 65535).astype(np.uint16)
+        elif entry.semantic == "depth":
+            depth = entry.values[..., 0]
+            span = float(depth.max() - depth.min()) or 1.0
+            texels = np.rint((depth - depth.min()) / span * 65535).astype(np.uint16)
+        else:
+            texels = np.rint(np.clip(linear_to_srgb(entry.linear()), 0, 1) * 255).astype(np.uint8)
+        _write_png_atomically(folder / name, texels, srgb=entry.semantic in ("albedo", "ambient"))
+        written.append(name)
+    if not written:
+        raise ScmlError(f"view {args.view} has no maps")
+    print(f"wrote {', '.join(written)} to {folder}")
+    return 0
+
+
+def cmd_info(args) -> int:
+    from .gltf import read_file
+
+    decoded = read_file(args.file)
+    root = decoded.root
+    size = Path(args.file).stat().st_size
+    print(f"{args.file}  EXT_scml {root.get('version')}  ({size / 1024:.1f} KiB main file)")
+    bands = root.get("bands") or [{"name": "visible (implicit)"}]
+    print("bands:   " + ", ".join(f"{i}: {b['name']}" + (f" {b['wavelengthRange'][0]}-{b['wavelengthRange'][1]} nm"
+                                                          if "wavelengthRange" in b else "") for i, b in enumerate(bands)))
+    for index, acquisition in enumerate(root.get("acquisitions", [])):
+        print(f"acquisition {index}: {len(acquisition.get('lights', []))} lights")
+    print(f"{'view':<6}{'side':<8}{'size':<12}{'model':<12}{'type':<12}{'detail':<28}")
+    for index, (view, raw) in enumerate(zip(decoded.views, root.get("views", []))):
+        size_text = f"{view.width}x{view.height}"
+        materials = [t["material"] for t in raw.get("tiles", [])] or [raw.get("material")]
+        entries = decoded.gltf["materials"][materials[0]].get("extensions", {}).get("EXT_scml", {}).get("models", [])
+        for entry in entries:
+            detail = {"ptm": lambda e: e.get("colorModel", ""), "hsh": lambda e: f"order {e.get('order')}",
+                      "rbf": lambda e: f"{e.get('colorModel', 'rgb')} k={e.get('components')} sigma={e.get('sigma', 0):.3g}",
+                      "lambertian": lambda e: "normal + albedo"}.get(entry.get("type"), lambda e: "not supported")(entry)
+            planes = entry.get("planes", [])
+            bits = {p.get("bitDepth", 8) for p in planes}
+            if planes:
+                detail += f", {len(planes)} planes, {'/'.join(map(str, sorted(bits)))}-bit"
+            print(f"{index:<6}{view.side:<8}{size_text:<12}{entry.get('id', ''):<12}{entry.get('type', ''):<12}{detail:<28}")
+        for entry in view.maps:
+            print(f"{index:<6}{view.side:<8}{size_text:<12}{'(map)':<12}{entry.semantic:<12}{entry.method:<28}")
+        if len(raw.get("tiles", [])) > 1:
+            print(f"{index:<6}{'':<8}{'':<12}{'(tiles)':<12}{len(raw['tiles'])}")
+    packets = decoded.gltf.get("extensions", {}).get("KHR_xmp_json_ld", {}).get("packets", [])
+    for packet in packets[:1]:
+        title = packet.get("dc:title", {}).get("rdf:_1", {}).get("@value")
+        creators = packet.get("dc:creator", {}).get("@list", [])
+        print(f"metadata: title {title!r}, creator {', '.join(creators) or '-'}")
+    annotations = root.get("annotations", {})
+    if annotations:
+        print(f"annotations: {len(annotations.get('items', []))} embedded" + (f", external {annotations['uri']}" if "uri" in annotations else ""))
+    if root.get("processing"):
+        steps = ", ".join(f"{p.get('operation', '?')} ({p.get('parameters', {}).get('model', p.get('software'))})" for p in root["processing"])
+        print(f"processing: {steps}")
+    return 0
+
+
+def cmd_demo(args) -> int:
+    from .demo import run_demo
+    return run_demo(size=args.size, seed=args.seed, keep=args.keep)
+
+
+def cmd_validate(args) -> int:
+    try:
+        from scml_validator.cli import main as validator_main
+    except ImportError:
+        raise ScmlError("the validator package (scml_validator) is not installed") from None
+    return validator_main(args.arguments)
+
+
+COMMANDS = {"encode": cmd_encode, "relight": cmd_relight, "maps": cmd_maps, "info": cmd_info, "demo": cmd_demo,
+            "validate": cmd_validate}
 
 
 if __name__ == "__main__":

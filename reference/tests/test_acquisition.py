@@ -100,3 +100,10 @@ def test_light_direction_convention_matches_synthrti_ground_truth_normals():
     # +X right and +Y up in both the .lp directions and the normal map: the components correlate positively.
     for axis in (0, 1):
         assert np.corrcoef(estimate[..., axis][tilted], truth[..., axis][tilted])[0, 1] > 0.7  # a flipped axis gives < -0.7
+
+
+def test_sixteen_bit_rgb_png_is_read_at_full_depth(tmp_path):
+    from scml.imageio import encode_png
+    pixels = (np.arange(2 * 3 * 3).reshape(2, 3, 3) * 3001).astype(np.uint16)
+    (tmp_path / "rgb16.png").write_bytes(encode_png(pixels))
+    np.testing.assert_array_equal(read_image(tmp_path / "rgb16.png"), pixels / np.float32(65535))

@@ -1,0 +1,271 @@
+"""Read EXT_scml files (.gltf or .glb) into model objects and maps, as the specification says.
+
+This module reads the JSON and images itself (it never calls the encoder):
+unknown model types, colour models and map semantics are ignored
+(SCML-COMPAT-1, -2); URIs are resolved inside the file's folder only, never
+fetched from the network (SCML-ACQ-2).
+"""
+from __future__ import annotations
+
+import base64
+import json
+import struct
+import urllib.parse
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..bases import srgb_to_linear, unit
+from ..errors import ScmlError
+from ..imageio import decode_image
+from ..models import HSHModel, LambertianModel, PTMModel, RBFModel, _normalise_field
+from .quantize import dequantize
+
+SUPPORTED_MAJOR = 0
+GLB_MAGIC = 0x46546C67
+
+
+@dataclass
+class DecodedMap:
+    """A decoded map: values after offset and scale (H×W×C float32), before any transfer function."""
+
+    semantic: str
+    method: str
+    band: int
+    values: np.ndarray
+    transfer: str = "srgb"
+    unit: str | None = None
+
+    def linear(self) -> np.ndarray:
+        """Linear values: the sRGB EOTF applied for albedo/ambient maps whose transfer is ``srgb``."""
+        if self.semantic in ("albedo", "ambient") and self.transfer == "srgb":
+            return srgb_to_linear(self.values).astype(np.float32)
+        return self.values
+
+
+@dataclass
+class DecodedView:
+    """One view: its size, the models it holds (by id, supported ones only) and its maps."""
+
+    width: int
+    height: int
+    side: str
+    models: dict = field(default_factory=dict)
+    maps: list = field(default_factory=list)
+    ignored_models: list = field(default_factory=list)
+
+    def map(self, semantic: str, band: int | None = None, method: str | None = None) -> DecodedMap | None:
+        """The first map of ``semantic`` (and band, method when given)."""
+        for entry in self.maps:
+            if entry.semantic == semantic and (band is None or entry.band == band) and (method is None or entry.method == method):
+                return entry
+        return None
+
+
+@dataclass
+class DecodedFile:
+    """A decoded EXT_scml file."""
+
+    gltf: dict
+    root: dict
+    views: list
+
+
+class _Resources:
+    def __init__(self, gltf: dict, folder: Path, blob: bytes | None, allow_outside: bool):
+        self.gltf, self.folder, self.blob, self.allow_outside = gltf, folder.resolve(), blob, allow_outside
+        self._buffers: dict[int, bytes] = {}
+
+    def buffer(self, index: int) -> bytes:
+        if index not in self._buffers:
+            buffer = self.gltf["buffers"][index]
+            self._buffers[index] = self.blob if "uri" not in buffer and index == 0 and self.blob is not None else self.uri(buffer["uri"])
+        return self._buffers[index]
+
+    def uri(self, uri: str) -> bytes:
+        if uri.startswith("data:"):
+            header, _, payload = uri.partition(",")
+            return base64.b64decode(payload) if header.endswith(";base64") else urllib.parse.unquote_to_bytes(payload)
+        parsed = urllib.parse.urlparse(uri)
+        if parsed.scheme or parsed.netloc:
+            raise ScmlError(f"refusing to fetch {uri!r}: remote URIs are never read")
+        target = (self.folder / urllib.parse.unquote(parsed.path)).resolve()
+        if not self.allow_outside and not target.is_relative_to(self.folder):
+            raise ScmlError(f"refusing to read {uri!r}: it resolves outside the asset's folder")
+        try:
+            return target.read_bytes()
+        except OSError as error:
+            raise ScmlError(f"cannot read {uri!r} ({error.strerror})") from None
+
+    def buffer_view(self, index: int) -> bytes:
+        view = self.gltf["bufferViews"][index]
+        data = self.buffer(view["buffer"])
+        start = view.get("byteOffset", 0)
+        return data[start:start + view["byteLength"]]
+
+    def texture(self, index: int) -> np.ndarray:
+        image = self.gltf["images"][self.gltf["textures"][index]["source"]]
+        data = self.buffer_view(image["bufferView"]) if "bufferView" in image else self.uri(image["uri"])
+        try:
+            return decode_image(data)
+        except Exception as error:  # noqa: BLE001 - any decoder failure is the file's fault
+            raise ScmlError(f"texture {index}: cannot decode image ({error})") from None
+
+
+def _load(path: Path) -> tuple[dict, bytes | None]:
+    data = path.read_bytes()
+    if len(data) >= 12 and struct.unpack_from("<I", data)[0] == GLB_MAGIC:
+        _, _, length = struct.unpack_from("<III", data)
+        json_length, json_type = struct.unpack_from("<II", data, 12)
+        if json_type != 0x4E4F534A:
+            raise ScmlError(f"{path}: GLB without a JSON chunk")
+        gltf = json.loads(data[20:20 + json_length])
+        blob = None
+        offset = 20 + json_length
+        if offset + 8 <= min(length, len(data)):
+            blob_length, _ = struct.unpack_from("<II", data, offset)
+            blob = data[offset + 8:offset + 8 + blob_length]
+        return gltf, blob
+    return json.loads(data.decode("utf-8")), None
+
+
+def read_file(path: Path, allow_outside: bool = False) -> DecodedFile:
+    """Decode ``path`` (.gltf or .glb); raises :class:`ScmlError` with a one-line reason when it cannot."""
+    path = Path(path)
+    try:
+        gltf, blob = _load(path)
+    except FileNotFoundError:
+        raise ScmlError(f"{path}: no such file") from None
+    except (OSError, ValueError, UnicodeDecodeError, struct.error) as error:
+        raise ScmlError(f"{path}: not a glTF file ({error})") from None
+    root = gltf.get("extensions", {}).get("EXT_scml")
+    if not isinstance(root, dict):
+        raise ScmlError(f"{path}: the file has no EXT_scml extension")
+    version = str(root.get("version", ""))
+    if not version.split(".")[0].isdigit() or int(version.split(".")[0]) != SUPPORTED_MAJOR:
+        raise ScmlError(f"{path}: EXT_scml version {version!r} is not supported (this decoder reads 0.x)")
+    resources = _Resources(gltf, path.parent, blob, allow_outside)
+    try:
+        views = [_view(gltf, root, view, resources) for view in root.get("views", [])]
+    except (KeyError, IndexError, TypeError, ValueError) as error:
+        raise ScmlError(f"{path}: malformed EXT_scml data ({type(error).__name__}: {error})") from None
+    return DecodedFile(gltf, root, views)
+
+
+def _view(gltf: dict, root: dict, view: dict, resources: _Resources) -> DecodedView:
+    width, height = int(view["width"]), int(view["height"])
+    tiles = view.get("tiles") or [{"x": 0, "y": 0, "width": width, "height": height, "material": view["material"]}]
+    decoded = DecodedView(width, height, view.get("side", "front"))
+    raw_models: dict[str, tuple[dict, np.ndarray | None]] = {}
+    map_arrays: dict[int, tuple[dict, np.ndarray]] = {}
+    for tile in tiles:
+        extension = gltf["materials"][tile["material"]].get("extensions", {}).get("EXT_scml", {})
+        y0, x0, th, tw = tile["y"], tile["x"], tile["height"], tile["width"]
+        for index, entry in enumerate(extension.get("maps", [])):
+            values = _map_values(entry, resources)
+            if values is None:
+                continue
+            stored = map_arrays.setdefault(index, (entry, np.zeros((height, width, values.shape[-1]), np.float32)))
+            stored[1][y0:y0 + th, x0:x0 + tw] = values
+        for entry in extension.get("models", []):
+            if not _supported(entry):
+                if entry.get("id") not in decoded.ignored_models:
+                    decoded.ignored_models.append(entry.get("id"))
+                continue
+            if "planes" not in entry:
+                raw_models.setdefault(entry["id"], (entry, None))
+                continue
+            vector = _coefficients(entry, resources)
+            stored = raw_models.setdefault(entry["id"], (entry, np.zeros((height, width, vector.shape[-1]), np.float32)))
+            stored[1][y0:y0 + th, x0:x0 + tw] = vector
+    ordered_maps = [map_arrays[i] for i in sorted(map_arrays)]
+    for entry, values in ordered_maps:
+        decoded.maps.append(DecodedMap(entry["semantic"], entry.get("method", ""), entry.get("band", 0), values,
+                                       entry.get("transfer", "srgb"), entry.get("unit")))
+    channels = _band_channels(root)
+    for model_id, (entry, vector) in raw_models.items():
+        model = _model(entry, vector, channels, view, root, ordered_maps, decoded)
+        if model is None:
+            decoded.ignored_models.append(model_id)
+        else:
+            decoded.models[model_id] = model
+    return decoded
+
+
+def _supported(entry: dict) -> bool:
+    kind = entry.get("type")
+    if kind == "ptm":
+        return entry.get("colorModel") in ("rgb", "lrgb") and entry.get("signal", "srgb") in ("srgb", "linear")
+    if kind == "hsh":
+        return entry.get("order") in (1, 2, 3) and entry.get("signal", "srgb") in ("srgb", "linear")
+    if kind == "rbf":
+        return entry.get("colorModel", "rgb") in ("rgb", "ycc") and entry.get("signal", "srgb") in ("srgb", "linear")
+    if kind == "lambertian":
+        return entry.get("signal", "srgb") == "linear"
+    return False
+
+
+def _band_channels(root: dict) -> list[int]:
+    bands = root.get("bands") or [{"name": "visible", "channels": 3}]
+    return [int(band.get("channels", 3)) for band in bands]
+
+
+def _coefficients(entry: dict, resources: _Resources) -> np.ndarray:
+    """The model's H×W×K coefficient vector from its planes."""
+    arrays = []
+    size = 0
+    for plane in entry["planes"]:
+        texels = resources.texture(plane["texture"]["index"])
+        bits = int(plane.get("bitDepth", 8))
+        values = dequantize(texels[..., :len(plane["coefficients"])], plane["offset"], plane["scale"], bits)
+        arrays.append((plane["coefficients"], values))
+        size = max(size, max(plane["coefficients"]) + 1)
+    height, width = arrays[0][1].shape[:2]
+    vector = np.zeros((height, width, size), np.float32)
+    for indices, values in arrays:
+        vector[..., indices] = values
+    return vector
+
+
+def _map_values(entry: dict, resources: _Resources) -> np.ndarray | None:
+    if entry.get("semantic") not in ("normal", "albedo", "ambient", "depth"):
+        return None
+    texels = resources.texture(entry["texture"]["index"])
+    bits = int(entry.get("bitDepth", 8))
+    channels = texels.shape[-1] if entry["semantic"] != "depth" else 1
+    texels = texels[..., :channels] if channels < texels.shape[-1] else texels
+    default_offset, default_scale = (-1.0, 2.0) if entry["semantic"] == "normal" else (0.0, 1.0)
+    offset = entry.get("offset", [default_offset] * texels.shape[-1])
+    scale = entry.get("scale", [default_scale] * texels.shape[-1])
+    values = dequantize(texels, offset, scale, bits)
+    if entry["semantic"] == "normal":
+        values = _normalise_field(values)
+    return values
+
+
+def _model(entry, vector, channels, view, root, maps, decoded):
+    band = entry.get("band", 0)
+    c = channels[band] if band < len(channels) else 3
+    h, w = decoded.height, decoded.width
+    signal = entry.get("signal", "srgb")
+    kind = entry["type"]
+    if kind == "ptm":
+        if entry["colorModel"] == "rgb":
+            return PTMModel(vector[..., :6 * c].reshape(h, w, c, 6), "rgb", signal)
+        return PTMModel(vector[..., :9], "lrgb", signal)
+    if kind == "hsh":
+        n = (entry["order"] + 1) ** 2
+        return HSHModel(vector[..., :n * c].reshape(h, w, c, n), entry["order"], signal)
+    if kind == "rbf":
+        lights = root["acquisitions"][view["acquisition"]]["lights"]
+        chosen = entry.get("lights", list(range(len(lights))))
+        centres = unit(np.array([lights[i]["direction"] for i in chosen], np.float64))
+        return RBFModel(vector, np.asarray(entry["basis"], np.float32), list(entry["components"]), centres,
+                        float(entry["sigma"]), float(entry.get("cutoff", 0.001)), entry.get("colorModel", "rgb"), signal)
+    if kind == "lambertian":
+        normal_entry, normal = maps[entry["normalMap"]]
+        albedo_entry, albedo = maps[entry["albedoMap"]]
+        albedo_map = DecodedMap("albedo", "", 0, albedo, albedo_entry.get("transfer", "srgb"))
+        return LambertianModel(normal, albedo_map.linear(), "linear")
+    return None

@@ -1,0 +1,328 @@
+"""Encode models and maps into an EXT_scml glTF 2.0 file (.gltf with external files, or .glb).
+
+Follows the specification's scene structure (one quad per view with
+POSITION/NORMAL/TANGENT/TEXCOORD_0, an orthographic camera, the cube-net
+placement), the fallback material and the plane layouts of each model.
+Output is deterministic, and written to temporary files that are renamed
+into place only when everything succeeded.
+"""
+from __future__ import annotations
+
+import json
+import os
+import struct
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pygltflib as g
+
+from .. import __version__
+from ..bases import linear_to_srgb
+from ..errors import ScmlError
+from ..imageio import encode_jpeg, encode_png
+from ..models import HSHModel, LambertianModel, PTMModel, RBFModel
+from .quantize import quantize
+
+NEAREST, LINEAR, CLAMP = 9728, 9729, 33071
+CUBE_NET = {"front": (0, 0), "top": (0, 1), "bottom": (0, -1), "left": (-1, 0), "right": (1, 0), "back": (2, 0)}
+GENERATOR = f"scml {__version__} (EXT_scml reference encoder)"
+
+
+@dataclass
+class MapData:
+    """A per-pixel map to store: ``semantic`` normal/albedo/ambient/depth, values H×W×C float.
+
+    Normals are unit vectors; albedo is linear; ambient is in display (sRGB)
+    values; depth is in ``unit``.
+    """
+
+    semantic: str
+    method: str
+    values: np.ndarray
+    band: int = 0
+    unit: str | None = None
+    processing: int | None = None
+
+
+@dataclass
+class ViewContent:
+    """Everything one view holds."""
+
+    width: int
+    height: int
+    models: dict = field(default_factory=dict)
+    maps: list = field(default_factory=list)
+    side: str | None = None
+    name: str | None = None
+    pixel_size: float | None = None
+    acquisition: int | None = None
+    processing: dict = field(default_factory=dict)
+
+
+class _Writer:
+    """Accumulates glTF objects; images go to files (.gltf) or into the binary buffer (.glb)."""
+
+    def __init__(self, stem: str, binary: bool):
+        self.stem, self.binary = stem, binary
+        self.doc = g.GLTF2(asset=g.Asset(version="2.0", generator=GENERATOR), scene=0, scenes=[g.Scene(nodes=[])],
+                           samplers=[g.Sampler(magFilter=NEAREST, minFilter=NEAREST, wrapS=CLAMP, wrapT=CLAMP)])
+        self.blob = bytearray()
+        self.files: dict[str, bytes] = {}
+
+    def _append(self, data: bytes, target: int | None = None) -> int:
+        while len(self.blob) % 4:
+            self.blob.append(0)
+        view = g.BufferView(buffer=0, byteOffset=len(self.blob), byteLength=len(data), target=target)
+        self.blob.extend(data)
+        self.doc.bufferViews.append(view)
+        return len(self.doc.bufferViews) - 1
+
+    def texture(self, data: bytes, mime: str) -> int:
+        index = len(self.doc.images)
+        if self.binary:
+            self.doc.images.append(g.Image(bufferView=self._append(data), mimeType=mime))
+        else:
+            name = f"{self.stem}_{index}.{'png' if mime == 'image/png' else 'jpg'}"
+            self.files[name] = data
+            self.doc.images.append(g.Image(uri=name))
+        self.doc.textures.append(g.Texture(source=index, sampler=0))
+        return len(self.doc.textures) - 1
+
+    def accessor(self, array: np.ndarray, kind: str, component: int, target: int, bounds: bool = False) -> int:
+        accessor = g.Accessor(bufferView=self._append(array.tobytes(), target), componentType=component,
+                              count=int(array.shape[0]), type=kind)
+        if bounds:
+            accessor.min = [float(v) for v in array.min(axis=0)]
+            accessor.max = [float(v) for v in array.max(axis=0)]
+        self.doc.accessors.append(accessor)
+        return len(self.doc.accessors) - 1
+
+    def quad(self, width: float, height: float, material: int, translation) -> int:
+        w, h = width / 2, height / 2
+        positions = np.array([[-w, -h, 0], [w, -h, 0], [w, h, 0], [-w, h, 0]], np.float32)
+        attributes = g.Attributes(
+            POSITION=self.accessor(positions, "VEC3", g.FLOAT, g.ARRAY_BUFFER, bounds=True),
+            NORMAL=self.accessor(np.tile(np.float32([0, 0, 1]), (4, 1)), "VEC3", g.FLOAT, g.ARRAY_BUFFER),
+            TANGENT=self.accessor(np.tile(np.float32([1, 0, 0, 1]), (4, 1)), "VEC4", g.FLOAT, g.ARRAY_BUFFER),
+            TEXCOORD_0=self.accessor(np.float32([[0, 1], [1, 1], [1, 0], [0, 0]]), "VEC2", g.FLOAT, g.ARRAY_BUFFER))
+        indices = self.accessor(np.uint16([0, 1, 2, 0, 2, 3]), "SCALAR", g.UNSIGNED_SHORT, g.ELEMENT_ARRAY_BUFFER)
+        self.doc.meshes.append(g.Mesh(primitives=[g.Primitive(attributes=attributes, indices=indices, mode=4,
+                                                               material=material)]))
+        node = g.Node(mesh=len(self.doc.meshes) - 1)
+        if any(translation):
+            node.translation = [float(v) for v in translation]
+        self.doc.nodes.append(node)
+        self.doc.scenes[0].nodes.append(len(self.doc.nodes) - 1)
+        return len(self.doc.nodes) - 1
+
+
+def _planes(writer: _Writer, coefficients: np.ndarray, bits: int, jpeg_quality: int | None) -> tuple[list, float]:
+    """Pack an H×W×K coefficient array 3 per RGB texture (a remainder as grey textures)."""
+    k = coefficients.shape[-1]
+    groups = [list(range(i, i + 3)) for i in range(0, k - k % 3, 3)] + [[i] for i in range(k - k % 3, k)]
+    planes, clipped = [], 0.0
+    for group in groups:
+        texels, offset, scale, fraction = quantize(coefficients[..., group], 8 if jpeg_quality else bits)
+        clipped = max(clipped, fraction)
+        if jpeg_quality:
+            texture = writer.texture(encode_jpeg(texels, jpeg_quality), "image/jpeg")
+        else:
+            texture = writer.texture(encode_png(texels), "image/png")
+        plane = {"texture": {"index": texture}, "coefficients": group, "offset": offset, "scale": scale}
+        if bits == 16 and not jpeg_quality:
+            plane["bitDepth"] = 16
+        planes.append(plane)
+    return planes, clipped
+
+
+def model_vector(model) -> tuple[dict, np.ndarray | None]:
+    """The spec's JSON properties of a model and its H×W×K coefficient vector (None for Lambertian)."""
+    if isinstance(model, PTMModel):
+        vector = model.coefficients.reshape(model.coefficients.shape[:2] + (-1,))
+        return {"type": "ptm", "colorModel": model.color_model, "signal": model.signal}, vector
+    if isinstance(model, HSHModel):
+        vector = model.coefficients.reshape(model.coefficients.shape[:2] + (-1,))
+        return {"type": "hsh", "order": model.order, "signal": model.signal}, vector
+    if isinstance(model, RBFModel):
+        properties = {"type": "rbf", "colorModel": model.color_model, "signal": model.signal,
+                      "components": [int(c) for c in model.components], "sigma": float(model.sigma),
+                      "cutoff": float(model.cutoff), "basis": [float(v) for v in np.asarray(model.basis, np.float32)]}
+        return properties, model.coefficients
+    if isinstance(model, LambertianModel):
+        return {"type": "lambertian", "signal": "linear"}, None
+    raise ScmlError(f"cannot encode a model of type {type(model).__name__}")
+
+
+def _map_entry(writer: _Writer, data: MapData) -> dict:
+    values = np.asarray(data.values, np.float64)
+    entry = {"semantic": data.semantic, "method": data.method}
+    if data.band:
+        entry["band"] = data.band
+    if data.processing is not None:
+        entry["processing"] = data.processing
+    if data.semantic == "normal":
+        texels = np.rint((np.clip(values, -1, 1) + 1) / 2 * 255).astype(np.uint8)
+        entry["texture"] = {"index": writer.texture(encode_png(texels), "image/png")}
+    elif data.semantic in ("albedo", "ambient"):
+        display = values if data.semantic == "ambient" else linear_to_srgb(values)
+        texels = np.rint(np.clip(display, 0, 1) * 255).astype(np.uint8)
+        entry["texture"] = {"index": writer.texture(encode_png(texels, srgb=True), "image/png")}
+    elif data.semantic == "depth":
+        texels, offset, scale, _ = quantize(values.reshape(values.shape[:2] + (1,)), 16)
+        entry.update({"unit": data.unit or "px", "bitDepth": 16, "offset": offset, "scale": scale})
+        entry["texture"] = {"index": writer.texture(encode_png(texels), "image/png")}
+    else:
+        raise ScmlError(f"unknown map semantic {data.semantic!r}")
+    return entry
+
+
+def build(views: list[ViewContent], *, stem: str, binary: bool, bits: int = 8, jpeg_quality: int | None = None,
+          acquisitions: list | None = None, processing: list | None = None, bands: list | None = None,
+          metadata: dict | None = None, annotations: dict | None = None, viewer: dict | None = None):
+    """Build the glTF document; returns (writer, clipped fraction)."""
+    if bits not in (8, 16):
+        raise ScmlError(f"--bits must be 8 or 16, not {bits}")
+    if jpeg_quality is not None and not 1 <= jpeg_quality <= 100:
+        raise ScmlError(f"JPEG quality must be 1-100, not {jpeg_quality}")
+    writer = _Writer(stem, binary)
+    root_views, sides = [], set()
+    placed = []
+    for index, view in enumerate(views):
+        side = view.side or ("front" if len(views) == 1 else list(CUBE_NET)[index])
+        if side in sides:
+            raise ScmlError(f"two views on side {side!r}")
+        sides.add(side)
+        maps = [_map_entry(writer, m) for m in view.maps]
+        models = []
+        for model_id, model in view.models.items():
+            properties, vector = model_vector(model)
+            entry = {"id": model_id, **properties}
+            if model_id in view.processing:
+                entry["processing"] = view.processing[model_id]
+            if vector is not None:
+                entry["planes"], _ = _planes(writer, vector, bits, jpeg_quality)
+            else:
+                entry["normalMap"] = next(i for i, m in enumerate(maps) if m["semantic"] == "normal")
+                entry["albedoMap"] = next(i for i, m in enumerate(maps) if m["semantic"] == "albedo")
+            models.append(entry)
+        extension = {"view": index}
+        if models:
+            extension["models"] = models
+        if maps:
+            extension["maps"] = maps
+        base = next((m["texture"]["index"] for m in maps if m["semantic"] == "albedo"), None)
+        if base is None:
+            base = next((m["texture"]["index"] for m in maps if m["semantic"] == "ambient"), None)
+        normal = next((m["texture"]["index"] for m in maps if m["semantic"] == "normal"), None)
+        pbr = g.PbrMetallicRoughness(metallicFactor=0.0, roughnessFactor=1.0)
+        if base is not None:
+            pbr.baseColorTexture = g.TextureInfo(index=base)
+        else:
+            pbr.baseColorFactor = [0.5, 0.5, 0.5, 1.0]
+        material = g.Material(pbrMetallicRoughness=pbr, extensions={"EXT_scml": extension})
+        if normal is not None:
+            material.normalTexture = g.NormalMaterialTexture(index=normal)
+        writer.doc.materials.append(material)
+        root_view = {"width": int(view.width), "height": int(view.height)}
+        if view.name:
+            root_view["name"] = view.name
+        if len(views) > 1 or view.side:
+            root_view["side"] = side
+        if view.pixel_size:
+            root_view["pixelSize"] = float(view.pixel_size)
+        if view.acquisition is not None:
+            root_view["acquisition"] = view.acquisition
+        root_views.append(root_view)
+        unit = view.pixel_size or 1.0 / view.height
+        placed.append((root_view, view.width * unit, view.height * unit, CUBE_NET.get(side, (0, 0)),
+                       len(writer.doc.materials) - 1))
+    _place(writer, placed)
+    root = {"version": "0.1", "views": root_views}
+    for key, value in (("bands", bands), ("acquisitions", acquisitions), ("processing", processing),
+                       ("annotations", annotations), ("viewer", viewer)):
+        if value:
+            root[key] = value
+    writer.doc.extensionsUsed = ["EXT_scml"]
+    writer.doc.extensions = {"EXT_scml": root}
+    if metadata:
+        writer.doc.extensionsUsed.append("KHR_xmp_json_ld")
+        writer.doc.extensions["KHR_xmp_json_ld"] = {"packets": [metadata]}
+        writer.doc.asset.extensions = {"KHR_xmp_json_ld": {"packet": 0}}
+    return writer
+
+
+def _place(writer: _Writer, placed: list) -> None:
+    """Cube-net translations (SCML-SCENE-10) and one orthographic camera framing every view."""
+    big_w = max(p[1] for p in placed)
+    big_h = max(p[2] for p in placed)
+    gap = 0.05 * max(big_w, big_h)
+    for root_view, w, h, (column, row), material in placed:
+        centre = (column * (big_w + gap), row * (big_h + gap), 0.0)
+        root_view["node"] = writer.quad(w, h, material, centre)
+        root_view["material"] = material
+    columns = [p[3][0] for p in placed]
+    rows = [p[3][1] for p in placed]
+    half_w = ((max(columns) - min(columns)) * (big_w + gap) + big_w) / 2
+    half_h = ((max(rows) - min(rows)) * (big_h + gap) + big_h) / 2
+    writer.doc.cameras = [g.Camera(type="orthographic", orthographic=g.Orthographic(
+        xmag=half_w * 1.05, ymag=half_h * 1.05, znear=0.01, zfar=100.0))]
+    centre_x = (min(columns) + max(columns)) / 2 * (big_w + gap)
+    centre_y = (min(rows) + max(rows)) / 2 * (big_h + gap)
+    writer.doc.nodes.append(g.Node(camera=0, translation=[centre_x, centre_y, 10.0]))
+    writer.doc.scenes[0].nodes.append(len(writer.doc.nodes) - 1)
+
+
+def _json_bytes(writer: _Writer, binary: bool) -> bytes:
+    writer.doc.buffers = [g.Buffer(byteLength=len(writer.blob), uri=None if binary else f"{writer.stem}.bin")]
+    text = writer.doc.to_json(separators=(",", ":"))
+    data = json.loads(text)
+    try:
+        return json.dumps(data, indent=None if binary else 1, separators=(",", ":") if binary else (",", ": "),
+                          allow_nan=False).encode()
+    except ValueError:
+        raise ScmlError("internal error: a non-finite number would be written to the glTF JSON") from None
+
+
+def _glb(json_bytes: bytes, blob: bytes) -> bytes:
+    json_bytes += b" " * (-len(json_bytes) % 4)
+    blob = bytes(blob) + b"\0" * (-len(blob) % 4)
+    total = 12 + 8 + len(json_bytes) + 8 + len(blob)
+    return (struct.pack("<III", 0x46546C67, 2, total) + struct.pack("<II", len(json_bytes), 0x4E4F534A) + json_bytes
+            + struct.pack("<II", len(blob), 0x004E4942) + blob)
+
+
+def write_file(path: Path, views: list[ViewContent], **options) -> list[Path]:
+    """Write ``views`` to ``path`` (.gltf with its .bin and images beside it, or .glb); returns the files written.
+
+    Every file is first written under a temporary name in the target folder
+    and renamed into place at the end, so a failure leaves no partial output.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".gltf", ".glb"):
+        raise ScmlError(f"{path}: the output must end in .gltf or .glb")
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise ScmlError(f"{folder}: output folder does not exist")
+    if not os.access(folder, os.W_OK):
+        raise ScmlError(f"{folder}: output folder is not writable")
+    binary = suffix == ".glb"
+    writer = build(views, stem=path.stem, binary=binary, **options)
+    outputs = {path.name: _glb(_json_bytes(writer, True), writer.blob)} if binary else {
+        path.name: _json_bytes(writer, False), f"{path.stem}.bin": bytes(writer.blob), **writer.files}
+    temporaries = []
+    try:
+        for name, data in outputs.items():
+            handle, temporary = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=folder)
+            temporaries.append((Path(temporary), folder / name))
+            with os.fdopen(handle, "wb") as stream:
+                stream.write(data)
+        for temporary, final in temporaries:
+            os.replace(temporary, final)
+    except OSError as error:
+        for temporary, _ in temporaries:
+            temporary.unlink(missing_ok=True)
+        raise ScmlError(f"{path}: cannot write output ({error.strerror})") from None
+    return [final for _, final in temporaries]

@@ -1,0 +1,86 @@
+"""PNG and JPEG reading and writing with exact control of bit depth and chunks.
+
+Pillow reads a 16-bit RGB PNG as 8-bit and cannot write one, so 16-bit PNGs
+are read with pypng and written here directly (numpy + zlib).  Written PNGs
+carry no gAMA, cHRM, sRGB or iCCP chunk (SCML-QUANT-6) and are byte-for-byte
+deterministic.
+"""
+from __future__ import annotations
+
+import io
+import struct
+import zlib
+from pathlib import Path
+
+import numpy as np
+import png
+from PIL import Image
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def encode_png(pixels: np.ndarray, srgb: bool = False, level: int = 6) -> bytes:
+    """PNG bytes of H×W, H×W×1, ×3 or ×4 uint8/uint16 ``pixels``; an ``sRGB`` chunk only when asked."""
+    pixels = np.asarray(pixels)
+    if pixels.ndim == 2:
+        pixels = pixels[:, :, None]
+    height, width, channels = pixels.shape
+    if pixels.dtype not in (np.uint8, np.uint16) or channels not in (1, 3, 4):
+        raise ValueError(f"cannot write a PNG of {pixels.dtype} with {channels} channels")
+    depth = 16 if pixels.dtype == np.uint16 else 8
+    colour_type = {1: 0, 3: 2, 4: 6}[channels]
+    rows = np.ascontiguousarray(pixels.astype(">u2") if depth == 16 else pixels).reshape(height, -1).view(np.uint8)
+    filtered = _filter_up(rows)
+    chunks = [_chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, depth, colour_type, 0, 0, 0))]
+    if srgb:
+        chunks.append(_chunk(b"sRGB", b"\x00"))
+    chunks += [_chunk(b"IDAT", zlib.compress(filtered.tobytes(), level)), _chunk(b"IEND", b"")]
+    return PNG_SIGNATURE + b"".join(chunks)
+
+
+def _filter_up(rows: np.ndarray) -> np.ndarray:
+    """Each row prefixed with filter type 2 (Up): smooth coefficient planes compress well with it."""
+    difference = rows.copy()
+    difference[1:] -= rows[:-1]
+    out = np.empty((rows.shape[0], rows.shape[1] + 1), np.uint8)
+    out[:, 0] = 2
+    out[:, 1:] = difference
+    return out
+
+
+def _chunk(tag: bytes, data: bytes) -> bytes:
+    return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
+
+
+def decode_image(data: bytes) -> np.ndarray:
+    """Texels H×W×C (uint8 or uint16) of PNG or JPEG ``data``, with no colour conversion."""
+    if data[:8] == PNG_SIGNATURE and png_bit_depth(data) == 16:
+        width, height, rows, info = png.Reader(bytes=data).read_flat()
+        planes = info["planes"]
+        return np.asarray(rows, dtype=np.uint16).reshape(height, width, planes)
+    with Image.open(io.BytesIO(data)) as image:
+        image.load()
+        if image.mode in ("P", "PA", "LA", "CMYK", "YCbCr", "1"):
+            image = image.convert("RGBA" if "A" in image.mode else "RGB")
+        pixels = np.asarray(image)
+    return pixels[:, :, None] if pixels.ndim == 2 else pixels
+
+
+def png_bit_depth(data: bytes) -> int:
+    """Bit depth from a PNG's IHDR (0 when ``data`` is not a PNG)."""
+    if data[:8] != PNG_SIGNATURE or len(data) < 29:
+        return 0
+    return data[24]
+
+
+def encode_jpeg(pixels: np.ndarray, quality: int) -> bytes:
+    """Baseline JPEG bytes of uint8 grey or RGB ``pixels`` with 4:4:4 sampling and no ICC profile (SCML-QUANT-9)."""
+    buffer = io.BytesIO()
+    image = Image.fromarray(pixels[..., 0] if pixels.ndim == 3 and pixels.shape[2] == 1 else pixels)
+    image.save(buffer, format="JPEG", quality=int(quality), subsampling=0, optimize=False)
+    return buffer.getvalue()
+
+
+def read_file_pixels(path: Path) -> np.ndarray:
+    """Texels of an image file (PNG, JPEG, or anything Pillow reads), 16-bit PNGs at full depth."""
+    return decode_image(Path(path).read_bytes())

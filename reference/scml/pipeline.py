@@ -1,0 +1,226 @@
+"""The encode pipeline: acquisition folder -> fitted models and maps -> EXT_scml file."""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+import warnings
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .acquisition import Acquisition
+from .bases import linear_to_srgb
+from .errors import ScmlError
+from .fit import fit_hsh, fit_lambertian, fit_ptm, fit_rbf
+from .fit.auto import choose_model
+from .gltf.encode import MapData, ViewContent, write_file
+from .maps import ambient_map, depth_from_normals
+from .metrics import psnr
+from .models import LambertianModel
+
+MODEL_FITTERS = {
+    "ptm": ("ptm", lambda a: fit_ptm(a, "rgb")),
+    "ptm-lrgb": ("ptm", lambda a: fit_ptm(a, "lrgb")),
+    "hsh1": ("hsh", lambda a: fit_hsh(a, 1)),
+    "hsh2": ("hsh", lambda a: fit_hsh(a, 2)),
+    "hsh3": ("hsh", lambda a: fit_hsh(a, 3)),
+    "rbf": ("rbf", lambda a: fit_rbf(a, 18, linear=True)),
+    "rbf-ycc": ("rbf", lambda a: fit_rbf(a, 18, color_model="ycc", linear=True)),
+    "ps": ("lambertian", lambda a: fit_lambertian(a, "robust")),
+    "ps-ls": ("lambertian", lambda a: fit_lambertian(a, "ls")),
+}
+AUTO_NAMES = {"ps": "ps", "hsh1": "hsh1", "ptm": "ptm", "hsh2": "hsh2", "hsh3": "hsh3", "rbf": "rbf"}
+NORMAL_METHODS = {"ptm": "ptmMaximum", "hsh": "hshThreeLight", "rbf": "rbfThreeLight"}
+MAP_NAMES = ("normal", "albedo", "ambient", "depth")
+DEFAULT_MAPS = ("normal", "albedo", "ambient")
+DUBLIN_CORE = ("title", "creator", "subject", "description", "publisher", "contributor", "date", "type", "format",
+               "identifier", "source", "language", "relation", "coverage", "rights")
+
+
+@dataclass
+class EncodeReport:
+    """What an encode did: per model, fit seconds and fit-light PSNR; the files written."""
+
+    files: list = field(default_factory=list)
+    models: dict = field(default_factory=dict)
+    auto: dict | None = None
+
+
+def parse_models(text: str) -> list[str]:
+    """Model names from a comma-separated list; raises :class:`ScmlError` naming an unknown one."""
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    for name in names:
+        if name not in MODEL_FITTERS and name != "auto":
+            raise ScmlError(f"unknown model {name!r}; choose from {', '.join([*MODEL_FITTERS, 'auto'])}")
+    if not names:
+        raise ScmlError("no model given")
+    return list(dict.fromkeys(names))
+
+
+def fit_psnr(model, acquisition: Acquisition, limit: int = 16) -> float:
+    """Mean PSNR (dB, display values) of the model on up to ``limit`` of its fitting lights."""
+    step = max(1, len(acquisition) // limit)
+    scores = []
+    for index, image in enumerate(acquisition.iter_images()):
+        if index % step:
+            continue
+        relit = model.relight(acquisition.directions[index])
+        if model.signal == "linear" and acquisition.signal == "srgb":
+            relit = linear_to_srgb(relit)
+        scores.append(psnr(relit, image))
+    return float(np.mean(scores))
+
+
+def dublin_core_packet(fields: dict) -> dict:
+    """A KHR_xmp_json_ld packet from a JSON object of Dublin Core element names (title, creator, ...)."""
+    unknown = [key for key in fields if key not in DUBLIN_CORE]
+    if unknown:
+        raise ScmlError(f"metadata: {unknown[0]!r} is not a Dublin Core element ({', '.join(DUBLIN_CORE)})")
+    packet = {"@context": {"dc": "http://purl.org/dc/elements/1.1/",
+                           "rdf": "http://www.w3.org/1999/02/22-rdf-syntax-ns#"}, "@id": ""}
+    for key, value in fields.items():
+        if key in ("title", "description", "rights"):
+            packet[f"dc:{key}"] = {"@type": "rdf:Alt", "rdf:_1": {"@language": "x-default", "@value": str(value)}}
+        elif key in ("creator", "contributor", "date"):
+            values = value if isinstance(value, list) else [value]
+            packet[f"dc:{key}"] = {"@list" if key != "date" else "@set": [str(v) for v in values]}
+        else:
+            values = value if isinstance(value, list) else [value]
+            packet[f"dc:{key}"] = {"@set": [str(v) for v in values]}
+    return packet
+
+
+def load_annotations(path: Path) -> dict:
+    """Embedded annotations from a W3C Web Annotation JSON file (one, a list, or an AnnotationCollection)."""
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as error:
+        raise ScmlError(f"{path}: cannot read annotations ({error})") from None
+    if isinstance(data, dict) and data.get("type") == "AnnotationCollection":
+        data = data.get("first", {}).get("items", [])
+    items = data if isinstance(data, list) else [data]
+    for item in items:
+        if not isinstance(item, dict) or "target" not in item:
+            raise ScmlError(f"{path}: every annotation needs a target")
+        targets = item["target"] if isinstance(item["target"], list) else [item["target"]]
+        for target in targets:
+            if isinstance(target, dict) and "source" not in target:
+                target["source"] = "#/extensions/EXT_scml/views/0"
+            elif isinstance(target, str):
+                item["target"] = {"source": "#/extensions/EXT_scml/views/0"}
+    return {"items": items}
+
+
+def processing_date(acquisition: Acquisition) -> str:
+    """A reproducible date: ``SOURCE_DATE_EPOCH`` when set, else the newest input image's modification time."""
+    if "SOURCE_DATE_EPOCH" in os.environ:
+        stamp = float(os.environ["SOURCE_DATE_EPOCH"])
+    else:
+        stamps = [p.stat().st_mtime for p in acquisition.images if p.exists()]
+        stamp = max(stamps) if stamps else 0.0
+    return datetime.fromtimestamp(int(stamp), timezone.utc).isoformat().replace("+00:00", "Z")
+
+
+def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list[str], *, bits: int = 8,
+                       jpeg_quality: int | None = None, metadata: dict | None = None,
+                       annotations: dict | None = None, viewer: dict | None = None,
+                       maps: tuple = DEFAULT_MAPS, source_root: Path | None = None) -> EncodeReport:
+    """Fit ``model_names`` to ``acquisition`` and write ``output`` with ``maps``, provenance and metadata.
+
+    ``maps`` is a subset of ("normal", "albedo", "ambient", "depth"); albedo
+    exists only when a photometric-stereo model is fitted.
+    """
+    unknown = [m for m in maps if m not in MAP_NAMES]
+    if unknown:
+        raise ScmlError(f"unknown map {unknown[0]!r}; choose from {', '.join(MAP_NAMES)}")
+    report = EncodeReport()
+    names = list(model_names)
+    if "auto" in names:
+        choice = choose_model(acquisition)
+        report.auto = {"chosen": AUTO_NAMES[choice.model], "scores": choice.scores, "toleranceDb": choice.tolerance_db}
+        names = [AUTO_NAMES[choice.model] if n == "auto" else n for n in names]
+        names = list(dict.fromkeys(names))
+    date = processing_date(acquisition)
+    processing, models, view_processing = [], {}, {}
+    for name in names:
+        start = time.perf_counter()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            model = MODEL_FITTERS[name][1](acquisition)
+        seconds = time.perf_counter() - start
+        quality = fit_psnr(model, acquisition)
+        parameters = {"model": name, "lights": len(acquisition), "inputSignal": acquisition.signal}
+        if np.isfinite(model.condition):
+            parameters["conditionNumber"] = round(float(model.condition), 6)
+        if name.startswith("rbf"):
+            parameters.update({"components": model.components, "sigma": round(model.sigma, 6)})
+        if caught:
+            parameters["warnings"] = [str(w.message) for w in caught]
+        if report.auto:
+            parameters["autoScores"] = {k: round(v, 3) for k, v in report.auto["scores"].items()}
+        processing.append({"software": "scml", "version": __version__, "date": date, "operation": "fit",
+                           "parameters": parameters, "residuals": {"psnr": round(quality, 3)}})
+        models[name] = model
+        view_processing[name] = len(processing) - 1
+        report.models[name] = {"seconds": seconds, "fitPsnr": quality}
+    map_data = [m for m in _maps(acquisition, models, processing, date, "depth" in maps) if m.semantic in maps]
+    image_refs = []
+    for path in acquisition.images:
+        reference = {"uri": _relative_uri(path, source_root or Path(output).parent)}
+        suffix = path.suffix.lower()
+        if suffix in (".jpg", ".jpeg", ".png", ".tif", ".tiff"):
+            reference["mimeType"] = {"png": "image/png", "tif": "image/tiff", "tiff": "image/tiff"}.get(suffix[1:], "image/jpeg")
+        if path.exists():
+            reference["sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
+        image_refs.append(reference)
+    lights = [{"direction": [round(float(v), 6) for v in d], **({"image": r} if r["uri"] else {})}
+              for d, r in zip(acquisition.directions, image_refs)]
+    height, width = acquisition.shape[:2]
+    if any(isinstance(m, LambertianModel) for m in models.values()):
+        for needed in ("normal", "albedo"):
+            if needed not in maps:
+                raise ScmlError(f"a photometric-stereo model needs the {needed} map; add it to --maps")
+    view = ViewContent(width, height, models=models, maps=map_data, acquisition=0, processing=view_processing)
+    report.files = write_file(Path(output), [view], bits=bits, jpeg_quality=jpeg_quality,
+                              acquisitions=[{"lights": lights}], processing=processing,
+                              metadata=metadata, annotations=annotations, viewer=viewer)
+    return report
+
+
+def _relative_uri(path: Path, base: Path) -> str:
+    try:
+        return os.path.relpath(Path(path).resolve(), Path(base).resolve()).replace(os.sep, "/")
+    except ValueError:
+        return ""
+
+
+def _maps(acquisition, models, processing, date, depth: bool) -> list[MapData]:
+    """Albedo and normal (from photometric stereo when fitted, else the first model), ambient and depth."""
+    maps = []
+    lambertian = next((m for m in models.values() if hasattr(m, "albedo")), None)
+    if lambertian is not None:
+        name = next(n for n, m in models.items() if m is lambertian)
+        method = "robustPhotometricStereo" if name == "ps" else "photometricStereo"
+        normals = lambertian.normal
+        step = next(i for i, p in enumerate(processing) if p["parameters"]["model"] == name)
+        maps += [MapData("albedo", method, lambertian.albedo, processing=step),
+                 MapData("normal", method, normals, processing=step)]
+    else:
+        name, model = next(iter(models.items()))
+        normals = model.normals()
+        kind = MODEL_FITTERS[name][0]
+        maps.append(MapData("normal", NORMAL_METHODS[kind], normals))
+    maps.append(MapData("ambient", "lightAverage", ambient_map(acquisition) if acquisition.signal == "srgb"
+                        else linear_to_srgb(ambient_map(acquisition))))
+    if not depth:
+        return maps
+    processing.append({"software": "scml", "version": __version__, "date": date, "operation": "integrate",
+                       "parameters": {"method": "DCT Poisson (Simchony)", "from": maps[-2].method if lambertian is not None else maps[0].method}})
+    maps.append(MapData("depth", "normalIntegration", depth_from_normals(normals, acquisition.mask), unit="px",
+                        processing=len(processing) - 1))
+    return maps

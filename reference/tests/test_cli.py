@@ -1,0 +1,179 @@
+"""The scml command line: every subcommand, and every bad input gives one line, a non-zero exit, no partial file."""
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from scml.cli import main
+from scml.gltf import read_file
+from scml.scenes import sphere, synthrti_dome, write_acquisition
+
+DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
+
+
+@pytest.fixture(scope="module")
+def photos(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("photos")
+    write_acquisition(sphere(size=24, seed=1, specular=0.2), synthrti_dome(), folder, fmt="jpg")
+    return folder
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_encode_info_relight_maps(photos, tmp_path, capsys):
+    meta = tmp_path / "dc.json"
+    meta.write_text(json.dumps({"title": "Test sphere", "creator": ["Lab"], "rights": "CC0"}))
+    notes = tmp_path / "notes.json"
+    notes.write_text(json.dumps({"@context": "http://www.w3.org/ns/anno.jsonld", "id": "urn:x:1", "type": "Annotation",
+                                 "body": {"type": "TextualBody", "value": "rim"},
+                                 "target": {"selector": {"type": "FragmentSelector", "value": "xywh=pixel:1,1,4,4"}}}))
+    out = tmp_path / "s.glb"
+    code, text, err = run(capsys, "encode", photos / "dirs.lp", "-o", out, "--models", "ptm,hsh2,rbf,ps",
+                          "--metadata", meta, "--annotations", notes, "--style", "shaded", "--maps", "normal,albedo,ambient,depth")
+    assert code == 0, err
+    assert "wrote" in text and out.is_file()
+    code, text, err = run(capsys, "info", out)
+    assert code == 0 and "hsh2" in text and "Test sphere" in text and "annotations: 1 embedded" in text
+    code, text, err = run(capsys, "relight", out, "--light", "0.3,0.2,0.9", "--model", "hsh2", "-o", tmp_path / "r.png")
+    assert code == 0 and Image.open(tmp_path / "r.png").size == (24, 24)
+    code, text, err = run(capsys, "relight", out, "--light", "0,0,1", "--bits", "16", "-o", tmp_path / "r16.png")
+    assert code == 0
+    code, text, err = run(capsys, "maps", out, "-o", tmp_path / "maps")
+    assert code == 0
+    assert {p.name for p in (tmp_path / "maps").iterdir()} == {"normal.png", "albedo.png", "ambient.png", "depth.png"}
+    root = read_file(out).root
+    assert root["viewer"]["style"] == "shaded" and len(root["processing"]) >= 4
+    assert root["processing"][0]["software"] == "scml" and "date" in root["processing"][0]
+
+
+def test_encode_auto_reports_the_candidates(photos, tmp_path, capsys):
+    code, text, err = run(capsys, "encode", photos, "-o", tmp_path / "a.gltf", "--models", "auto")
+    assert code == 0, err
+    assert "auto: chose" in text and "hsh3" in text
+
+
+def test_encode_is_deterministic(photos, tmp_path, capsys):
+    for name in ("a.glb", "b.glb"):
+        assert run(capsys, "encode", photos, "-o", tmp_path / name, "--models", "hsh2")[0] == 0
+    assert (tmp_path / "a.glb").read_bytes() == (tmp_path / "b.glb").read_bytes()
+
+
+def no_output_left(folder: Path, stem: str):
+    return not [p for p in folder.iterdir() if p.name.startswith(stem) or p.name.startswith(f".{stem}")]
+
+
+def test_unknown_model_name(photos, tmp_path, capsys):
+    code, _, err = run(capsys, "encode", photos, "-o", tmp_path / "x.glb", "--models", "hsh2,nerf")
+    assert code == 1 and err.count("\n") == 1 and "unknown model 'nerf'" in err
+    assert no_output_left(tmp_path, "x")
+
+
+def test_missing_image(photos, tmp_path, capsys):
+    folder = tmp_path / "broken"
+    folder.mkdir()
+    for path in photos.iterdir():
+        (folder / path.name).write_bytes(path.read_bytes())
+    (folder / "light007.jpg").unlink()
+    code, _, err = run(capsys, "encode", folder, "-o", tmp_path / "x.glb")
+    assert code == 1 and "light007.jpg" in err and err.count("\n") == 1
+    assert no_output_left(tmp_path, "x")
+
+
+def test_unreadable_image(photos, tmp_path, capsys):
+    folder = tmp_path / "corrupt"
+    folder.mkdir()
+    for path in photos.iterdir():
+        (folder / path.name).write_bytes(path.read_bytes())
+    (folder / "light003.jpg").write_bytes(b"not a jpeg")
+    code, _, err = run(capsys, "encode", folder, "-o", tmp_path / "x.glb")
+    assert code == 1 and "light003.jpg" in err and "cannot decode" in err
+    assert no_output_left(tmp_path, "x")
+
+
+def test_mismatched_image_sizes(photos, tmp_path, capsys):
+    folder = tmp_path / "sizes"
+    folder.mkdir()
+    for path in photos.iterdir():
+        (folder / path.name).write_bytes(path.read_bytes())
+    Image.new("RGB", (20, 24)).save(folder / "light010.jpg")
+    code, _, err = run(capsys, "encode", folder, "-o", tmp_path / "x.glb")
+    assert code == 1 and "differs" in err
+    assert no_output_left(tmp_path, "x")
+
+
+def test_light_file_that_does_not_match_the_folder(photos, tmp_path, capsys):
+    folder = tmp_path / "count"
+    folder.mkdir()
+    for path in photos.iterdir():
+        (folder / path.name).write_bytes(path.read_bytes())
+    lines = (folder / "dirs.lp").read_text().splitlines()
+    (folder / "dirs.lp").write_text("\n".join(["50"] + lines[1:]) + "\n")
+    code, _, err = run(capsys, "encode", folder, "-o", tmp_path / "x.glb")
+    assert code == 1 and "says 50 lights but 49" in err
+
+
+def test_output_that_cannot_be_replaced(photos, tmp_path, capsys):
+    (tmp_path / "x.glb").mkdir()  # even root cannot replace a folder by a file
+    code, _, err = run(capsys, "encode", photos, "-o", tmp_path / "x.glb", "--models", "hsh1")
+    assert code == 1 and "cannot write output" in err and err.count("\n") == 1
+    assert [p.name for p in tmp_path.iterdir()] == ["x.glb"]
+
+
+def test_unwritable_output(photos, tmp_path, capsys):
+    code, _, err = run(capsys, "encode", photos, "-o", tmp_path / "no" / "such" / "x.glb")
+    assert code == 1 and "does not exist" in err
+    code, _, err = run(capsys, "encode", photos, "-o", tmp_path / "x.obj")
+    assert code == 1 and "must end in .gltf or .glb" in err
+
+
+def test_bad_light_and_missing_file(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["relight", str(tmp_path / "x.glb"), "--light", "0,0,-1", "-o", str(tmp_path / "r.png")])
+    assert exit_info.value.code == 2
+    code, _, err = run(capsys, "relight", tmp_path / "missing.glb", "--light", "0,0,1", "-o", tmp_path / "r.png")
+    assert code == 1 and "no such file" in err and not (tmp_path / "r.png").exists()
+    (tmp_path / "junk.glb").write_bytes(b"\x00\x01garbage")
+    code, _, err = run(capsys, "info", tmp_path / "junk.glb")
+    assert code == 1 and "not a glTF file" in err
+
+
+def test_relight_unknown_model_id(photos, tmp_path, capsys):
+    assert run(capsys, "encode", photos, "-o", tmp_path / "s.glb", "--models", "hsh1")[0] == 0
+    code, _, err = run(capsys, "relight", tmp_path / "s.glb", "--light", "0,0,1", "--model", "ptm", "-o", tmp_path / "r.png")
+    assert code == 1 and "'ptm' is not in view 0" in err and not (tmp_path / "r.png").exists()
+
+
+def test_help_has_examples(capsys):
+    with pytest.raises(SystemExit):
+        main(["encode", "--help"])
+    assert "examples:" in capsys.readouterr().out
+
+
+def test_demo_prints_a_row_per_model(capsys):
+    assert main(["demo", "--size", "24"]) == 0
+    out = capsys.readouterr().out
+    for name in ("ptm", "ptm-lrgb", "hsh1", "hsh2", "hsh3", "rbf", "rbf-ycc", "ps"):
+        assert f"\n{name} " in out
+    assert "held-out PSNR" in out and "Khronos 0E/0W" in out
+
+
+@pytest.mark.realdata
+def test_real_capture_round_trip(tmp_path, capsys):
+    lion = DATA / "lion" / "data"
+    if not lion.exists():
+        pytest.skip(f"real data not present at {lion} (see ../shared/data/MANIFEST.md)")
+    out = tmp_path / "lion.glb"
+    code, _, err = run(capsys, "encode", lion / "dirs.lp", "-o", out, "--models", "ptm,hsh2", "--bits", "16")
+    assert code == 0, err
+    from scml.acquisition import open_lp
+    from scml.fit import fit_hsh
+    reference = fit_hsh(open_lp(lion / "dirs.lp"), 2)
+    decoded = read_file(out).views[0].models["hsh2"]
+    light = np.array([0.4, 0.3, 0.866])
+    assert np.abs(decoded.relight(light) - reference.relight(light)).max() < 1 / 1024
