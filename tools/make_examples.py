@@ -69,6 +69,13 @@ def hsh_basis(l: np.ndarray, order: int) -> np.ndarray:
         math.sqrt(5 / (2 * pi)) * (6 * c * c - 6 * c + 1),
         math.sqrt(30 / pi) * (2 * c - 1) * s * np.sin(phi),
         math.sqrt(30 / pi) * (c * c - c) * np.sin(2 * phi),
+        2 * math.sqrt(35 / pi) * np.cos(3 * phi) * (c - c * c) ** 1.5,
+        math.sqrt(210 / pi) * np.cos(2 * phi) * (2 * c - 1) * (c * c - c),
+        2 * math.sqrt(21 / pi) * np.cos(phi) * s * (5 * c * c - 5 * c + 1),
+        math.sqrt(7 / (2 * pi)) * (20 * c ** 3 - 30 * c * c + 12 * c - 1),
+        2 * math.sqrt(21 / pi) * s * (5 * c * c - 5 * c + 1) * np.sin(phi),
+        math.sqrt(210 / pi) * (2 * c - 1) * (c * c - c) * np.sin(2 * phi),
+        2 * math.sqrt(35 / pi) * (c - c * c) ** 1.5 * np.sin(3 * phi),
     ]
     return np.stack(terms[:(order + 1) ** 2], -1)
 

@@ -21,7 +21,7 @@ def directions(n=200, seed=0):
 def test_ptm_and_hsh_match_the_independent_implementation():
     d = directions()
     np.testing.assert_allclose(ptm_basis(d), make_examples.ptm_basis(d), atol=1e-12)
-    for order in (1, 2):
+    for order in (1, 2, 3):
         np.testing.assert_allclose(hsh_basis(d, order), make_examples.hsh_basis(d, order), atol=1e-12)
 
 

@@ -165,3 +165,12 @@ def test_model_vector_layout_matches_the_spec(fitted):
     np.testing.assert_array_equal(vector[..., 6 * 2 + 4], fitted["ptm"].coefficients[..., 2, 4])  # entry 6c + k
     _, vector = model_vector(fitted["hsh2"])
     np.testing.assert_array_equal(vector[..., 9 * 1 + 7], fitted["hsh2"].coefficients[..., 1, 7])  # entry n c + k
+
+
+def test_encoder_output_passes_the_independent_validator(fitted, tmp_path):
+    from scml_validator import validate_file
+    for suffix in (".gltf", ".glb"):
+        path = tmp_path / f"all{suffix}"
+        write_file(path, [view_of(dict(fitted))], bits=16, acquisitions=ACQUISITIONS)
+        report = validate_file(path)
+        assert report["issues"]["numErrors"] == 0 and report["issues"]["numWarnings"] == 0, report["issues"]["messages"]

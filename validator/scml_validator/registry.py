@@ -1,0 +1,98 @@
+"""The issue registry, declared once as data: code, severity, message template, requirement IDs.
+
+Severities follow the Khronos glTF-Validator: 0 error, 1 warning, 2 information, 3 hint.
+``validator/ISSUES.md`` and the docs page are generated from this table.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+ERROR, WARNING, INFO, HINT = 0, 1, 2, 3
+
+
+@dataclass(frozen=True)
+class Issue:
+    code: str
+    severity: int
+    message: str
+    requirements: tuple
+    group: str
+
+
+ISSUES = [
+    # IO
+    Issue("IO_ERROR", ERROR, "The file cannot be read: {reason}.", ("SCML-CONF-8",), "IO"),
+    Issue("INVALID_JSON", ERROR, "The JSON is not valid: {reason}.", ("SCML-CONF-1",), "IO"),
+    Issue("GLB_INVALID", ERROR, "The GLB container is malformed: {reason}.", ("SCML-CONF-1",), "IO"),
+    Issue("RESOURCE_MISSING", ERROR, "The resource {uri} cannot be read: {reason}.", ("SCML-CONF-1",), "IO"),
+    Issue("URI_OUTSIDE_ASSET", ERROR, "The URI {uri} resolves outside the asset's folder; it was not read.",
+          ("SCML-ACQ-2", "SCML-ANNO-5", "SCML-CONF-8"), "IO"),
+    Issue("URI_REMOTE", WARNING, "The URI {uri} is remote; it was not fetched.", ("SCML-ACQ-2", "SCML-CONF-8"), "IO"),
+    Issue("DATA_URI_INVALID", ERROR, "The data URI has no valid media type or payload.", ("SCML-CONF-1",), "IO"),
+    Issue("INPUT_TOO_LARGE", ERROR, "{what} exceeds the validator's limit ({limit}); it was not processed.",
+          ("SCML-CONF-8",), "IO"),
+    # Schema
+    Issue("SCHEMA_REQUIRED", ERROR, "{message}.", ("SCML-CONF-1",), "Schema"),
+    Issue("SCHEMA_TYPE", ERROR, "{message}.", ("SCML-CONF-1",), "Schema"),
+    Issue("SCHEMA_RANGE", ERROR, "{message}.", ("SCML-CONF-1",), "Schema"),
+    Issue("SCHEMA_PATTERN", ERROR, "{message}.", ("SCML-CONF-1",), "Schema"),
+    Issue("SCHEMA_ARRAY_LENGTH", ERROR, "{message}.", ("SCML-CONF-1",), "Schema"),
+    Issue("SCHEMA_VALUE", ERROR, "{message}.", ("SCML-CONF-1",), "Schema"),
+    Issue("SCHEMA_COMBINATION", ERROR, "{message}.", ("SCML-CONF-1",), "Schema"),
+    # Structure
+    Issue("EXTENSION_NOT_USED", ERROR, "EXT_scml data is present but EXT_scml is not in extensionsUsed.",
+          ("SCML-SCENE-1",), "Structure"),
+    Issue("EXTENSION_REQUIRED", ERROR, "EXT_scml must not be listed in extensionsRequired.", ("SCML-SCENE-1",), "Structure"),
+    Issue("ROOT_MISSING", ERROR, "EXT_scml is used but the root EXT_scml object is missing.", ("SCML-ROOT-1",), "Structure"),
+    Issue("VERSION_UNSUPPORTED", ERROR, "EXT_scml version {version} has a MAJOR number this validator does not know.",
+          ("SCML-COMPAT-5",), "Structure"),
+    Issue("INDEX_OUT_OF_RANGE", ERROR, "Index {index} does not refer to an element of {array}.", ("SCML-ROOT-2",), "Link"),
+    Issue("MATERIAL_VIEW_MISMATCH", ERROR, "{reason}.", ("SCML-ROOT-3", "SCML-MAT-2"), "Link"),
+    Issue("VIEW_SIDE_DUPLICATE", ERROR, "Two views share the side {side}.", ("SCML-SCENE-11",), "Semantic"),
+    Issue("QUAD_INVALID", ERROR, "The view's node does not hold a valid quad: {reason}.",
+          ("SCML-SCENE-2", "SCML-SCENE-3", "SCML-SCENE-4"), "Semantic"),
+    Issue("FALLBACK_MATERIAL", ERROR, "The view's material is not a valid fallback: {reason}.",
+          ("SCML-FALLBACK-1", "SCML-FALLBACK-5"), "Semantic"),
+    Issue("TILES_COVERAGE", ERROR, "The tiles do not cover the view exactly: {reason}.", ("SCML-TILE-1",), "Semantic"),
+    Issue("BAND_NAME_DUPLICATE", ERROR, "The band name {name} is used twice.", ("SCML-BAND-1",), "Semantic"),
+    Issue("BAND_RANGE_ORDER", ERROR, "The wavelength range is reversed.", ("SCML-BAND-2",), "Semantic"),
+    Issue("BAND_NOT_STATED", ERROR, "The file has several bands but this object does not state its band.",
+          ("SCML-BAND-3",), "Semantic"),
+    Issue("LIGHT_NOT_UNIT", ERROR, "The light direction has length {length}, not 1 within 1e-3.",
+          ("SCML-ACQ-1", "SCML-VIEWER-4"), "Semantic"),
+    Issue("LIGHT_BELOW_HORIZON", ERROR, "The light direction has Z = {z}; it must be positive.",
+          ("SCML-FRAME-2", "SCML-VIEWER-4"), "Semantic"),
+    Issue("MODEL_ID_DUPLICATE", ERROR, "The model id {id} is used twice in this material.", ("SCML-MAT-1",), "Semantic"),
+    Issue("MODEL_PLANES", ERROR, "{reason}.", ("SCML-MODEL-5",), "Semantic"),
+    Issue("PLANE_ARRAY_LENGTH", ERROR, "offset, scale and coefficients have {lengths} entries; they must match the image's {channels} channel(s).",
+          ("SCML-QUANT-2",), "Semantic"),
+    Issue("COEFFICIENT_COVERAGE", ERROR, "Coefficient {index} of the model is {problem}.", ("SCML-QUANT-3",), "Semantic"),
+    Issue("COEFFICIENT_COUNT", ERROR, "The planes hold {found} coefficients; this model needs {expected}.",
+          ("SCML-MODEL-4", "SCML-PTM-2", "SCML-PTM-3", "SCML-HSH-3", "SCML-RBF-4"), "Semantic"),
+    Issue("RBF_BASIS_SIZE", ERROR, "The basis has {found} numbers; {expected} are needed.", ("SCML-RBF-3",), "Semantic"),
+    Issue("RBF_COMPONENTS", ERROR, "{reason}.", ("SCML-RBF-4", "SCML-RBF-5", "SCML-RBF-6"), "Semantic"),
+    Issue("LAMBERTIAN_MAPS", ERROR, "{reason}.", ("SCML-LAMB-2", "SCML-LAMB-3"), "Semantic"),
+    Issue("MAP_DUPLICATE", ERROR, "Two maps share semantic, band and method.", ("SCML-MAP-6",), "Semantic"),
+    Issue("MAP_ARRAY_LENGTH", ERROR, "offset and scale have {found} entries; the image has {channels} channel(s).",
+          ("SCML-MAP-5", "SCML-MAP-2"), "Semantic"),
+    Issue("IMAGE_SIZE_MISMATCH", ERROR, "The image is {found}; the view (or tile) is {expected}.", ("SCML-VIEW-1",), "Data"),
+    Issue("IMAGE_FORMAT", ERROR, "{reason}.", ("SCML-QUANT-4", "SCML-MAP-7"), "Data"),
+    Issue("IMAGE_COLOR_CHUNK", ERROR, "The coefficient PNG carries a {chunk} chunk.", ("SCML-QUANT-6",), "Data"),
+    Issue("IMAGE_UNREADABLE", ERROR, "The image header cannot be read: {reason}.", ("SCML-CONF-1",), "Data"),
+    Issue("SAMPLER_FILTER", ERROR, "The sampler of an SCML texture must use NEAREST or LINEAR filters and CLAMP_TO_EDGE wrapping.",
+          ("SCML-QUANT-7",), "Semantic"),
+    Issue("NORMAL_NOT_UNIT", WARNING, "{fraction} of the normals are not unit length within 0.05 (deep mode).",
+          ("SCML-MAP-1",), "Data"),
+    Issue("DEPTH_UNIT_MISSING", ERROR, "A depth map must state its unit.", ("SCML-MAP-4",), "Semantic"),
+    Issue("ANNOTATION_TARGET", ERROR, "The annotation target {source} does not name an existing view.",
+          ("SCML-ANNO-2",), "Semantic"),
+    Issue("SELECTOR_OUTSIDE_VIEW", ERROR, "The selected region {region} is not inside the {width}x{height} view.",
+          ("SCML-ANNO-4", "SCML-ANNO-3"), "Semantic"),
+    Issue("ANNOTATION_ID_DUPLICATE", ERROR, "The annotation id {id} is used twice.", ("SCML-ANNO-6", "SCML-ANNO-7"), "Semantic"),
+    Issue("VIEWER_REFERENCE", ERROR, "{reason}.", ("SCML-VIEWER-3",), "Semantic"),
+    Issue("UNKNOWN_MODEL_TYPE", INFO, "The model type {type} is not defined by EXT_scml {version}; decoders ignore it.",
+          ("SCML-COMPAT-1", "SCML-COMPAT-6"), "Semantic"),
+    Issue("XMP_PACKET", ERROR, "The KHR_xmp_json_ld packet is invalid: {reason}.", ("SCML-META-1",), "Semantic"),
+]
+
+BY_CODE = {issue.code: issue for issue in ISSUES}

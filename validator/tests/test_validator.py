@@ -1,0 +1,149 @@
+"""The validator: valid files pass, each defect is reported exactly, hostile input never crashes it."""
+import copy
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from scml_validator import Options, validate_file
+from scml_validator.cli import main
+from scml_validator.registry import BY_CODE, ISSUES
+
+ROOT = Path(__file__).resolve().parents[2]
+EXAMPLES = ROOT / "spec" / "EXT_scml" / "examples"
+CASES = json.loads((Path(__file__).parent / "defect_cases.json").read_text())["cases"]
+
+
+def errors(report):
+    return [m for m in report["issues"]["messages"] if m["severity"] == 0]
+
+
+@pytest.mark.parametrize("path", sorted(EXAMPLES.glob("*/*.gltf")), ids=lambda p: p.stem)
+def test_every_example_is_valid_without_warnings(path):
+    report = validate_file(path)
+    assert report["issues"]["numErrors"] == 0 and report["issues"]["numWarnings"] == 0, report["issues"]["messages"]
+    assert report["info"]["views"] and report["mimeType"] == "model/gltf+json"
+
+
+def _walk(document, pointer):
+    parts = [p.replace("~1", "/").replace("~0", "~") for p in pointer.strip("/").split("/")]
+    parent = document
+    for part in parts[:-1]:
+        parent = parent[int(part)] if isinstance(parent, list) else parent[part]
+    return parent, (int(parts[-1]) if isinstance(parent, list) else parts[-1])
+
+
+def make_case(case, tmp_path):
+    folder = tmp_path / case["base"]
+    shutil.copytree(EXAMPLES / case["base"], folder)
+    path = folder / f"{case['base']}.gltf"
+    document = json.loads(path.read_text())
+    for pointer, value in case.get("set", []):
+        parent, key = _walk(document, pointer)
+        parent[key] = copy.deepcopy(value)
+    for pointer in case.get("delete", []):
+        parent, key = _walk(document, pointer)
+        del parent[key]
+    if "truncate" in case:
+        parent, key = _walk(document, case["truncate"][0])
+        parent[key] = parent[key][:case["truncate"][1]]
+    if "append" in case:
+        parent, key = _walk(document, case["append"][0])
+        parent[key].append(copy.deepcopy(case["append"][1]))
+    path.write_text(json.dumps(document))
+    return path
+
+
+@pytest.mark.parametrize("case", CASES, ids=lambda c: c["name"])
+def test_each_defect_is_reported_exactly(case, tmp_path):
+    report = validate_file(make_case(case, tmp_path))
+    messages = report["issues"]["messages"]
+    severity = case.get("severity", 0)
+    assert any(m["code"] == case["code"] and m["pointer"] == case["pointer"] and m["severity"] == severity
+               for m in messages), messages
+    allowed = {case["code"], *case.get("also", [])}
+    assert {m["code"] for m in errors(report)} <= allowed, messages
+
+
+def test_every_issue_code_cites_requirements_that_exist():
+    ids = {r["id"] for r in json.loads((ROOT / "spec" / "requirements.json").read_text())["requirements"]}
+    for issue in ISSUES:
+        assert issue.requirements and set(issue.requirements) <= ids, issue.code
+
+
+def test_options_ignore_only_severity_and_max_issues(tmp_path):
+    path = make_case(CASES[0], tmp_path)
+    assert not validate_file(path, Options(ignored=frozenset({"EXTENSION_REQUIRED"})))["issues"]["messages"]
+    overridden = validate_file(path, Options(severity_overrides={"EXTENSION_REQUIRED": 1}))
+    assert overridden["issues"]["numErrors"] == 0 and overridden["issues"]["numWarnings"] == 1
+    light = make_case(CASES[6], tmp_path / "b")
+    assert validate_file(light, Options(only=frozenset({"LIGHT_NOT_UNIT"})))["issues"]["numErrors"] == 1
+    limited = validate_file(make_case(CASES[9], tmp_path / "c"), Options(max_issues=1))
+    assert len(limited["issues"]["messages"]) == 1 and limited["issues"]["truncated"]
+
+
+def test_cli_exit_codes_and_json(tmp_path, capsys):
+    assert main([str(EXAMPLES / "lambertian" / "lambertian.gltf")]) == 0
+    assert "0 errors, 0 warnings" in capsys.readouterr().out
+    bad = make_case(CASES[0], tmp_path)
+    assert main([str(bad), "--format", "json"]) == 1
+    report = json.loads(capsys.readouterr().out)
+    assert report["issues"]["numErrors"] == 1 and report["issues"]["messages"][0]["code"] == "EXTENSION_REQUIRED"
+    assert main([str(tmp_path / "nothing.glb")]) == 2
+    assert main([str(EXAMPLES), "-o", str(tmp_path / "reports")]) == 0
+    assert len(list((tmp_path / "reports").glob("*.report.json"))) == len(list(EXAMPLES.glob("*/*.gltf")))
+
+
+def mutations():
+    base = (EXAMPLES / "hsh2_16bit" / "hsh2_16bit.gltf").read_bytes()
+    return st.one_of(
+        st.integers(0, len(base)).map(lambda n: base[:n]),
+        st.lists(st.tuples(st.integers(0, len(base) - 1), st.integers(0, 255)), min_size=1, max_size=20).map(
+            lambda flips: bytes(b if i not in dict(flips) else dict(flips)[i] for i, b in enumerate(base))),
+        st.recursive(st.none() | st.booleans() | st.integers(-10, 10**12) | st.floats(allow_nan=False) | st.text(max_size=5),
+                     lambda children: st.lists(children, max_size=4) | st.dictionaries(st.text(max_size=8), children, max_size=4),
+                     max_leaves=30).map(lambda value: json.dumps(_graft(json.loads(base), value)).encode()),
+    )
+
+
+def _graft(document, value):
+    document["extensions"]["EXT_scml"]["views"][0]["material"] = value if not isinstance(value, dict) else 0
+    document["materials"][0]["extensions"]["EXT_scml"]["models"][0]["planes"][0] = value
+    return document
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(mutations())
+def test_hostile_input_never_crashes(tmp_path, data):
+    folder = tmp_path / "fuzz"
+    if not folder.exists():
+        shutil.copytree(EXAMPLES / "hsh2_16bit", folder)
+    path = folder / "fuzz.gltf"
+    path.write_bytes(data)
+    report = validate_file(path)
+    assert isinstance(report["issues"]["numErrors"], int)
+    assert all(m["code"] in BY_CODE for m in report["issues"]["messages"])
+
+
+@pytest.mark.parametrize("payload", [b"", b"glTF", b"glTF\x02\x00\x00\x00\xff\xff\xff\xff", b"[]", b'{"asset":', b"\xff\xfe"])
+def test_garbage_and_truncated_glb_give_reports(tmp_path, payload):
+    path = tmp_path / "x.glb"
+    path.write_bytes(payload)
+    report = validate_file(path)
+    assert report["issues"]["numErrors"] >= 1
+
+
+def test_deep_nesting_is_refused_quickly(tmp_path):
+    path = tmp_path / "deep.gltf"
+    path.write_text('{"asset":{"version":"2.0"},"extras":' + "[" * 5000 + "]" * 5000 + "}")
+    report = validate_file(path)
+    assert report["issues"]["messages"][0]["code"] in ("INPUT_TOO_LARGE", "INVALID_JSON")
+
+
+def test_the_validator_never_imports_the_reference_package():
+    for path in (ROOT / "validator" / "scml_validator").rglob("*.py"):
+        text = path.read_text()
+        assert "import scml\n" not in text and "from scml." not in text and "from scml import" not in text, path
