@@ -37,6 +37,7 @@ generated: $(PY_STAMP)
 	$(BIN)/python tools/requirements_index.py
 	$(BIN)/python tools/requirements_page.py
 	$(BIN)/python tools/make_examples.py
+	$(BIN)/python -m scml_validator.docs
 
 clean:
 	rm -rf build .pytest_cache

@@ -9,6 +9,7 @@ nav:
   - Getting started: getting-started.md
   - Specification: spec/EXT_scml/README.md
   - Requirement index: requirements.md
+  - Validator issue codes: validator-issues.md
   - Schema reference:
       - reference/index.md
       - Root (glTF.EXT_scml): reference/glTF.EXT_scml.md

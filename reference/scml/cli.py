@@ -168,6 +168,7 @@ def _choose(decoded, view_index: int, model_id: str | None):
 
 
 def _write_png_atomically(path: Path, pixels: np.ndarray, srgb: bool = False) -> None:
+    from .gltf.encode import current_umask
     from .imageio import encode_png
 
     path = Path(path)
@@ -184,6 +185,7 @@ def _write_png_atomically(path: Path, pixels: np.ndarray, srgb: bool = False) ->
     try:
         with os.fdopen(handle, "wb") as stream:
             stream.write(data)
+        os.chmod(temporary, 0o666 & ~current_umask())
         os.replace(temporary, path)
     except OSError as error:
         Path(temporary).unlink(missing_ok=True)

@@ -1,5 +1,6 @@
 """The scml command line: every subcommand, and every bad input gives one line, a non-zero exit, no partial file."""
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +50,12 @@ def test_encode_info_relight_maps(photos, tmp_path, capsys):
     assert {p.name for p in (tmp_path / "maps").iterdir()} == {"normal.png", "albedo.png", "ambient.png", "depth.png"}
     root = read_file(out).root
     assert root["viewer"]["style"] == "shaded" and len(root["processing"]) >= 4
+    from scml_validator import validate_file
+    report = validate_file(out)
+    assert report["issues"]["numErrors"] == 0 and report["issues"]["numWarnings"] == 0, report["issues"]["messages"]
+    from test_codec import khronos
+    issues = khronos([out])[0]["issues"]
+    assert issues["numErrors"] == 0 and issues["numWarnings"] == 0, issues["messages"]
     assert root["processing"][0]["software"] == "scml" and "date" in root["processing"][0]
 
 
@@ -177,3 +184,24 @@ def test_real_capture_round_trip(tmp_path, capsys):
     decoded = read_file(out).views[0].models["hsh2"]
     light = np.array([0.4, 0.3, 0.866])
     assert np.abs(decoded.relight(light) - reference.relight(light)).max() < 1 / 1024
+
+
+def test_outputs_get_the_usual_permissions(photos, tmp_path, capsys):
+    assert run(capsys, "encode", photos, "-o", tmp_path / "p.glb", "--models", "hsh1")[0] == 0
+    mask = os.umask(0)
+    os.umask(mask)
+    assert (tmp_path / "p.glb").stat().st_mode & 0o777 == 0o666 & ~mask
+
+
+@pytest.mark.realdata
+def test_files_are_no_larger_than_the_equivalent_raw_ptm_or_rti(tmp_path, capsys):
+    item = DATA / "realrti" / "item1"
+    if not item.exists():
+        pytest.skip(f"real data not present at {item} (see ../shared/data/MANIFEST.md)")
+    width, height = Image.open(item / "image00.jpg").size
+    header = 200  # a generous PTM/RTI text header
+    # PTM_FORMAT_RGB: 18 bytes per pixel; PTM_FORMAT_LRGB: 9; RTI HSH order 2: 27 bytes per pixel plus 2 x 9 floats.
+    for model, raw in (("ptm", 18), ("ptm-lrgb", 9), ("hsh2", 27)):
+        out = tmp_path / f"{model}.glb"
+        assert run(capsys, "encode", item, "-o", out, "--models", model, "--maps", "none")[0] == 0
+        assert out.stat().st_size <= raw * width * height + header, (model, out.stat().st_size)

@@ -43,8 +43,9 @@ def jpeg_header(data: bytes) -> dict:
             icc = True
         if marker in (0xC0, 0xC1, 0xC2):
             bits, height, width, channels = struct.unpack(">BHHB", data[offset + 4:offset + 10])
+            sampling = [data[offset + 11 + 3 * c] for c in range(channels) if offset + 11 + 3 * c < len(data)]
             return {"mimeType": "image/jpeg", "width": width, "height": height, "bits": bits, "channels": channels,
-                    "progressive": marker == 0xC2, "icc": icc}
+                    "progressive": marker == 0xC2, "icc": icc, "sampling": sampling}
         offset += 2 + length
     raise ValueError("no JPEG frame header")
 

@@ -263,12 +263,18 @@ def _validate(ctx: _Context) -> None:
                                        "node": view.get("node"), "material": view.get("material"), "_untiled": True}]
         if "tiles" in view:
             _tiles(ctx, view, pointer)
+            _tile_models(ctx, view, pointer)
+        elif max(view["width"], view["height"]) > 16384:
+            report.add("VIEW_TOO_LARGE", pointer, width=view["width"], height=view["height"])
+        elif max(view["width"], view["height"]) > 8192:
+            report.add("VIEW_LARGE", pointer, width=view["width"], height=view["height"])
         for tile_index, tile in enumerate(tiles):
             tile_pointer = pointer if tile.get("_untiled") else f"{pointer}/tiles/{tile_index}"
             ctx.check_index(tile.get("node"), "nodes", f"{tile_pointer}/node")
             if ctx.check_index(tile.get("material"), "materials", f"{tile_pointer}/material"):
                 owners.setdefault(tile["material"], []).append((view_index, None if tile.get("_untiled") else tile_index))
                 _quad(ctx, tile, tile_pointer)
+    _scene(ctx, root)
     for material_index, extension in material_exts.items():
         pointer = f"/materials/{material_index}/extensions/EXT_scml"
         owner = owners.get(material_index, [])
@@ -316,7 +322,19 @@ def _acquisitions(ctx, root):
     """Light directions; source-image URIs are references only and are never read (SCML-ACQ-2)."""
     for a_index, acquisition in enumerate(root.get("acquisitions", [])):
         for l_index, light in enumerate(acquisition["lights"][:MAX_ITEMS]):
-            _direction(ctx, light["direction"], f"/extensions/EXT_scml/acquisitions/{a_index}/lights/{l_index}/direction")
+            pointer = f"/extensions/EXT_scml/acquisitions/{a_index}/lights/{l_index}"
+            _direction(ctx, light["direction"], f"{pointer}/direction")
+            position = light.get("position")
+            if position:
+                length = math.sqrt(sum(v * v for v in position)) or 1.0
+                dlength = math.sqrt(sum(v * v for v in light["direction"])) or 1.0
+                cosine = sum(p * d for p, d in zip(position, light["direction"])) / (length * dlength)
+                angle = math.degrees(math.acos(max(-1.0, min(1.0, cosine))))
+                if angle > math.degrees(1e-3):
+                    ctx.report.add("LIGHT_POSITION_MISMATCH", f"{pointer}/position", angle=f"{angle:.3f}")
+    for index, step in enumerate(root.get("processing", [])):
+        if step.get("operation") == "import" and (not step.get("source") or not step.get("parameters")):
+            ctx.report.add("PROVENANCE_IMPORT", f"/extensions/EXT_scml/processing/{index}")
 
 
 def _tiles(ctx, view, pointer):
@@ -336,6 +354,125 @@ def _tiles(ctx, view, pointer):
                 return
     if area != width * height:
         ctx.report.add("TILES_COVERAGE", f"{pointer}/tiles", reason=f"the tiles cover {area} of {width * height} pixels")
+
+
+def _float_accessor(ctx, index, components):
+    """Rows of a float32 accessor (at most 64), or None when it cannot be read."""
+    accessors = ctx.array("accessors")
+    if not (isinstance(index, int) and 0 <= index < len(accessors)) or not isinstance(accessors[index], dict):
+        return None
+    accessor = accessors[index]
+    if accessor.get("componentType") != 5126 or not isinstance(accessor.get("count"), int) or accessor["count"] > 64:
+        return None
+    data = ctx.buffer_view(accessor.get("bufferView"), f"/accessors/{index}/bufferView") if "bufferView" in accessor else None
+    if data is None:
+        return None
+    view = ctx.array("bufferViews")[accessor["bufferView"]]
+    stride = view.get("byteStride", 4 * components)
+    start = accessor.get("byteOffset", 0)
+    rows = []
+    for row in range(accessor["count"]):
+        offset = start + row * stride
+        if offset + 4 * components > len(data):
+            return None
+        rows.append(struct.unpack_from(f"<{components}f", data, offset))
+    return rows
+
+
+def _quad_geometry(ctx, primitive, mesh_index, expected_w, expected_h):
+    attributes = primitive.get("attributes", {})
+    positions = _float_accessor(ctx, attributes.get("POSITION"), 3)
+    uvs = _float_accessor(ctx, attributes.get("TEXCOORD_0"), 2)
+    if positions is None or uvs is None or len(positions) != len(uvs):
+        return
+    pointer = f"/meshes/{mesh_index}/primitives/0/attributes"
+    xs, ys = [p[0] for p in positions], [p[1] for p in positions]
+    tolerance = 1e-4 * max(expected_w, expected_h)
+    if abs((max(xs) - min(xs)) - expected_w) > tolerance or abs((max(ys) - min(ys)) - expected_h) > tolerance \
+            or abs(max(xs) + min(xs)) > tolerance or abs(max(ys) + min(ys)) > tolerance:
+        ctx.report.add("QUAD_GEOMETRY", f"{pointer}/POSITION", what="extent",
+                       reason=f"it spans {max(xs) - min(xs):.6g} x {max(ys) - min(ys):.6g}, expected {expected_w:.6g} x {expected_h:.6g} centred on the node")
+        return
+    for (x, y, _), (u, v) in zip(positions, uvs):
+        expected_uv = ((x - min(xs)) / expected_w, (max(ys) - y) / expected_h)
+        if abs(u - expected_uv[0]) > 1e-4 or abs(v - expected_uv[1]) > 1e-4:
+            ctx.report.add("QUAD_GEOMETRY", f"{pointer}/TEXCOORD_0", what="texture coordinates",
+                           reason="(0, 0) must be at the top-left vertex and (1, 1) at the bottom-right")
+            return
+
+
+def _scene(ctx, root):
+    """One orthographic camera, nothing else in the scene, views on their cube-net cells (SCML-SCENE-7, -8, -10)."""
+    report, nodes = ctx.report, ctx.array("nodes")
+    cameras = ctx.array("cameras")
+    orthographic = [i for i, n in enumerate(nodes) if isinstance(n, dict) and isinstance(n.get("camera"), int)
+                    and 0 <= n["camera"] < len(cameras) and isinstance(cameras[n["camera"]], dict)
+                    and cameras[n["camera"]].get("type") == "orthographic"]
+    if len(orthographic) != 1:
+        report.add("SCENE_CAMERA", "/cameras", count=len(orthographic))
+    for name in ("animations", "skins"):
+        if ctx.array(name):
+            report.add("SCENE_EXTRA_CONTENT", f"/{name}", what=name)
+    used = ctx.gltf.get("extensionsUsed", [])
+    if isinstance(used, list) and "KHR_lights_punctual" in used:
+        report.add("SCENE_EXTRA_CONTENT", "/extensionsUsed", what="KHR_lights_punctual lights")
+    quads = sum(len(v.get("tiles", [])) or 1 for v in root["views"])
+    if len(ctx.array("meshes")) > quads:
+        report.add("SCENE_EXTRA_CONTENT", "/meshes", what=f"{len(ctx.array('meshes'))} meshes for {quads} view quads")
+    for index, mesh in enumerate(ctx.array("meshes")):
+        for p_index, primitive in enumerate(mesh.get("primitives", []) if isinstance(mesh, dict) else []):
+            if isinstance(primitive, dict) and primitive.get("targets"):
+                report.add("SCENE_EXTRA_CONTENT", f"/meshes/{index}/primitives/{p_index}/targets", what="morph targets")
+    sizes = []
+    for view in root["views"]:
+        unit = view.get("pixelSize") or 1.0 / view["height"]
+        sizes.append((view["width"] * unit, view["height"] * unit, unit))
+    big_w, big_h = max(s[0] for s in sizes), max(s[1] for s in sizes)
+    gap = 0.05 * max(big_w, big_h)
+    cells = {"front": (0, 0), "top": (0, 1), "bottom": (0, -1), "left": (-1, 0), "right": (1, 0), "back": (2, 0)}
+    for view_index, (view, (w, h, unit)) in enumerate(zip(root["views"], sizes)):
+        cell = cells.get(view.get("side", "front"))
+        if cell is None:
+            continue
+        centre = (cell[0] * (big_w + gap), cell[1] * (big_h + gap))
+        tiles = view.get("tiles") or [{"x": 0, "y": 0, "width": view["width"], "height": view["height"], "node": view.get("node")}]
+        for tile in tiles:
+            expected = (centre[0] + (tile["x"] + tile["width"] / 2) * unit - w / 2,
+                        centre[1] + h / 2 - (tile["y"] + tile["height"] / 2) * unit)
+            node_index = tile.get("node")
+            if not (isinstance(node_index, int) and 0 <= node_index < len(nodes)) or not isinstance(nodes[node_index], dict):
+                continue
+            node = nodes[node_index]
+            found = node.get("translation", [0, 0, 0])
+            if not isinstance(found, list) or len(found) != 3 or not all(isinstance(v, (int, float)) for v in found):
+                continue
+            if abs(found[0] - expected[0]) > 1e-4 * max(big_w, big_h) or abs(found[1] - expected[1]) > 1e-4 * max(big_w, big_h) or abs(found[2]) > 1e-6:
+                report.add("VIEW_PLACEMENT", f"/nodes/{node_index}/translation",
+                           found=f"({found[0]:.6g}, {found[1]:.6g}, {found[2]:.6g})", expected=f"({expected[0]:.6g}, {expected[1]:.6g}, 0)")
+            mesh_index = node.get("mesh")
+            meshes = ctx.array("meshes")
+            if isinstance(mesh_index, int) and 0 <= mesh_index < len(meshes) and isinstance(meshes[mesh_index], dict):
+                primitives = meshes[mesh_index].get("primitives", [])
+                if len(primitives) == 1 and isinstance(primitives[0], dict):
+                    _quad_geometry(ctx, primitives[0], mesh_index, tile["width"] * unit, tile["height"] * unit)
+
+
+MODEL_KEYS = ("type", "colorModel", "order", "band", "signal", "components", "sigma", "cutoff", "lights", "basis")
+
+
+def _tile_models(ctx, view, pointer):
+    signatures = []
+    for tile in view["tiles"]:
+        materials = ctx.array("materials")
+        material = materials[tile["material"]] if isinstance(tile["material"], int) and tile["material"] < len(materials) else {}
+        extension = material.get("extensions", {}).get("EXT_scml", {}) if isinstance(material, dict) else {}
+        models = extension.get("models", []) if isinstance(extension, dict) else []
+        signatures.append([tuple((k, json.dumps(m.get(k), sort_keys=True)) for k in ("id",) + MODEL_KEYS)
+                           for m in models if isinstance(m, dict)])
+    for index, signature in enumerate(signatures[1:], start=1):
+        if signature != signatures[0]:
+            ctx.report.add("TILE_MODELS_DIFFER", f"{pointer}/tiles/{index}/material",
+                           reason=f"tile {index} differs from tile 0 in model ids or model properties")
 
 
 def _quad(ctx, tile, pointer):
@@ -376,6 +513,9 @@ def _check_image(ctx, texture, pointer, size, channels_allowed, bits, coefficien
     if header["channels"] not in channels_allowed or header.get("colourType") == 3:
         ctx.report.add("IMAGE_FORMAT", f"{pointer}/texture",
                        reason=f"the image has {header['channels']} channel(s); {' or '.join(map(str, channels_allowed))} expected, without palette")
+    if coefficient_plane and header["mimeType"] == "image/jpeg" and header["channels"] == 3 and any(
+            factor != 0x11 for factor in header.get("sampling", [])):
+        ctx.report.add("IMAGE_FORMAT", f"{pointer}/texture", reason="a 3-component JPEG plane must use 4:4:4 sampling")
     if coefficient_plane and header["mimeType"] == "image/png":
         for chunk in ("gAMA", "cHRM", "sRGB", "iCCP"):
             if chunk in header["chunks"]:
@@ -409,6 +549,7 @@ def _material(ctx, root, bands, view, material_index, extension, size):
                    reason="metallicRoughnessTexture is not used for SCML data")
     several_bands = len(root.get("bands", [])) > 1
     maps = extension.get("maps", [])
+    _fallback_textures(ctx, material, material_index, maps)
     seen_maps = set()
     for index, entry in enumerate(maps):
         map_pointer = f"{pointer}/maps/{index}"
@@ -470,6 +611,28 @@ def _material(ctx, root, bands, view, material_index, extension, size):
         missing = [c for c in range(expected) if c not in holders]
         if missing:
             report.add("COEFFICIENT_COUNT", f"{model_pointer}/planes", found=len([c for c in holders if c < expected]), expected=expected)
+
+
+def _fallback_textures(ctx, material, material_index, maps):
+    """SCML-FALLBACK-2 and -3: the core textures are the albedo (else ambient) and normal maps when those qualify."""
+    def plain(entry, offset, scale):
+        channels = len(entry.get("offset", entry.get("scale", [0, 0, 0])))
+        return (entry.get("bitDepth", 8) == 8 and entry.get("offset", [offset] * channels) == [offset] * channels
+                and entry.get("scale", [scale] * channels) == [scale] * channels)
+    colour = next((m for m in maps if m["semantic"] == "albedo" and m.get("transfer", "srgb") == "srgb" and plain(m, 0, 1)), None)
+    if colour is None:
+        colour = next((m for m in maps if m["semantic"] == "ambient" and m.get("transfer", "srgb") == "srgb" and plain(m, 0, 1)), None)
+    normal = next((m for m in maps if m["semantic"] == "normal" and plain(m, -1, 2)), None)
+    pbr = material.get("pbrMetallicRoughness", {}) if isinstance(material.get("pbrMetallicRoughness"), dict) else {}
+    checks = (("baseColorTexture", colour, pbr.get("baseColorTexture", {}), "/pbrMetallicRoughness/baseColorTexture"),
+              ("normalTexture", normal, material.get("normalTexture", {}), "/normalTexture"))
+    for slot, entry, info, suffix in checks:
+        if entry is None:
+            continue
+        found = info.get("index") if isinstance(info, dict) else None
+        if found != entry["texture"]["index"]:
+            ctx.report.add("FALLBACK_TEXTURE", f"/materials/{material_index}{suffix}", slot=slot, semantic=entry["semantic"],
+                           expected=f"texture {entry['texture']['index']}", found="nothing" if found is None else f"texture {found}")
 
 
 def _lambertian(ctx, model, maps, pointer):

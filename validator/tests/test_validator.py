@@ -147,3 +147,19 @@ def test_the_validator_never_imports_the_reference_package():
     for path in (ROOT / "validator" / "scml_validator").rglob("*.py"):
         text = path.read_text()
         assert "import scml\n" not in text and "from scml." not in text and "from scml import" not in text, path
+
+
+def test_every_checkable_requirement_has_an_issue_code():
+    requirements = {r["id"] for r in json.loads((ROOT / "spec" / "requirements.json").read_text())["requirements"]}
+    exempt = json.loads((ROOT / "validator" / "requirement_coverage.json").read_text())["notCheckedByValidator"]
+    cited = {r for issue in ISSUES for r in issue.requirements}
+    assert set(exempt) <= requirements, set(exempt) - requirements
+    assert not cited & set(exempt), f"listed as not checkable but cited: {cited & set(exempt)}"
+    assert requirements - cited - set(exempt) == set(), f"checkable requirements without an issue code: {requirements - cited - set(exempt)}"
+    assert all(reason.strip() for reason in exempt.values())
+
+
+def test_issues_md_and_docs_page_are_fresh():
+    from scml_validator.docs import TARGETS, render
+    for path, link in TARGETS.items():
+        assert path.read_text(encoding="utf-8") == render(link), f"{path} is stale: run python -m scml_validator.docs"

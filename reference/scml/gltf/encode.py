@@ -293,6 +293,13 @@ def _glb(json_bytes: bytes, blob: bytes) -> bytes:
             + struct.pack("<II", len(blob), 0x004E4942) + blob)
 
 
+def current_umask() -> int:
+    """The process umask (mkstemp creates files 0600; outputs get the usual permissions instead)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def write_file(path: Path, views: list[ViewContent], **options) -> list[Path]:
     """Write ``views`` to ``path`` (.gltf with its .bin and images beside it, or .glb); returns the files written.
 
@@ -319,6 +326,7 @@ def write_file(path: Path, views: list[ViewContent], **options) -> list[Path]:
             temporaries.append((Path(temporary), folder / name))
             with os.fdopen(handle, "wb") as stream:
                 stream.write(data)
+            os.chmod(temporary, 0o666 & ~current_umask())
         for temporary, final in temporaries:
             os.replace(temporary, final)
     except OSError as error:
