@@ -76,6 +76,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--severity", action="append", metavar="CODE=LEVEL", help="override a code's severity (0-3)")
     parser.add_argument("--config", type=Path, help="JSON with maxIssues, ignoredIssues, onlyIssues, severityOverrides")
     parser.add_argument("--deep", action="store_true", help="also decode pixels (normal lengths)")
+    parser.add_argument("--khronos", action="store_true",
+                        help="also run the Khronos glTF-Validator (Node + npm gltf-validator) and merge its messages")
     parser.add_argument("--version", action="version", version=f"scml-validate {__version__}")
     args = parser.parse_args(argv)
     options = _config(args)
@@ -91,6 +93,9 @@ def main(argv: list[str] | None = None) -> int:
             status = 2
             continue
         report = validate_file(path, options)
+        if args.khronos:
+            from .khronos import merge_khronos
+            merge_khronos(report, path)
         reports.append(report)
         if report["issues"]["numErrors"] and status == 0:
             status = 1

@@ -15,7 +15,7 @@ def png_header(data: bytes) -> dict:
     if colour_type not in PNG_CHANNELS:
         raise ValueError(f"invalid PNG colour type {colour_type}")
     chunks, offset = [], 8
-    while offset + 8 <= len(data) and len(chunks) < 10000:
+    while offset + 8 <= len(data) and len(chunks) < 10000:  # data may be only the file's first bytes
         length, tag = struct.unpack(">I4s", data[offset:offset + 8])
         name = tag.decode("latin-1")
         chunks.append(name)

@@ -108,6 +108,7 @@ ISSUES = [
     Issue("VIEWER_REFERENCE", ERROR, "{reason}.", ("SCML-VIEWER-3",), "Semantic"),
     Issue("UNKNOWN_MODEL_TYPE", INFO, "The model type {type} is not defined by EXT_scml {version}; decoders ignore it.",
           ("SCML-COMPAT-1", "SCML-COMPAT-6"), "Semantic"),
+    Issue("KHRONOS_UNAVAILABLE", INFO, "The Khronos glTF-Validator was not run: {reason}.", ("SCML-CONF-1",), "IO"),
     Issue("XMP_PACKET", ERROR, "The KHR_xmp_json_ld packet is invalid: {reason}.", ("SCML-META-1",), "Semantic"),
 ]
 

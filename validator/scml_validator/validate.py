@@ -21,6 +21,8 @@ from .report import Options, Report
 MAX_FILE_BYTES = 2 << 30
 MAX_JSON_BYTES = 256 << 20
 MAX_DEPTH = 64
+HEADER_BYTES = 256 * 1024
+MAX_PIXELS = 1 << 28  # decoded in deep mode only below this many pixels (a decompression-bomb guard)
 MAX_ITEMS = 1_000_000
 SCHEMA_CODES = {"required": "SCHEMA_REQUIRED", "type": "SCHEMA_TYPE", "minimum": "SCHEMA_RANGE",
                 "maximum": "SCHEMA_RANGE", "exclusiveMinimum": "SCHEMA_RANGE", "exclusiveMaximum": "SCHEMA_RANGE",
@@ -67,7 +69,7 @@ class _Context:
             self.report.add("INDEX_OUT_OF_RANGE", pointer, index=value, array=array_name)
         return False
 
-    def resource(self, uri: str, pointer: str) -> bytes | None:
+    def resource(self, uri: str, pointer: str, limit: int | None = None) -> bytes | None:
         if uri.startswith("data:"):
             header, comma, payload = uri.partition(",")
             if not comma or not re.match(r"^data:[\w.+-]+/[\w.+-]+(;[\w-]+=[\w.-]+)*(;base64)?$", header):
@@ -90,6 +92,9 @@ class _Context:
             if target.stat().st_size > MAX_FILE_BYTES:
                 self.report.add("INPUT_TOO_LARGE", pointer, what=uri, limit=f"{MAX_FILE_BYTES >> 20} MiB")
                 return None
+            if limit is not None:
+                with target.open("rb") as stream:
+                    return stream.read(limit)
             return target.read_bytes()
         except OSError as error:
             self.report.add("RESOURCE_MISSING", pointer, uri=uri, reason=error.strerror or str(error))
@@ -108,13 +113,15 @@ class _Context:
             image = self.array("images")[source]
             data = None
             if isinstance(image, dict) and isinstance(image.get("uri"), str):
-                data = self.resource(image["uri"], f"/images/{source}/uri")
+                # Headers sit at the start of PNG and JPEG files: read 256 KiB unless pixels are wanted.
+                data = self.resource(image["uri"], f"/images/{source}/uri", None if self.report.options.deep else HEADER_BYTES)
             elif isinstance(image, dict) and isinstance(image.get("bufferView"), int):
                 data = self.buffer_view(image["bufferView"], f"/images/{source}/bufferView")
             if data is not None:
                 try:
                     header = image_header(data)
                     header["data"] = data if self.report.options.deep else None
+                    header["source"] = source
                 except (ValueError, struct.error) as error:
                     self.report.add("IMAGE_UNREADABLE", f"/images/{source}", reason=str(error))
             sampler = texture.get("sampler") if isinstance(texture, dict) else None
@@ -565,6 +572,8 @@ def _material(ctx, root, bands, view, material_index, extension, size):
         channels = bands[band].get("channels", 3)
         allowed = {"normal": (3,), "depth": (1,)}.get(entry["semantic"], (channels,))
         header = _check_image(ctx, entry["texture"], map_pointer, size, allowed, entry.get("bitDepth", 8), False)
+        if header and ctx.report.options.deep and entry["semantic"] == "normal" and header.get("data"):
+            _deep_normals(ctx, header, entry, map_pointer)
         for key_name in ("offset", "scale"):
             if header and key_name in entry and len(entry[key_name]) != header["channels"]:
                 report.add("MAP_ARRAY_LENGTH", f"{map_pointer}/{key_name}", found=len(entry[key_name]), channels=header["channels"])
@@ -633,6 +642,29 @@ def _fallback_textures(ctx, material, material_index, maps):
         if found != entry["texture"]["index"]:
             ctx.report.add("FALLBACK_TEXTURE", f"/materials/{material_index}{suffix}", slot=slot, semantic=entry["semantic"],
                            expected=f"texture {entry['texture']['index']}", found="nothing" if found is None else f"texture {found}")
+
+
+def _deep_normals(ctx, header, entry, pointer):
+    """Decode a normal map and report the fraction of texels whose normal is not unit length within 0.05."""
+    if header["width"] * header["height"] > MAX_PIXELS:
+        ctx.report.add("INPUT_TOO_LARGE", f"/images/{header['source']}", what="the image", limit=f"{MAX_PIXELS} pixels")
+        return
+    try:
+        import io
+
+        import numpy as np
+        from PIL import Image
+        with Image.open(io.BytesIO(header["data"])) as image:
+            pixels = np.asarray(image.convert("RGB"), np.float64) / 255.0
+    except Exception as error:  # noqa: BLE001 - any decoding failure is the file's problem
+        ctx.report.add("IMAGE_UNREADABLE", f"/images/{header['source']}", reason=str(error)[:200])
+        return
+    offset = np.asarray(entry.get("offset", [-1.0] * 3), np.float64)
+    scale = np.asarray(entry.get("scale", [2.0] * 3), np.float64)
+    lengths = np.linalg.norm(offset + scale * pixels, axis=-1)
+    fraction = float(np.mean(np.abs(lengths - 1) > 0.05))
+    if fraction > 0.01:
+        ctx.report.add("NORMAL_NOT_UNIT", f"{pointer}/texture", fraction=f"{fraction:.1%}")
 
 
 def _lambertian(ctx, model, maps, pointer):

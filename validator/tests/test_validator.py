@@ -163,3 +163,46 @@ def test_issues_md_and_docs_page_are_fresh():
     from scml_validator.docs import TARGETS, render
     for path, link in TARGETS.items():
         assert path.read_text(encoding="utf-8") == render(link), f"{path} is stale: run python -m scml_validator.docs"
+
+
+def test_khronos_messages_are_merged_with_a_prefix(tmp_path):
+    from scml_validator.khronos import merge_khronos
+    broken = make_case({"name": "x", "base": "lambertian", "delete": ["/meshes/0/primitives/0/attributes/TANGENT"]}, tmp_path)
+    report = merge_khronos(validate_file(broken), broken)
+    codes = {m["code"] for m in report["issues"]["messages"]}
+    assert "KHRONOS_UNSUPPORTED_EXTENSION" in codes and report["khronos"]["validatorVersion"]
+    assert any(c.startswith("KHRONOS_") and c != "KHRONOS_UNSUPPORTED_EXTENSION" for c in codes)
+
+
+def test_without_node_the_report_says_so(monkeypatch):
+    import scml_validator.khronos as khronos
+    monkeypatch.setattr(khronos.shutil, "which", lambda name: None)
+    report = khronos.merge_khronos(validate_file(EXAMPLES / "lambertian" / "lambertian.gltf"), EXAMPLES / "lambertian" / "lambertian.gltf")
+    assert report["issues"]["numErrors"] == 0
+    assert report["issues"]["messages"][-1]["code"] == "KHRONOS_UNAVAILABLE" and "Node.js" in report["issues"]["messages"][-1]["message"]
+
+
+def test_deep_mode_finds_non_unit_normals(tmp_path):
+    import numpy as np
+    from PIL import Image
+    folder = tmp_path / "lambertian"
+    shutil.copytree(EXAMPLES / "lambertian", folder)
+    normal_image = json.loads((folder / "lambertian.gltf").read_text())["images"][1]["uri"]
+    Image.fromarray(np.full((4, 8, 3), 250, np.uint8)).save(folder / normal_image)  # (0.96, 0.96, 0.96): length 1.66
+    assert validate_file(folder / "lambertian.gltf")["issues"]["numWarnings"] == 0
+    deep = validate_file(folder / "lambertian.gltf", Options(deep=True))
+    assert any(m["code"] == "NORMAL_NOT_UNIT" for m in deep["issues"]["messages"])
+
+
+def test_a_decompression_bomb_header_is_refused_without_decoding(tmp_path):
+    import struct as st
+    import zlib
+    folder = tmp_path / "lambertian"
+    shutil.copytree(EXAMPLES / "lambertian", folder)
+    normal_image = json.loads((folder / "lambertian.gltf").read_text())["images"][1]["uri"]
+    ihdr = st.pack(">IIBBBBB", 100000, 100000, 8, 2, 0, 0, 0)
+    chunk = lambda tag, data: st.pack(">I", len(data)) + tag + data + st.pack(">I", zlib.crc32(tag + data))
+    (folder / normal_image).write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(b"\0" * 1000)) + chunk(b"IEND", b""))
+    report = validate_file(folder / "lambertian.gltf", Options(deep=True))
+    codes = {m["code"] for m in report["issues"]["messages"]}
+    assert "IMAGE_SIZE_MISMATCH" in codes and "INPUT_TOO_LARGE" in codes
