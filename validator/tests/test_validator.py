@@ -206,3 +206,23 @@ def test_a_decompression_bomb_header_is_refused_without_decoding(tmp_path):
     report = validate_file(folder / "lambertian.gltf", Options(deep=True))
     codes = {m["code"] for m in report["issues"]["messages"]}
     assert "IMAGE_SIZE_MISMATCH" in codes and "INPUT_TOO_LARGE" in codes
+
+
+GOLDEN = Path(__file__).parent / "golden"
+
+
+@pytest.mark.parametrize("case", sorted(GOLDEN.glob("*.gltf")), ids=lambda p: p.stem)
+def test_golden_report_matches_whole(case):
+    expected = json.loads(case.with_suffix(".report.json").read_text())
+    report = validate_file(case)
+    report.pop("validatorVersion")
+    assert report == expected
+
+
+def test_golden_inputs_are_what_the_generator_writes():
+    import make_golden
+    for name, (example, edits) in make_golden.CASES.items():
+        document = make_golden.inline(example)
+        for pointer, value in edits:
+            make_golden.patch(document, pointer, value)
+        assert (GOLDEN / f"{name}.gltf").read_text() == json.dumps(document, indent=1) + "\n", name
