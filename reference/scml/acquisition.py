@@ -60,20 +60,32 @@ class Acquisition:
     def __len__(self) -> int:
         return len(self.images)
 
-    def iter_pixels(self) -> Iterator[np.ndarray]:
+    def image_bytes(self) -> int:
+        """Bytes of one decoded image, from the first image's header (no pixels are decoded)."""
+        if not self.images:
+            return 0
+        try:
+            with Image.open(self.images[0]) as image:
+                channels = len(image.getbands()) if image.mode in ("L", "RGB") else 3
+                return image.width * image.height * min(channels, 3) * (2 if image.mode.startswith("I") else 1)
+        except (OSError, ValueError, Image.DecompressionBombError):
+            return 0
+
+    def iter_pixels(self, prefetch: int = PREFETCH) -> Iterator[np.ndarray]:
         """Yield each image once as its integer texels (uint8 or uint16, H×W×C), in light order.
 
-        The next image is decoded on a second thread while the caller works on
-        the current one, so decoding overlaps fitting.  All images must have
+        Up to ``prefetch`` images are decoded ahead on a second thread while
+        the caller works, so decoding overlaps fitting.  All images must have
         the size of the first.
         """
         expected = None
+        prefetch = max(1, prefetch)
         with ThreadPoolExecutor(max_workers=1) as pool:
-            pending = deque(pool.submit(read_pixels, path) for path in self.images[:PREFETCH])
+            pending = deque(pool.submit(read_pixels, path) for path in self.images[:prefetch])
             for index, path in enumerate(self.images):
                 pixels = pending.popleft().result()
-                if index + PREFETCH < len(self.images):
-                    pending.append(pool.submit(read_pixels, self.images[index + PREFETCH]))
+                if index + prefetch < len(self.images):
+                    pending.append(pool.submit(read_pixels, self.images[index + prefetch]))
                 if expected is None:
                     expected = pixels.shape
                     self.shape = pixels.shape
@@ -252,7 +264,10 @@ class ArrayAcquisition(Acquisition):
         super().__init__(np.asarray(directions, dtype=np.float64), [Path(f"<array {i}>") for i in range(len(stack))],
                          signal=signal)
 
-    def iter_pixels(self) -> Iterator[np.ndarray]:
+    def image_bytes(self) -> int:
+        return int(self.stack[0].nbytes) if len(self.stack) else 0
+
+    def iter_pixels(self, prefetch: int = PREFETCH) -> Iterator[np.ndarray]:
         self.shape = self.stack.shape[1:]
         yield from self.stack
 

@@ -52,7 +52,9 @@ def accumulate(acquisition, operator: np.ndarray, linear: bool = False, progress
     filled, columns = 0, []
     convert_linear = linear and acquisition.signal == "srgb"
     shape = None
-    for index, pixels in enumerate(acquisition.iter_pixels()):
+    # Decode up to one block ahead so that the decoder keeps working while a block is folded in.
+    ahead = max(1, min(operator.shape[1], block_bytes // max(acquisition.image_bytes(), 1)))
+    for index, pixels in enumerate(acquisition.iter_pixels(prefetch=ahead)):
         if result is None:
             shape = pixels.shape
             values = int(np.prod(shape))
@@ -87,6 +89,7 @@ def accumulate(acquisition, operator: np.ndarray, linear: bool = False, progress
 
 
 TILE_VALUES = 1 << 16
+
 
 
 def _fold(result: np.ndarray, block: list, columns: list, channel_scale: np.ndarray, linear: bool) -> None:
