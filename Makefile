@@ -11,10 +11,10 @@ PYTEST_ARGS ?=
 
 .PHONY: demo test docs examples generated clean
 
-$(PY_STAMP): constraints.txt requirements-dev.txt reference/pyproject.toml validator/pyproject.toml
+$(PY_STAMP): constraints.txt requirements-dev.txt reference/pyproject.toml validator/pyproject.toml conformance/pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -c constraints.txt \
-		-e ./reference -e ./validator -r requirements-dev.txt
+		-e ./reference -e ./validator -e ./conformance -r requirements-dev.txt
 	@touch $@
 
 $(NODE_STAMP): package.json package-lock.json
@@ -38,6 +38,7 @@ generated: $(PY_STAMP)
 	$(BIN)/python tools/requirements_page.py
 	$(BIN)/python tools/make_examples.py
 	$(BIN)/python -m scml_validator.docs
+	$(BIN)/python conformance/tools/build_cases.py
 
 clean:
 	rm -rf build .pytest_cache

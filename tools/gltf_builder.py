@@ -87,6 +87,18 @@ class Builder:
         self.gltf["textures"].append({"source": index, "sampler": 0})
         return index
 
+    def jpeg_image(self, pixels: np.ndarray, quality: int = 90) -> int:
+        """Add a baseline 4:4:4 JPEG texture (SCML-QUANT-9) and return its texture index."""
+        from PIL import Image
+        index = len(self.gltf["images"])
+        uri = f"{self.name}_{index}.jpg"
+        buffer = io.BytesIO()
+        Image.fromarray(pixels).save(buffer, format="JPEG", quality=quality, subsampling=0)
+        self.files[uri] = buffer.getvalue()
+        self.gltf["images"].append({"uri": uri})
+        self.gltf["textures"].append({"source": index, "sampler": 0})
+        return index
+
     def _accessor(self, array: np.ndarray, kind: str, component: int, target: int, bounds: bool = False) -> int:
         while len(self.blob) % 4:
             self.blob.append(0)

@@ -72,6 +72,8 @@ def build_parser() -> argparse.ArgumentParser:
     relight.add_argument("--model", help="model id (default: the viewer's model, else the first supported)")
     relight.add_argument("--view", type=int, default=0, help="view index (default 0)")
     relight.add_argument("--bits", type=int, choices=(8, 16), default=8, help="bits per channel of the PNG (default 8)")
+    relight.add_argument("--raw", action="store_true",
+                         help="write the model output in its own signal space (no sRGB encoding of linear models)")
     relight.add_argument("-o", "--output", type=Path, required=True, help="output PNG (sRGB display values)")
 
     maps = sub.add_parser("maps", help="export normal, albedo, ambient and depth maps as PNG",
@@ -204,10 +206,10 @@ def cmd_relight(args) -> int:
 
     decoded = read_file(args.file)
     model_id, model = _choose(decoded, args.view, args.model)
-    values = display(model, args.light)
+    values = np.clip(model.relight(args.light), 0, 1) if args.raw else display(model, args.light)
     levels = 65535 if args.bits == 16 else 255
     texels = np.rint(np.clip(values, 0, 1) * levels).astype(np.uint16 if args.bits == 16 else np.uint8)
-    _write_png_atomically(args.output, texels, srgb=True)
+    _write_png_atomically(args.output, texels, srgb=not args.raw)
     print(f"wrote {args.output} ({model_id}, light {', '.join(f'{v:.4f}' for v in args.light)})")
     return 0
 

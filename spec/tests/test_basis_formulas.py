@@ -6,12 +6,14 @@ not a separate implementation of them.
 """
 import math
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.special import factorial, lpmv
 
-from conftest import ROOT
+ROOT = Path(__file__).resolve().parents[2]
+
 
 SPEC = (ROOT / "spec" / "EXT_scml" / "README.md").read_text(encoding="utf-8")
 

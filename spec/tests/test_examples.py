@@ -8,7 +8,8 @@ import pygltflib
 import pytest
 
 import make_examples
-from conftest import ROOT
+
+ROOT = Path(__file__).resolve().parents[2]
 
 EXAMPLES = ROOT / "spec" / "EXT_scml" / "examples"
 GLTF_FILES = sorted(EXAMPLES.glob("*/*.gltf"))

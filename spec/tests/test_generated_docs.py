@@ -1,6 +1,9 @@
 """The property tables and the schema reference are generated from the schemas."""
+from pathlib import Path
+
 import schema_docs
-from conftest import ROOT
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_property_tables_and_reference_pages_are_fresh():

@@ -1,11 +1,13 @@
 """The requirement IDs of the specification and the files generated from them."""
 import json
 import re
+from pathlib import Path
 
 import pytest
 import requirements_index
 import requirements_page
-from conftest import ROOT
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def spec_text():

@@ -300,7 +300,7 @@ def _validate(ctx: _Context) -> None:
         size = (view["tiles"][tile_index]["width"], view["tiles"][tile_index]["height"]) if tile_index is not None else (view["width"], view["height"])
         _material(ctx, root, bands, view, material_index, extension, size)
     _annotations(ctx, root)
-    _viewer(ctx, root, valid_materials)
+    _viewer(ctx, root, material_exts)
     _xmp(ctx, extensions)
     report.info = _summary(ctx, root, valid_materials)
 
@@ -595,6 +595,8 @@ def _material(ctx, root, bands, view, material_index, extension, size):
         if "processing" in model:
             ctx.check_index(model["processing"], "processing", f"{model_pointer}/processing", root.get("processing", []))
         if model["type"] == "lambertian":
+            if "planes" in model:
+                report.add("MODEL_PLANES", f"{model_pointer}/planes")
             _lambertian(ctx, model, maps, model_pointer)
             continue
         if model["type"] == "rbf":
@@ -760,7 +762,11 @@ def _viewer(ctx, root, materials):
     pointer = "/extensions/EXT_scml/viewer"
     for index, light in enumerate(viewer.get("lights", [])):
         _direction(ctx, light, f"{pointer}/lights/{index}")
-    ids = {m["id"] for e in materials.values() for m in e.get("models", [])}
+    def entries(key):
+        for extension in materials.values():
+            items = extension.get(key, []) if isinstance(extension, dict) else []
+            yield from (item for item in (items if isinstance(items, list) else []) if isinstance(item, dict))
+    ids = {m.get("id") for m in entries("models")}
     if "model" in viewer and viewer["model"] not in ids:
         ctx.report.add("VIEWER_REFERENCE", f"{pointer}/model", reason=f"no model has the id {viewer['model']!r}")
     if "view" in viewer and viewer["view"] >= len(root["views"]):
@@ -768,8 +774,8 @@ def _viewer(ctx, root, materials):
     for key, semantic in (("normalSource", "normal"), ("albedoSource", "albedo")):
         source = viewer.get(key)
         if source:
-            found = any(m["semantic"] == semantic and m.get("band", 0) == source.get("band", m.get("band", 0))
-                        and m["method"] == source.get("method", m["method"]) for e in materials.values() for m in e.get("maps", []))
+            found = any(m.get("semantic") == semantic and m.get("band", 0) == source.get("band", m.get("band", 0))
+                        and m.get("method") == source.get("method", m.get("method")) for m in entries("maps"))
             if not found:
                 ctx.report.add("VIEWER_REFERENCE", f"{pointer}/{key}", reason=f"no {semantic} map matches {key}")
 

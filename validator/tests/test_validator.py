@@ -1,7 +1,7 @@
 """The validator: valid files pass, each defect is reported exactly, hostile input never crashes it."""
-import copy
 import json
 import shutil
+import sys
 from pathlib import Path
 
 import pytest
@@ -14,7 +14,7 @@ from scml_validator.registry import BY_CODE, ISSUES
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "spec" / "EXT_scml" / "examples"
-CASES = json.loads((Path(__file__).parent / "defect_cases.json").read_text())["cases"]
+CASES = json.loads((ROOT / "conformance" / "file_cases.json").read_text())["cases"]
 
 
 def errors(report):
@@ -28,32 +28,13 @@ def test_every_example_is_valid_without_warnings(path):
     assert report["info"]["views"] and report["mimeType"] == "model/gltf+json"
 
 
-def _walk(document, pointer):
-    parts = [p.replace("~1", "/").replace("~0", "~") for p in pointer.strip("/").split("/")]
-    parent = document
-    for part in parts[:-1]:
-        parent = parent[int(part)] if isinstance(parent, list) else parent[part]
-    return parent, (int(parts[-1]) if isinstance(parent, list) else parts[-1])
-
-
 def make_case(case, tmp_path):
-    folder = tmp_path / case["base"]
-    shutil.copytree(EXAMPLES / case["base"], folder)
-    path = folder / f"{case['base']}.gltf"
-    document = json.loads(path.read_text())
-    for pointer, value in case.get("set", []):
-        parent, key = _walk(document, pointer)
-        parent[key] = copy.deepcopy(value)
-    for pointer in case.get("delete", []):
-        parent, key = _walk(document, pointer)
-        del parent[key]
-    if "truncate" in case:
-        parent, key = _walk(document, case["truncate"][0])
-        parent[key] = parent[key][:case["truncate"][1]]
-    if "append" in case:
-        parent, key = _walk(document, case["append"][0])
-        parent[key].append(copy.deepcopy(case["append"][1]))
-    path.write_text(json.dumps(document))
+    """The case's file, built by the conformance suite's own builder (one implementation of the edits)."""
+    sys.path.insert(0, str(ROOT / "conformance" / "tools"))
+    import build_cases
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    path = tmp_path / f"{case['base']}.gltf"
+    path.write_text(json.dumps(build_cases.apply(build_cases.example_document(case["base"]), case)))
     return path
 
 
