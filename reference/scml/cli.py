@@ -62,6 +62,8 @@ def build_parser() -> argparse.ArgumentParser:
     encode.add_argument("--annotations", type=Path, help="W3C Web Annotation JSON (one, a list or a collection)")
     encode.add_argument("--maps", default="normal,albedo,ambient",
                         help="maps to store: normal, albedo, ambient, depth, or none (default: normal,albedo,ambient)")
+    encode.add_argument("--no-sources", action="store_true",
+                        help="do not record the source photographs (URI and SHA-256) with the lights")
     encode.add_argument("--style", help="viewer style: color, shaded, shadedExaggerated, sketch, specularEnhancement, normals, albedo, ambient, depth")
     encode.add_argument("--view-light", type=_light, metavar="X,Y,Z", help="initial viewer light direction")
 
@@ -113,6 +115,15 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as error:
         print(f"scml: error: {error.filename or ''}: {error.strerror or error}", file=sys.stderr)
         return 1
+    except MemoryError:
+        print("scml: error: out of memory (try a smaller image or a lower --models complexity)", file=sys.stderr)
+        return 1
+    except Exception as error:  # noqa: BLE001 - a bug must still end in one line, not a traceback
+        if os.environ.get("SCML_TRACEBACK"):
+            raise
+        print(f"scml: internal error: {type(error).__name__}: {error} (set SCML_TRACEBACK=1 for details and report it)",
+              file=sys.stderr)
+        return 70
 
 
 def _read_json(path: Path, what: str):
@@ -141,7 +152,8 @@ def cmd_encode(args) -> int:
     acquisition = open_acquisition(args.acquisition, signal=args.signal)
     maps = () if args.maps.strip() == "none" else tuple(m.strip() for m in args.maps.split(",") if m.strip())
     report = encode_acquisition(acquisition, args.output, names, bits=args.bits, jpeg_quality=args.jpeg,
-                                metadata=metadata, annotations=annotations, viewer=viewer or None, maps=maps)
+                                metadata=metadata, annotations=annotations, viewer=viewer or None, maps=maps,
+                                record_sources=not args.no_sources)
     if report.auto:
         scores = ", ".join(f"{k} {v:.2f}" for k, v in report.auto["scores"].items())
         print(f"auto: chose {report.auto['chosen']} (cross-validated PSNR dB: {scores})")

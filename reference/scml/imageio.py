@@ -77,7 +77,8 @@ def encode_jpeg(pixels: np.ndarray, quality: int) -> bytes:
     """Baseline JPEG bytes of uint8 grey or RGB ``pixels`` with 4:4:4 sampling and no ICC profile (SCML-QUANT-9)."""
     buffer = io.BytesIO()
     image = Image.fromarray(pixels[..., 0] if pixels.ndim == 3 and pixels.shape[2] == 1 else pixels)
-    image.save(buffer, format="JPEG", quality=int(quality), subsampling=0, optimize=False)
+    # optimize: optimal Huffman tables, smaller files with the same decoded pixels
+    image.save(buffer, format="JPEG", quality=int(quality), subsampling=0, optimize=True)
     return buffer.getvalue()
 
 

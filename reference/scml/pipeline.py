@@ -129,7 +129,8 @@ def processing_date(acquisition: Acquisition) -> str:
 def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list[str], *, bits: int = 8,
                        jpeg_quality: int | None = None, metadata: dict | None = None,
                        annotations: dict | None = None, viewer: dict | None = None,
-                       maps: tuple = DEFAULT_MAPS, source_root: Path | None = None) -> EncodeReport:
+                       maps: tuple = DEFAULT_MAPS, source_root: Path | None = None,
+                       record_sources: bool = True) -> EncodeReport:
     """Fit ``model_names`` to ``acquisition`` and write ``output`` with ``maps``, provenance and metadata.
 
     ``maps`` is a subset of ("normal", "albedo", "ambient", "depth"); albedo
@@ -170,7 +171,7 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
         report.models[name] = {"seconds": seconds, "fitPsnr": quality}
     map_data = [m for m in _maps(acquisition, models, processing, date, "depth" in maps) if m.semantic in maps]
     image_refs = []
-    for path in acquisition.images:
+    for path in (acquisition.images if record_sources else []):
         reference = {"uri": _relative_uri(path, source_root or Path(output).parent)}
         suffix = path.suffix.lower()
         if suffix in (".jpg", ".jpeg", ".png", ".tif", ".tiff"):
@@ -178,8 +179,10 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
         if path.exists():
             reference["sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
         image_refs.append(reference)
-    lights = [{"direction": [round(float(v), 6) for v in d], **({"image": r} if r["uri"] else {})}
-              for d, r in zip(acquisition.directions, image_refs)]
+    lights = [{"direction": [round(float(v), 6) for v in d]} for d in acquisition.directions]
+    for light, reference in zip(lights, image_refs):
+        if reference["uri"]:
+            light["image"] = reference
     height, width = acquisition.shape[:2]
     if any(isinstance(m, LambertianModel) for m in models.values()):
         for needed in ("normal", "albedo"):

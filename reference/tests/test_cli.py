@@ -205,3 +205,51 @@ def test_files_are_no_larger_than_the_equivalent_raw_ptm_or_rti(tmp_path, capsys
         out = tmp_path / f"{model}.glb"
         assert run(capsys, "encode", item, "-o", out, "--models", model, "--maps", "none")[0] == 0
         assert out.stat().st_size <= raw * width * height + header, (model, out.stat().st_size)
+
+
+def relight_equivalent_bytes(model, lights, quality: int) -> int:
+    """Bytes of the Relight web output (info.json + plane_j.jpg) holding the same coefficients.
+
+    Relight's layout (legacy-formats.md): plane_j.jpg packs coefficient planes 3j..3j+2 as RGB, one basis
+    term for R, G, B; value = (texel / 255 - bias) * scale per plane; 4:4:4 JPEG with optimised Huffman
+    tables (Relight's own files in ../shared/data are within 0.4 % of Pillow's optimised re-encoding and 3-4 %
+    under its standard tables). Returns (plane bytes, info.json bytes).
+    """
+    import io
+    from scml.models import HSHModel
+    coefficients = model.coefficients  # H x W x C x M, M basis terms per channel
+    height, width, channels, terms = coefficients.shape
+    total, scales, biases = 0, [], []
+    for term in range(terms):
+        values = coefficients[:, :, :, term]
+        low, high = values.reshape(-1, channels).min(0), values.reshape(-1, channels).max(0)
+        scale = np.where(high > low, high - low, 1.0)
+        texels = np.rint((values - low) / scale * 255).clip(0, 255).astype(np.uint8)
+        buffer = io.BytesIO()
+        Image.fromarray(texels).save(buffer, format="JPEG", quality=quality, subsampling=0, optimize=True)
+        total += buffer.tell()
+        scales += [round(float(s), 6) for s in scale]
+        biases += [round(float(b), 6) for b in -low / scale]
+    info = {"width": width, "height": height, "format": "jpg", "type": "hsh" if isinstance(model, HSHModel) else "ptm",
+            "colorspace": "rgb", "nplanes": terms * channels, "quality": quality,
+            "lights": [round(float(v), 6) for v in np.asarray(lights).reshape(-1)],
+            "materials": [{"scale": scales, "bias": biases}]}
+    return total, len(json.dumps(info).encode())
+
+
+@pytest.mark.realdata
+def test_jpeg_planes_are_no_larger_than_the_equivalent_relight_planes(tmp_path, capsys):
+    item = DATA / "realrti" / "item1"
+    if not item.exists():
+        pytest.skip(f"real data not present at {item} (see ../shared/data/MANIFEST.md)")
+    from scml.acquisition import open_lp
+    from scml.fit import fit_hsh, fit_ptm
+    acquisition = open_lp(item / "dirs.lp")
+    for name, model in (("ptm", fit_ptm(acquisition)), ("hsh2", fit_hsh(acquisition, 2))):
+        out = tmp_path / f"{name}.glb"
+        # Like Relight's info.json, the file then holds the coefficients and the lights, not the photographs' references.
+        assert run(capsys, "encode", item, "-o", out, "--models", name, "--maps", "none", "--jpeg", "90", "--no-sources")[0] == 0
+        planes, _ = relight_equivalent_bytes(model, acquisition.directions, 90)
+        document = read_file(out).gltf
+        ours = sum(document["bufferViews"][image["bufferView"]]["byteLength"] for image in document["images"])
+        assert ours <= planes, (name, ours, planes)

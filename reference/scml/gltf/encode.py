@@ -23,7 +23,7 @@ from ..bases import linear_to_srgb
 from ..errors import ScmlError
 from ..imageio import encode_jpeg, encode_png
 from ..models import HSHModel, LambertianModel, PTMModel, RBFModel
-from .quantize import quantize
+from .quantize import quantize, short_float
 
 NEAREST, LINEAR, CLAMP = 9728, 9729, 33071
 CUBE_NET = {"front": (0, 0), "top": (0, 1), "bottom": (0, -1), "left": (-1, 0), "right": (1, 0), "back": (2, 0)}
@@ -118,10 +118,26 @@ class _Writer:
         return len(self.doc.nodes) - 1
 
 
-def _planes(writer: _Writer, coefficients: np.ndarray, bits: int, jpeg_quality: int | None) -> tuple[list, float]:
-    """Pack an H×W×K coefficient array 3 per RGB texture (a remainder as grey textures)."""
-    k = coefficients.shape[-1]
-    groups = [list(range(i, i + 3)) for i in range(0, k - k % 3, 3)] + [[i] for i in range(k - k % 3, k)]
+def channel_groups(count: int, terms_per_channel: int | None) -> list[list[int]]:
+    """Which coefficients share a texture.
+
+    With ``terms_per_channel`` n (PTM rgb, HSH over 3 channels) each texture
+    holds one basis term for R, G and B, [k, n + k, 2n + k]: the three are
+    strongly correlated, so PNG filters and JPEG's colour transform compress
+    them far better than three terms of one channel.  Otherwise coefficients
+    go 3 at a time in order, a remainder as grey textures.
+    """
+    if terms_per_channel and count == 3 * terms_per_channel:
+        n = terms_per_channel
+        return [[k, n + k, 2 * n + k] for k in range(n)]
+    return [list(range(i, i + 3)) for i in range(0, count - count % 3, 3)] + \
+           [[i] for i in range(count - count % 3, count)]
+
+
+def _planes(writer: _Writer, coefficients: np.ndarray, bits: int, jpeg_quality: int | None,
+            terms_per_channel: int | None = None) -> tuple[list, float]:
+    """Quantise and write an H×W×K coefficient array as textures grouped by :func:`channel_groups`."""
+    groups = channel_groups(coefficients.shape[-1], terms_per_channel)
     planes, clipped = [], 0.0
     for group in groups:
         texels, offset, scale, fraction = quantize(coefficients[..., group], 8 if jpeg_quality else bits)
@@ -137,6 +153,15 @@ def _planes(writer: _Writer, coefficients: np.ndarray, bits: int, jpeg_quality: 
     return planes, clipped
 
 
+def terms_per_channel(model) -> int | None:
+    """Basis terms per colour channel for channel-major coefficient vectors (PTM rgb, HSH), else None."""
+    if isinstance(model, PTMModel) and model.color_model == "rgb":
+        return 6
+    if isinstance(model, HSHModel):
+        return (model.order + 1) ** 2
+    return None
+
+
 def model_vector(model) -> tuple[dict, np.ndarray | None]:
     """The spec's JSON properties of a model and its H×W×K coefficient vector (None for Lambertian)."""
     if isinstance(model, PTMModel):
@@ -148,7 +173,7 @@ def model_vector(model) -> tuple[dict, np.ndarray | None]:
     if isinstance(model, RBFModel):
         properties = {"type": "rbf", "colorModel": model.color_model, "signal": model.signal,
                       "components": [int(c) for c in model.components], "sigma": float(model.sigma),
-                      "cutoff": float(model.cutoff), "basis": [float(v) for v in np.asarray(model.basis, np.float32)]}
+                      "cutoff": float(model.cutoff), "basis": [short_float(v) for v in np.asarray(model.basis, np.float32)]}
         return properties, model.coefficients
     if isinstance(model, LambertianModel):
         return {"type": "lambertian", "signal": "linear"}, None
@@ -202,7 +227,7 @@ def build(views: list[ViewContent], *, stem: str, binary: bool, bits: int = 8, j
             if model_id in view.processing:
                 entry["processing"] = view.processing[model_id]
             if vector is not None:
-                entry["planes"], _ = _planes(writer, vector, bits, jpeg_quality)
+                entry["planes"], _ = _planes(writer, vector, bits, jpeg_quality, terms_per_channel(model))
             else:
                 entry["normalMap"] = next(i for i, m in enumerate(maps) if m["semantic"] == "normal")
                 entry["albedoMap"] = next(i for i, m in enumerate(maps) if m["semantic"] == "albedo")
@@ -277,12 +302,27 @@ def _place(writer: _Writer, placed: list) -> None:
 def _json_bytes(writer: _Writer, binary: bool) -> bytes:
     writer.doc.buffers = [g.Buffer(byteLength=len(writer.blob), uri=None if binary else f"{writer.stem}.bin")]
     text = writer.doc.to_json(separators=(",", ":"))
-    data = json.loads(text)
+    data = _without_defaults(json.loads(text))
     try:
         return json.dumps(data, indent=None if binary else 1, separators=(",", ":") if binary else (",", ": "),
                           allow_nan=False).encode()
     except ValueError:
         raise ScmlError("internal error: a non-finite number would be written to the glTF JSON") from None
+
+
+GLTF_DEFAULTS = {"accessors": {"byteOffset": 0, "normalized": False},
+                 "bufferViews": {"byteOffset": 0},
+                 "materials": {"emissiveFactor": [0.0, 0.0, 0.0], "alphaMode": "OPAQUE", "doubleSided": False}}
+
+
+def _without_defaults(data: dict) -> dict:
+    """Drop properties that pygltflib writes with their glTF default values: smaller, equally valid JSON."""
+    for array, defaults in GLTF_DEFAULTS.items():
+        for item in data.get(array, []):
+            for key, value in defaults.items():
+                if item.get(key) == value:
+                    del item[key]
+    return data
 
 
 def _glb(json_bytes: bytes, blob: bytes) -> bytes:

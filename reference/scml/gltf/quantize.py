@@ -32,7 +32,12 @@ def quantize(values: np.ndarray, bits: int, clip_fraction: float = 0.0) -> tuple
     clipped = float(np.mean((normalised < 0) | (normalised > 1))) if clip_fraction > 0 else 0.0
     texels = np.rint(np.clip(normalised, 0, 1) * levels)
     dtype = np.uint16 if bits == 16 else np.uint8
-    return texels.astype(dtype), [float(v) for v in low32], [float(v) for v in scale32], clipped
+    return texels.astype(dtype), [short_float(v) for v in low32], [short_float(v) for v in scale32], clipped
+
+
+def short_float(value) -> float:
+    """The shortest decimal that reads back as the same float32 (JSON stays compact and exact in float32)."""
+    return float(str(np.float32(value)))
 
 
 def dequantize(texels: np.ndarray, offset, scale, bits: int) -> np.ndarray:
