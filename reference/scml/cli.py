@@ -93,6 +93,18 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--seed", type=int, default=1, help="random seed of the scene (default 1)")
     demo.add_argument("--keep", type=Path, help="keep the demo's files in this folder")
 
+    importer = sub.add_parser("import", help="convert a legacy file (PTM) to EXT_scml without refitting",
+                              epilog="example:\n  scml import tablet.ptm -o tablet.glb", formatter_class=formatter)
+    importer.add_argument("source", type=Path, help="a .ptm file (PTM 1.1/1.2: RGB, LRGB, JPEG_RGB, JPEG_LRGB)")
+    importer.add_argument("-o", "--output", type=Path, required=True, help="output .gltf or .glb")
+
+    export = sub.add_parser("export", help="write an EXT_scml PTM model back as a legacy PTM file",
+                            epilog="example:\n  scml export tablet.glb --to ptm -o tablet.ptm", formatter_class=formatter)
+    export.add_argument("file", type=Path)
+    export.add_argument("--to", choices=("ptm",), required=True, help="legacy format (ptm; rti and relight are planned)")
+    export.add_argument("--model", help="model id (default: the first PTM model)")
+    export.add_argument("-o", "--output", type=Path, required=True)
+
     validate = sub.add_parser("validate", help="run the independent validator (scml-validate)",
                               epilog=EXAMPLES["validate"], formatter_class=formatter, add_help=False)
     validate.add_argument("arguments", nargs=argparse.REMAINDER)
@@ -309,6 +321,21 @@ def cmd_demo(args) -> int:
     return run_demo(size=args.size, seed=args.seed, keep=args.keep)
 
 
+def cmd_import(args) -> int:
+    from .legacy.importer import import_file
+    files = import_file(args.source, args.output)
+    size = sum(path.stat().st_size for path in files)
+    print(f"wrote {args.output} ({len(files)} file{'s' if len(files) > 1 else ''}, {size / 1024:.1f} KiB) from {args.source}")
+    return 0
+
+
+def cmd_export(args) -> int:
+    from .legacy.export import export_ptm
+    export_ptm(args.file, args.output, args.model)
+    print(f"wrote {args.output}")
+    return 0
+
+
 def cmd_validate(args) -> int:
     try:
         from scml_validator.cli import main as validator_main
@@ -318,7 +345,7 @@ def cmd_validate(args) -> int:
 
 
 COMMANDS = {"encode": cmd_encode, "relight": cmd_relight, "maps": cmd_maps, "info": cmd_info, "demo": cmd_demo,
-            "validate": cmd_validate}
+            "import": cmd_import, "export": cmd_export, "validate": cmd_validate}
 
 
 if __name__ == "__main__":

@@ -13,7 +13,6 @@ import numpy as np
 
 from .bases import hsh_basis, ptm_basis, unit
 
-RIM_SAMPLES = 720
 PIXEL_CHUNK = 1 << 16
 
 
@@ -51,29 +50,49 @@ class PTMModel:
 
 
 def ptm_normals(a: np.ndarray) -> np.ndarray:
-    """Normals from H×W×6 PTM luminance coefficients (SCML-PTM-5)."""
-    a = a.astype(np.float64)
-    a0, a1, a2, a3, a4 = (a[..., k] for k in range(5))
+    """Normals from H×W×6 PTM luminance coefficients (SCML-PTM-5), a chunk of pixels at a time.
+
+    Interior maximum in closed form; otherwise the maximum on the rim (lz = 0),
+    where L(θ) is a trigonometric polynomial of degree 2: the best of 32
+    angles refined by Newton steps on L'(θ) = 0.
+    """
+    shape = a.shape[:-1]
+    flat = a.reshape(-1, 6)
+    normals = np.empty((len(flat), 3), np.float32)
+    for start in range(0, len(flat), PIXEL_CHUNK):
+        normals[start:start + PIXEL_CHUNK] = _ptm_normals_chunk(flat[start:start + PIXEL_CHUNK].astype(np.float64))
+    return normals.reshape(shape + (3,))
+
+
+RIM_COARSE = 32
+_RIM_ANGLES = np.linspace(0, 2 * math.pi, RIM_COARSE, endpoint=False)
+_RIM_BASIS = np.stack([np.cos(_RIM_ANGLES) ** 2, np.sin(_RIM_ANGLES) ** 2, np.cos(_RIM_ANGLES) * np.sin(_RIM_ANGLES),
+                       np.cos(_RIM_ANGLES), np.sin(_RIM_ANGLES)])
+
+
+def _ptm_normals_chunk(a: np.ndarray) -> np.ndarray:
+    a0, a1, a2, a3, a4 = (a[:, k] for k in range(5))
     det = 4 * a0 * a1 - a2 * a2
     safe = np.where(np.abs(det) > 1e-12, det, 1.0)
     lu0 = (a2 * a4 - 2 * a1 * a3) / safe
     lv0 = (a2 * a3 - 2 * a0 * a4) / safe
     interior = (det > 1e-12) & (a0 < 0) & (lu0 * lu0 + lv0 * lv0 < 1)
-    normals = np.empty(a.shape[:-1] + (3,))
-    normals[..., 0] = np.where(interior, lu0, 0)
-    normals[..., 1] = np.where(interior, lv0, 0)
-    normals[..., 2] = np.sqrt(np.clip(1 - normals[..., 0] ** 2 - normals[..., 1] ** 2, 0, 1))
+    out = np.empty((len(a), 3))
+    out[:, 0] = np.where(interior, lu0, 0.0)
+    out[:, 1] = np.where(interior, lv0, 0.0)
     rim = ~interior
     if np.any(rim):
-        angles = np.linspace(0, 2 * math.pi, RIM_SAMPLES, endpoint=False)
-        circle = np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)], -1)
-        basis = ptm_basis(circle)
-        rim_coefficients = a[rim]
-        best = np.empty(len(rim_coefficients), np.int64)
-        for start in range(0, len(rim_coefficients), PIXEL_CHUNK):
-            best[start:start + PIXEL_CHUNK] = np.argmax(rim_coefficients[start:start + PIXEL_CHUNK] @ basis.T, axis=1)
-        normals[rim] = circle[best]
-    return normals.astype(np.float32)
+        r = a[rim]
+        theta = _RIM_ANGLES[np.argmax(r[:, :5] @ _RIM_BASIS, axis=1)]
+        for _ in range(4):
+            c2, s2, c1, s1 = np.cos(2 * theta), np.sin(2 * theta), np.cos(theta), np.sin(theta)
+            first = (r[:, 1] - r[:, 0]) * s2 + r[:, 2] * c2 - r[:, 3] * s1 + r[:, 4] * c1
+            second = 2 * (r[:, 1] - r[:, 0]) * c2 - 2 * r[:, 2] * s2 - r[:, 3] * c1 - r[:, 4] * s1
+            step = np.where(second < -1e-12, first / np.where(second < -1e-12, second, -1.0), 0.0)
+            theta = theta - np.clip(step, -0.2, 0.2)
+        out[rim, 0], out[rim, 1] = np.cos(theta), np.sin(theta)
+    out[:, 2] = np.sqrt(np.clip(1 - out[:, 0] ** 2 - out[:, 1] ** 2, 0, 1))
+    return out
 
 
 @dataclass

@@ -59,6 +59,7 @@ class ViewContent:
     pixel_size: float | None = None
     acquisition: int | None = None
     processing: dict = field(default_factory=dict)
+    exact: dict = field(default_factory=dict)  # model id -> (uint8 texels H×W×K, offsets [K], scales [K])
 
 
 class _Writer:
@@ -153,6 +154,23 @@ def _planes(writer: _Writer, coefficients: np.ndarray, bits: int, jpeg_quality: 
     return planes, clipped
 
 
+def _exact_planes(writer: _Writer, texels: np.ndarray, offsets: list, scales: list, terms: int | None) -> list:
+    """8-bit PNG planes holding given texels with their exact offsets and scales (legacy transfer, SCML-PTM-4).
+
+    The PNGs are compressed on all cores (zlib releases the GIL); textures are added in a fixed order.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+    groups = channel_groups(texels.shape[-1], terms)
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        encoded = list(pool.map(lambda g: encode_png(np.ascontiguousarray(texels[..., g] if len(g) == 3 else texels[..., g[0]])), groups))
+    planes = []
+    for group, data in zip(groups, encoded):
+        texture = writer.texture(data, "image/png")
+        planes.append({"texture": {"index": texture}, "coefficients": group,
+                       "offset": [short_float(offsets[i]) for i in group], "scale": [short_float(scales[i]) for i in group]})
+    return planes
+
+
 def terms_per_channel(model) -> int | None:
     """Basis terms per colour channel for channel-major coefficient vectors (PTM rgb, HSH), else None."""
     if isinstance(model, PTMModel) and model.color_model == "rgb":
@@ -226,7 +244,9 @@ def build(views: list[ViewContent], *, stem: str, binary: bool, bits: int = 8, j
             entry = {"id": model_id, **properties}
             if model_id in view.processing:
                 entry["processing"] = view.processing[model_id]
-            if vector is not None:
+            if model_id in view.exact:
+                entry["planes"] = _exact_planes(writer, *view.exact[model_id], terms_per_channel(model))
+            elif vector is not None:
                 entry["planes"], _ = _planes(writer, vector, bits, jpeg_quality, terms_per_channel(model))
             else:
                 entry["normalMap"] = next(i for i, m in enumerate(maps) if m["semantic"] == "normal")

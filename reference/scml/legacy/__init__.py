@@ -1,0 +1,1 @@
+"""Legacy SCML formats: read and write PTM (and, later, RTI and Relight)."""
