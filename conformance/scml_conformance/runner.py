@@ -87,6 +87,36 @@ def run_decoder_case(case: dict, template: str, timeout: float) -> tuple[bool, s
     return ratio <= 1.0, f"max error {worst:.2e} ({ratio:.0%} of the tolerance)"
 
 
+def coverage(manifest: dict) -> dict:
+    """Requirement ID -> the ids of the cases that cover it."""
+    covered: dict[str, list] = {}
+    for case in manifest["cases"]:
+        for requirement in case["requirements"]:
+            covered.setdefault(requirement, []).append(case["id"])
+    return covered
+
+
+def print_coverage(manifest: dict) -> int:
+    covered = coverage(manifest)
+    untestable = json.loads((SUITE / "untestable.json").read_text())["untestable"]
+    requirements_path = SUITE.parent / "spec" / "requirements.json"
+    ids = [r["id"] for r in json.loads(requirements_path.read_text())["requirements"]] if requirements_path.exists() \
+        else sorted(set(covered) | set(untestable))
+    missing = 0
+    for requirement in ids:
+        if requirement in covered:
+            cases = covered[requirement]
+            print(f"{requirement:<16} {len(cases):>3} case(s): {', '.join(cases[:4])}{' ...' if len(cases) > 4 else ''}")
+        elif requirement in untestable:
+            print(f"{requirement:<16} untestable: {untestable[requirement]}")
+        else:
+            print(f"{requirement:<16} NOT COVERED")
+            missing += 1
+    print(f"{len(ids) - missing - sum(1 for r in ids if r in untestable and r not in covered)} covered, "
+          f"{sum(1 for r in ids if r in untestable and r not in covered)} untestable, {missing} not covered")
+    return 1 if missing else 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="scml-conformance", description=__doc__.splitlines()[0],
                                      epilog='example:\n  scml-conformance --validator "scml-validate --format json {file}" '
@@ -97,11 +127,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--optional", action="store_true", help="also run the optional (SHOULD-level) cases")
     parser.add_argument("--junit", type=Path, help="write JUnit XML here")
     parser.add_argument("--timeout", type=float, default=120.0, help="seconds per command (default 120)")
+    parser.add_argument("--coverage", action="store_true",
+                        help="print which cases cover each requirement (and why the rest cannot be tested), then exit")
     parser.add_argument("--manifest", type=Path, default=SUITE / "manifest.json", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    manifest = json.loads(args.manifest.read_text())
+    if args.coverage:
+        return print_coverage(manifest)
     if not args.validator and not args.decoder:
         parser.error("give --validator, --decoder or both")
-    manifest = json.loads(args.manifest.read_text())
     rows = []
     for case in manifest["cases"]:
         if not case["required"] and not args.optional:

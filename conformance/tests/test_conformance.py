@@ -98,3 +98,11 @@ def test_every_valid_case_passes_the_khronos_validator():
     for path, report in zip(paths, json.loads(result.stdout)):
         issues = report["issues"]
         assert issues["numErrors"] == 0 and issues["numWarnings"] == 0, (path, issues["messages"][:5])
+
+
+def test_coverage_report_lists_every_requirement():
+    result = run_suite("--coverage")
+    assert result.returncode == 0, result.stdout[-2000:]
+    requirements = json.loads((ROOT / "spec" / "requirements.json").read_text())["requirements"]
+    assert all(r["id"] in result.stdout for r in requirements)
+    assert "0 not covered" in result.stdout
