@@ -262,7 +262,8 @@ def build(out: Path = SUITE) -> dict:
         target = out / "files" / "invalid" / f"{case['name']}.gltf"
         _write(target, document)
         severity = case.get("severity", 0)
-        entry = {"id": case["name"], "kind": "file", "path": str(target.relative_to(out)), "valid": severity != 0,
+        entry = {"id": case["name"], "kind": "file", "path": str(target.relative_to(out)),
+                 "valid": severity != 0 and not case.get("also"),
                  "required": severity == 0, "description": f"{case['base']} example with one defect: {case['name'].replace('-', ' ')}.",
                  "requirements": sorted(set(_requirements_of([case["code"]])) | set(case.get("requirements", []))),
                  "errors": [{"code": case["code"], "pointer": case["pointer"], "severity": severity}],

@@ -219,9 +219,14 @@ def validate_file(path, options: Options | None = None) -> dict:
 
 def _schema(ctx: _Context, schema_id: str, instance, pointer: str) -> bool:
     errors = list(schema_registry.validator_for(schema_id).iter_errors(instance))
+    seen = set()
     for error in errors[:1000]:
         where = pointer + "".join(_pointer(p) for p in error.absolute_path)
-        ctx.report.add(SCHEMA_CODES.get(error.validator, "SCHEMA_VALUE"), where, message=error.message[:300])
+        code, message = SCHEMA_CODES.get(error.validator, "SCHEMA_VALUE"), error.message[:300]
+        if (code, where, message) in seen:  # the base-object and the object schema both report a wrong type
+            continue
+        seen.add((code, where, message))
+        ctx.report.add(code, where, message=message)
     return not errors
 
 

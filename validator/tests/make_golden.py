@@ -15,6 +15,45 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 EXAMPLES = HERE.parents[1] / "spec" / "EXT_scml" / "examples"
 GOLDEN = HERE / "golden"
+OBJECTS = {
+    # object: (example, pointer, a reference property, a numeric property that must be >= 0 or > 0)
+    "root": ("lambertian", "/extensions/EXT_scml", None, None),
+    "material": ("lambertian", "/materials/0/extensions/EXT_scml", "view", "view"),
+    "view": ("lambertian", "/extensions/EXT_scml/views/0", "node", "width"),
+    "tile": ("tiles", "/extensions/EXT_scml/views/0/tiles/0", "material", "width"),
+    "band": ("multispectral", "/extensions/EXT_scml/bands/0", None, "channels"),
+    "acquisition": ("ptm_rgb", "/extensions/EXT_scml/acquisitions/0", None, None),
+    "light": ("ptm_rgb", "/extensions/EXT_scml/acquisitions/0/lights/0", None, "intensity"),
+    "processing-step": ("lambertian", "/extensions/EXT_scml/processing/0", None, None),
+    "model-ptm": ("ptm_rgb", "/materials/0/extensions/EXT_scml/models/0", "processing", "band"),
+    "model-hsh": ("hsh1_8bit", "/materials/0/extensions/EXT_scml/models/0", "processing", "order"),
+    "model-rbf": ("rbf_rgb", "/materials/0/extensions/EXT_scml/models/0", "processing", "sigma"),
+    "model-lambertian": ("lambertian", "/materials/0/extensions/EXT_scml/models/0", "normalMap", "albedoMap"),
+    "plane": ("hsh1_8bit", "/materials/0/extensions/EXT_scml/models/0/planes/0", None, "bitDepth"),
+    "map": ("lambertian", "/materials/0/extensions/EXT_scml/maps/0", "band", "bitDepth"),
+    "annotations": ("annotations", "/extensions/EXT_scml/annotations", None, None),
+    "annotation": ("annotations", "/extensions/EXT_scml/annotations/items/0", None, None),
+    "annotation-layer": ("annotations", "/materials/0/extensions/EXT_scml/annotationLayers/0", None, None),
+    "viewer-settings": ("lambertian", "/extensions/EXT_scml/viewer", "view", "zoom"),
+}
+
+
+def per_object_cases() -> dict:
+    """The same small set of cases for each EXT_scml object, as the Khronos validator's tests have."""
+    cases = {}
+    for name, (example, pointer, reference, number) in OBJECTS.items():
+        cases[f"{name}-valid"] = (example, [])
+        cases[f"{name}-unexpected-property"] = (example, [(pointer + "/futureProperty", {"x": 1})])
+        if name not in ("root",):
+            cases[f"{name}-empty-object"] = (example, [(pointer, {})])
+            cases[f"{name}-wrong-type"] = (example, [(pointer, 7)])
+        if reference:
+            cases[f"{name}-unresolved-reference"] = (example, [(pointer + "/" + reference, 99)])
+        if number:
+            cases[f"{name}-out-of-range"] = (example, [(pointer + "/" + number, -1)])
+    return cases
+
+
 CASES = {
     "valid-lambertian": ("lambertian", []),
     "valid-hsh2-16bit": ("hsh2_16bit", []),
@@ -47,13 +86,35 @@ def patch(document: dict, pointer: str, value) -> None:
     target[int(parts[-1]) if isinstance(target, list) else parts[-1]] = value
 
 
+def defect_cases() -> dict:
+    """One golden case per defect of the conformance suite's file cases (one per semantic issue code)."""
+    definitions = json.loads((HERE.parents[1] / "conformance" / "file_cases.json").read_text())["cases"]
+    return {f"defect-{case['name']}": case for case in definitions}
+
+
+def all_cases() -> dict:
+    return {**CASES, **per_object_cases()}
+
+
+def build_document(name: str):
+    """The input document of golden case ``name``."""
+    if name.startswith("defect-"):
+        sys.path.insert(0, str(HERE.parents[1] / "conformance" / "tools"))
+        import build_cases
+        case = defect_cases()[name]
+        return build_cases.apply(build_cases.example_document(case["base"]), case)
+    example, edits = all_cases()[name]
+    document = inline(example)
+    for pointer, value in edits:
+        patch(document, pointer, value)
+    return document
+
+
 def main() -> int:
     sys.path.insert(0, str(HERE.parents[0]))
     GOLDEN.mkdir(exist_ok=True)
-    for name, (example, edits) in CASES.items():
-        document = inline(example)
-        for pointer, value in edits:
-            patch(document, pointer, value)
+    for name in [*all_cases(), *defect_cases()]:
+        document = build_document(name)
         path = GOLDEN / f"{name}.gltf"
         path.write_text(json.dumps(document, indent=1) + "\n")
         if "--reports" in sys.argv:

@@ -202,8 +202,18 @@ def test_golden_report_matches_whole(case):
 
 def test_golden_inputs_are_what_the_generator_writes():
     import make_golden
-    for name, (example, edits) in make_golden.CASES.items():
-        document = make_golden.inline(example)
-        for pointer, value in edits:
-            make_golden.patch(document, pointer, value)
-        assert (GOLDEN / f"{name}.gltf").read_text() == json.dumps(document, indent=1) + "\n", name
+    names = [*make_golden.all_cases(), *make_golden.defect_cases()]
+    assert {p.stem for p in GOLDEN.glob("*.gltf")} == set(names)
+    for name in names:
+        assert (GOLDEN / f"{name}.gltf").read_text() == json.dumps(make_golden.build_document(name), indent=1) + "\n", name
+
+
+def test_every_semantic_issue_code_has_a_golden_case():
+    from scml_validator.registry import ISSUES
+    reported = set()
+    for report in GOLDEN.glob("*.report.json"):
+        reported |= {m["code"] for m in json.loads(report.read_text())["issues"]["messages"]}
+    semantic = {issue.code for issue in ISSUES if issue.group in ("Semantic", "Link", "Data", "Structure")}
+    # Codes that need inputs a JSON golden file cannot hold (deep-mode pixels) are proved by unit tests above.
+    exempt = {"NORMAL_NOT_UNIT"}
+    assert semantic - exempt <= reported, sorted(semantic - exempt - reported)
