@@ -217,3 +217,53 @@ def test_every_semantic_issue_code_has_a_golden_case():
     # Codes that need inputs a JSON golden file cannot hold (deep-mode pixels) are proved by unit tests above.
     exempt = {"NORMAL_NOT_UNIT"}
     assert semantic - exempt <= reported, sorted(semantic - exempt - reported)
+
+
+HOSTILE_URIS = ["../../../etc/passwd", "/etc/passwd", "file:///etc/passwd", "http://127.0.0.1:1/x.png", "//host/share/x.png",
+                "data:;base64,@@@", "data:image/png;base64," + "A" * 5000, "%2e%2e/%2e%2e/x.png", "x" * 5000, "C:\\\\Windows\\\\x.png"]
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(st.lists(st.sampled_from(HOSTILE_URIS), min_size=1, max_size=4), st.permutations(list(range(6))), st.integers(0, 5))
+def test_hostile_uris_and_swapped_indices_never_crash_or_escape(tmp_path, uris, permutation, which):
+    folder = tmp_path / "hostile"
+    if not folder.exists():
+        shutil.copytree(EXAMPLES / "lambertian", folder)
+    document = json.loads((EXAMPLES / "lambertian" / "lambertian.gltf").read_text())
+    for index, uri in enumerate(uris):
+        document["images"][index % len(document["images"])]["uri"] = uri
+    document["textures"] = [document["textures"][i % len(document["textures"])] for i in permutation]
+    document["materials"][0]["extensions"]["EXT_scml"]["maps"][which % 4]["texture"]["index"] = permutation[which]
+    path = folder / "hostile.gltf"
+    path.write_text(json.dumps(document))
+    opened = []
+    real_read, real_open = Path.read_bytes, Path.open
+
+    def read_bytes(self):
+        opened.append(self.resolve())
+        return real_read(self)
+
+    def open_(self, *args, **kwargs):
+        opened.append(self.resolve())
+        return real_open(self, *args, **kwargs)
+
+    from unittest import mock
+    from scml_validator import schema_registry
+    schema_registry.registry()  # the schemas are read once, before the file under test
+    with mock.patch.object(Path, "read_bytes", read_bytes), mock.patch.object(Path, "open", open_):
+        report = validate_file(path)
+    assert {m["code"] for m in report["issues"]["messages"]} <= set(BY_CODE)
+    assert all(p.is_relative_to(folder.resolve()) for p in opened), [str(p) for p in opened if not p.is_relative_to(folder.resolve())]
+
+
+def test_configuration_file_has_the_khronos_semantics(tmp_path, capsys):
+    bad = make_case(CASES[0], tmp_path)
+    config = tmp_path / "config.json"
+    config.write_text(json.dumps({"severityOverrides": {"EXTENSION_REQUIRED": 1}, "maxIssues": 5}))
+    assert main([str(bad), "--config", str(config)]) == 0  # the only error became a warning
+    assert "1 warnings" in capsys.readouterr().out
+    config.write_text(json.dumps({"ignoredIssues": ["EXTENSION_REQUIRED"]}))
+    assert main([str(bad), "--config", str(config)]) == 0
+    config.write_text(json.dumps({"ignoredIssues": ["NOT_A_CODE"]}))
+    with pytest.raises(SystemExit, match="unknown issue code"):
+        main([str(bad), "--config", str(config)])
