@@ -56,6 +56,10 @@ def test_encode_info_relight_maps(photos, tmp_path, capsys):
     from test_codec import khronos
     issues = khronos([out])[0]["issues"]
     assert issues["numErrors"] == 0 and issues["numWarnings"] == 0, issues["messages"]
+    import pygltflib
+    assert "EXT_scml" in pygltflib.GLTF2().load(str(out)).extensionsUsed
+    code, text, err = run(capsys, "validate", out, "--format", "json")
+    assert code == 0 and json.loads(text)["issues"]["numErrors"] == 0
     assert root["processing"][0]["software"] == "scml" and "date" in root["processing"][0]
 
 
@@ -238,7 +242,7 @@ def relight_equivalent_bytes(model, lights, quality: int) -> int:
 
 
 @pytest.mark.realdata
-def test_jpeg_planes_are_no_larger_than_the_equivalent_relight_planes(tmp_path, capsys):
+def test_jpeg_files_are_no_larger_than_the_equivalent_relight_web_output(tmp_path, capsys):
     item = DATA / "realrti" / "item1"
     if not item.exists():
         pytest.skip(f"real data not present at {item} (see ../shared/data/MANIFEST.md)")
@@ -249,7 +253,8 @@ def test_jpeg_planes_are_no_larger_than_the_equivalent_relight_planes(tmp_path, 
         out = tmp_path / f"{name}.glb"
         # Like Relight's info.json, the file then holds the coefficients and the lights, not the photographs' references.
         assert run(capsys, "encode", item, "-o", out, "--models", name, "--maps", "none", "--jpeg", "90", "--no-sources")[0] == 0
-        planes, _ = relight_equivalent_bytes(model, acquisition.directions, 90)
+        planes, info = relight_equivalent_bytes(model, acquisition.directions, 90)
         document = read_file(out).gltf
         ours = sum(document["bufferViews"][image["bufferView"]]["byteLength"] for image in document["images"])
         assert ours <= planes, (name, ours, planes)
+        assert out.stat().st_size <= planes + info, (name, out.stat().st_size, planes + info)
