@@ -61,7 +61,7 @@ def run_demo(size: int = 128, seed: int = 1, keep: Path | None = None) -> int:
         decode_seconds = time.perf_counter() - start
         print(f"Synthetic coin {size}x{size}: 49 JPEG photos under a SynthRTI-like dome in {folder / 'photos'}; "
               f"decoding them alone takes {decode_seconds * 1000:.0f} ms.")
-        print(f"Each model is encoded to its own .glb, validated, decoded and relit at 20 held-out lights.\n")
+        print("Each model is encoded to its own .glb, validated, decoded and relit at 20 held-out lights.\n")
         print(f"{'model':<10}{'held-out PSNR dB':>18}{'encode s':>10}{'size KiB':>10}{'bytes/px':>10}  validation")
         for name in DEMO_MODELS:
             output = folder / f"demo_{name}.glb"

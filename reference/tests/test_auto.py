@@ -1,5 +1,4 @@
 """Parsimony: the least complex model within the tolerance of the best cross-validated one."""
-import numpy as np
 import pytest
 
 from scml.acquisition import ArrayAcquisition

@@ -12,7 +12,7 @@ from PIL import Image
 from scml.cli import main
 from scml.errors import ScmlError
 from scml.gltf import read_file
-from scml.legacy.ptm import PTMFile, read_ptm, write_ptm
+from scml.legacy.ptm import read_ptm
 
 ROOT = Path(__file__).resolve().parents[2]
 TABLET = ROOT.parent / "shared" / "data" / "ptm" / "tablet1.ptm"

@@ -1,7 +1,6 @@
 """Export EXT_scml models back to legacy formats (PTM so far), from the file's texels when they allow it."""
 from __future__ import annotations
 
-import json
 import os
 import tempfile
 from pathlib import Path
