@@ -9,7 +9,7 @@ PY_STAMP := $(VENV)/.installed
 NODE_STAMP := node_modules/.installed
 PYTEST_ARGS ?=
 
-.PHONY: demo test docs examples generated clean
+.PHONY: demo test docs examples generated evidence clean
 
 $(PY_STAMP): constraints.txt requirements-dev.txt reference/pyproject.toml validator/pyproject.toml conformance/pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -39,6 +39,12 @@ generated: $(PY_STAMP)
 	$(BIN)/python tools/make_examples.py
 	$(BIN)/python -m scml_validator.docs
 	$(BIN)/python conformance/tools/build_cases.py
+
+# Re-measure the evidence pages of the docs (about a minute; results depend on the machine).
+evidence: $(PY_STAMP)
+	$(BIN)/scml bench --quick -o docs/evidence
+	rm -f docs/evidence/*.svg
+	$(BIN)/python tools/evidence_pages.py
 
 clean:
 	rm -rf build .pytest_cache

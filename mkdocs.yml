@@ -10,6 +10,8 @@ nav:
   - Specification: spec/EXT_scml/README.md
   - Requirement index: requirements.md
   - Validator issue codes: validator-issues.md
+  - Choosing a method: choosing-a-method.md
+  - Performance: performance.md
   - Schema reference:
       - reference/index.md
       - Root (glTF.EXT_scml): reference/glTF.EXT_scml.md

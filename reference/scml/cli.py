@@ -105,6 +105,12 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--model", help="model id (default: the first PTM model)")
     export.add_argument("-o", "--output", type=Path, required=True)
 
+    bench = sub.add_parser("bench", help="speed against accuracy for every method, with charts and a failure-mode study",
+                           epilog="examples:\n  scml bench --quick\n  scml bench -o bench/results", formatter_class=formatter)
+    bench.add_argument("--quick", action="store_true", help="a run of about a minute (fewer settings and scenes)")
+    bench.add_argument("-o", "--output", type=Path, default=Path("bench/results"), help="folder for results.json and charts")
+    bench.add_argument("--size", type=int, default=96, help="side of the synthetic scene in pixels (default 96)")
+
     validate = sub.add_parser("validate", help="run the independent validator (scml-validate)",
                               epilog=EXAMPLES["validate"], formatter_class=formatter, add_help=False)
     validate.add_argument("arguments", nargs=argparse.REMAINDER)
@@ -336,6 +342,14 @@ def cmd_export(args) -> int:
     return 0
 
 
+def cmd_bench(args) -> int:
+    from .benchmark import run, summary
+    results = run(args.output, quick=args.quick, size=args.size)
+    print(summary(results))
+    print(f"wrote {args.output / 'results.json'} and {len(results['charts'])} chart files")
+    return 0
+
+
 def cmd_validate(args) -> int:
     try:
         from scml_validator.cli import main as validator_main
@@ -345,7 +359,7 @@ def cmd_validate(args) -> int:
 
 
 COMMANDS = {"encode": cmd_encode, "relight": cmd_relight, "maps": cmd_maps, "info": cmd_info, "demo": cmd_demo,
-            "import": cmd_import, "export": cmd_export, "validate": cmd_validate}
+            "import": cmd_import, "export": cmd_export, "bench": cmd_bench, "validate": cmd_validate}
 
 
 if __name__ == "__main__":

@@ -1,0 +1,22 @@
+"""The evidence pages are generated from the committed benchmark results."""
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tools"))
+import evidence_pages  # noqa: E402
+
+
+def test_evidence_pages_are_fresh():
+    results = json.loads((ROOT / "docs" / "evidence" / "results.json").read_text())
+    for path, text in evidence_pages.render(results).items():
+        assert path.read_text() == text, f"{path.name} is stale: run python tools/evidence_pages.py"
+
+
+def test_the_committed_charts_exist_and_show_every_method():
+    results = json.loads((ROOT / "docs" / "evidence" / "results.json").read_text())
+    for name in ("psnr-vs-time", "psnr-vs-size", "normal-error", "failure-modes"):
+        assert (ROOT / "docs" / "evidence" / f"{name}.png").stat().st_size > 1000
+    page = (ROOT / "docs" / "choosing-a-method.md").read_text()
+    assert all(f"| {r['method']} |" in page for r in results["methods"])
