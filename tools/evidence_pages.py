@@ -68,11 +68,12 @@ def performance(results: dict) -> str:
     lines = ["# Performance", "", f"Generated from `docs/evidence/results.json` ({results['date']}); do not edit by hand.", "",
              "Ratios to the physical floors measured in the same run: fitting against the time to merely decode the input "
              "images, relighting against one pass over the model's coefficient bytes.", "",
-             "| scene | method | decode s | fit s | fit / decode | write s (8-bit PNG) | relight ms/MP | floor ms/MP | relight / floor |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| scene | method | decode s | fit s | fit / decode | fit peak MiB | write s (8-bit PNG) | relight ms/MP | floor ms/MP | relight / floor |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['scene']} | {r['method']} | {r['decode_seconds']:.3f} | {r['fit_seconds']:.3f} | "
-                     f"{r['fit_seconds'] / max(r['decode_seconds'], 1e-9):.2f} | {r.get('write_seconds_png8', float('nan')):.3f} | "
+                     f"{r['fit_seconds'] / max(r['decode_seconds'], 1e-9):.2f} | {r.get('fit_peak_bytes', 0) / 2**20:.1f} | "
+                     f"{r.get('write_seconds_png8', float('nan')):.3f} | "
                      f"{1000 * r['relight_seconds_per_mp']:.1f} | {1000 * r['relight_floor_seconds_per_mp']:.1f} | "
                      f"{r['relight_seconds_per_mp'] / max(r['relight_floor_seconds_per_mp'], 1e-12):.1f} |")
     lines += ["", "Large-stack figures (8 megapixels × 60 lights, `bench/fit_speed.py`) and validator speed against the "

@@ -84,13 +84,17 @@ def measure(name: str, fit, acquisition: Acquisition, test_lights, truth, normal
     for _ in acquisition.iter_pixels():
         pass
     decode = time.perf_counter() - start
+    import tracemalloc
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ScmlWarning)
+        tracemalloc.start()
         start = time.perf_counter()
         model = fit(acquisition)
         fit_seconds = time.perf_counter() - start
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
     h, w = acquisition.shape[:2]
-    row = {"method": name, "decode_seconds": decode, "fit_seconds": fit_seconds}
+    row = {"method": name, "decode_seconds": decode, "fit_seconds": fit_seconds, "fit_peak_bytes": int(peak)}
     scores = [psnr(_display(model, l), t) for l, t in zip(test_lights, truth)]
     row["psnr"] = float(np.mean(scores))
     row["ssim"] = float(np.mean([ssim(np.clip(_display(model, l), 0, 1), t) for l, t in zip(test_lights[:4], truth[:4])]))
@@ -162,6 +166,14 @@ def scenes(quick: bool, size: int, real_data: bool = True, folder: Path | None =
         mask = np.linalg.norm(normals, axis=-1) > 0.5
         normals /= np.linalg.norm(normals, axis=-1, keepdims=True) + 1e-12
         out.append((f"synthrti-{name.replace('/', '-')}", dome, held.directions, truth, normals, mask))
+    item = DATA / "realrti" / "item1"
+    if real_data and item.exists():
+        capture = open_lp(item / "dirs.lp")
+        held_out = np.arange(len(capture)) % 6 == 3  # every sixth light scores, the rest fit
+        train = Acquisition(capture.directions[~held_out], [p for p, h in zip(capture.images, held_out) if not h],
+                            signal=capture.signal)
+        truth = np.stack([image for image, h in zip(capture.iter_images(), held_out) if h])
+        out.append(("realrti-item1-leave-1/6-out", train, capture.directions[held_out], truth, None, None))
     return out
 
 
@@ -189,6 +201,7 @@ def failure_modes(quick: bool, size: int) -> list:
         "calibration error deg": [(d, dict(miscalibrate=d)) for d in ((0, 3) if quick else (0, 1, 2, 3, 5))],
         "layout": [(0, dict(layout="dome")), (1, dict(layout="quadrant")), (2, dict(layout="high-elevation"))],
         "cast shadows": [(0, dict(shadows=False)), (1, dict(shadows=True))],
+        "test elevation deg": [(e, dict(test_elevation=e)) for e in ((5, 40) if quick else (5, 10, 20, 40, 60))],
     }
     rows = []
     for study, settings in studies.items():
@@ -203,7 +216,8 @@ def failure_modes(quick: bool, size: int) -> list:
             captured = _array_acquisition(scene, directions, setting.get("noise", 0.0), setting.get("saturate", 1.0))
             if setting.get("miscalibrate"):
                 captured = ArrayAcquisition(_rotate(directions, setting["miscalibrate"], 1), captured.stack, signal="srgb")
-            truth = linear_to_srgb(scene.render(test))
+            scored = ring_layout([(setting["test_elevation"], 12)], offset_deg=7) if "test_elevation" in setting else test
+            truth = linear_to_srgb(scene.render(scored))
             for name, fit in base_methods.items():
                 with warnings.catch_warnings(record=True) as caught:
                     warnings.simplefilter("always")
@@ -212,7 +226,7 @@ def failure_modes(quick: bool, size: int) -> list:
                     except FitError as error:
                         rows.append({"study": study, "value": value, "method": name, "refused": str(error)})
                         continue
-                relit = [_display(model, l) for l in test]
+                relit = [_display(model, l) for l in scored]
                 finite = bool(all(np.all(np.isfinite(r)) for r in relit) and np.all(np.isfinite(model.normals())))
                 rows.append({"study": study, "value": value, "method": name, "finite": finite,
                              "warnings": len(caught), "psnr": float(np.mean([psnr(r, t) for r, t in zip(relit, truth)])),
@@ -262,10 +276,12 @@ def charts(results: dict, folder: Path) -> list:
         plt.close(figure)
     figure, axis = plt.subplots(figsize=(8, 4))
     names = sorted({r["method"] for r in rows if "normal_error_degrees" in r})
-    for offset, scene in enumerate(scene_names):
-        values = [next((r["normal_error_degrees"] for r in rows if r["scene"] == scene and r["method"] == n), np.nan) for n in names]
-        axis.bar(np.arange(len(names)) + offset * 0.8 / len(scene_names), values, width=0.8 / len(scene_names), label=scene)
-    axis.set_xticks(np.arange(len(names)) + 0.4 - 0.4 / len(scene_names), names, rotation=45, ha="right", fontsize=7)
+    with_normals = sorted({r["scene"] for r in rows if "normal_error_degrees" in r})
+    for offset, scene in enumerate(with_normals):
+        values = [next((r["normal_error_degrees"] for r in rows if r["scene"] == scene and r["method"] == n
+                        and "normal_error_degrees" in r), np.nan) for n in names]
+        axis.bar(np.arange(len(names)) + offset * 0.8 / len(with_normals), values, width=0.8 / len(with_normals), label=scene)
+    axis.set_xticks(np.arange(len(names)) + 0.4 - 0.4 / max(len(with_normals), 1), names, rotation=45, ha="right", fontsize=7)
     axis.set_ylabel("mean normal error (degrees)")
     axis.legend(fontsize=7)
     figure.tight_layout()
@@ -313,9 +329,9 @@ def run(out: Path, quick: bool = True, size: int = 96, failure_size: int = 64, r
 
 def summary(results: dict) -> str:
     """A one-screen table: per scene and method, PSNR, SSIM, normal error, fit time, bytes per pixel."""
-    lines = [f"{'scene':<26}{'method':<14}{'PSNR dB':>8}{'SSIM':>7}{'normal°':>8}{'fit s':>7}{'B/px':>7}"]
+    lines = [f"{'scene':<30}{'method':<14}{'PSNR dB':>8}{'SSIM':>7}{'normal°':>8}{'fit s':>7}{'B/px':>7}"]
     for r in results["methods"]:
         normal = f"{r['normal_error_degrees']:.2f}" if "normal_error_degrees" in r else "-"
-        lines.append(f"{r['scene']:<26}{r['method']:<14}{r['psnr']:>8.2f}{r['ssim']:>7.3f}{normal:>8}"
+        lines.append(f"{r['scene']:<30}{r['method']:<14}{r['psnr']:>8.2f}{r['ssim']:>7.3f}{normal:>8}"
                      f"{r['fit_seconds']:>7.2f}{r.get('bytes_per_pixel_png8', float('nan')):>7.1f}")
     return "\n".join(lines)
