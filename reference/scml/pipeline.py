@@ -35,7 +35,7 @@ MODEL_FITTERS = {
     "ps-ls": ("lambertian", lambda a: fit_lambertian(a, "ls")),
 }
 AUTO_NAMES = {"ps": "ps", "hsh1": "hsh1", "ptm": "ptm", "hsh2": "hsh2", "hsh3": "hsh3", "rbf": "rbf"}
-NORMAL_METHODS = {"ptm": "ptmMaximum", "hsh": "hshThreeLight", "rbf": "rbfThreeLight"}
+NORMAL_METHODS = {"ptm": "ptmMaximum", "hsh": "hshThreeLight", "rbf": "rbfPhotometricStereo"}
 MAP_NAMES = ("normal", "albedo", "ambient", "depth")
 DEFAULT_MAPS = ("normal", "albedo", "ambient")
 DUBLIN_CORE = ("title", "creator", "subject", "description", "publisher", "contributor", "date", "type", "format",

@@ -75,6 +75,14 @@ def test_encode_is_deterministic(photos, tmp_path, capsys):
     assert (tmp_path / "a.glb").read_bytes() == (tmp_path / "b.glb").read_bytes()
 
 
+def copy_of(photos: Path, folder: Path) -> Path:
+    """A private copy of the sample acquisition that a test may break."""
+    folder.mkdir()
+    for path in photos.iterdir():
+        (folder / path.name).write_bytes(path.read_bytes())
+    return folder
+
+
 def no_output_left(folder: Path, stem: str):
     return not [p for p in folder.iterdir() if p.name.startswith(stem) or p.name.startswith(f".{stem}")]
 
@@ -86,10 +94,7 @@ def test_unknown_model_name(photos, tmp_path, capsys):
 
 
 def test_missing_image(photos, tmp_path, capsys):
-    folder = tmp_path / "broken"
-    folder.mkdir()
-    for path in photos.iterdir():
-        (folder / path.name).write_bytes(path.read_bytes())
+    folder = copy_of(photos, tmp_path / "broken")
     (folder / "light007.jpg").unlink()
     code, _, err = run(capsys, "encode", folder, "-o", tmp_path / "x.glb")
     assert code == 1 and "light007.jpg" in err and err.count("\n") == 1
@@ -97,10 +102,7 @@ def test_missing_image(photos, tmp_path, capsys):
 
 
 def test_unreadable_image(photos, tmp_path, capsys):
-    folder = tmp_path / "corrupt"
-    folder.mkdir()
-    for path in photos.iterdir():
-        (folder / path.name).write_bytes(path.read_bytes())
+    folder = copy_of(photos, tmp_path / "corrupt")
     (folder / "light003.jpg").write_bytes(b"not a jpeg")
     code, _, err = run(capsys, "encode", folder, "-o", tmp_path / "x.glb")
     assert code == 1 and "light003.jpg" in err and "cannot decode" in err
@@ -108,10 +110,7 @@ def test_unreadable_image(photos, tmp_path, capsys):
 
 
 def test_mismatched_image_sizes(photos, tmp_path, capsys):
-    folder = tmp_path / "sizes"
-    folder.mkdir()
-    for path in photos.iterdir():
-        (folder / path.name).write_bytes(path.read_bytes())
+    folder = copy_of(photos, tmp_path / "sizes")
     Image.new("RGB", (20, 24)).save(folder / "light010.jpg")
     code, _, err = run(capsys, "encode", folder, "-o", tmp_path / "x.glb")
     assert code == 1 and "differs" in err
@@ -119,10 +118,7 @@ def test_mismatched_image_sizes(photos, tmp_path, capsys):
 
 
 def test_light_file_that_does_not_match_the_folder(photos, tmp_path, capsys):
-    folder = tmp_path / "count"
-    folder.mkdir()
-    for path in photos.iterdir():
-        (folder / path.name).write_bytes(path.read_bytes())
+    folder = copy_of(photos, tmp_path / "count")
     lines = (folder / "dirs.lp").read_text().splitlines()
     (folder / "dirs.lp").write_text("\n".join(["50"] + lines[1:]) + "\n")
     code, _, err = run(capsys, "encode", folder, "-o", tmp_path / "x.glb")
