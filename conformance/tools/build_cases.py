@@ -179,7 +179,7 @@ def decoder_case(name: str, seed: int) -> tuple[dict, list]:
                  "planes": _planes(builder, rng, 3 * (order + 1) ** 2, bits, jpeg=jpeg)}
         requirements += ["SCML-HSH-1", "SCML-HSH-2", "SCML-HSH-3"] + (["SCML-CONF-4"] if jpeg else [])
     elif kind == "rbf":
-        ycc = "ycc" in rest
+        ycc = "ycc" in rest or "ycocg" in rest
         fallback = "fallback" in rest
         if fallback:
             directions = reference_decoder_directions(1001)
@@ -188,7 +188,7 @@ def decoder_case(name: str, seed: int) -> tuple[dict, list]:
         n = len(directions)
         size = sum((k + 1) * n for k in components) if ycc else (components[0] + 1) * n * 3
         basis = [round(float(v), 6) for v in rng.uniform(-0.3, 0.6, size)]
-        model = {"id": "m", "type": "rbf", "colorModel": "ycc" if ycc else "rgb", "components": components,
+        model = {"id": "m", "type": "rbf", "colorModel": ("ycocg" if "ycocg" in rest else "ycc") if ycc else "rgb", "components": components,
                  "sigma": 100.0 if fallback else 0.5, "cutoff": 0.001, "basis": basis,
                  "planes": _planes(builder, rng, sum(components), bits)}
         requirements += ["SCML-RBF-1", "SCML-RBF-3", "SCML-RBF-4", "SCML-RBF-5"] + (["SCML-RBF-2"] if fallback else [])
@@ -220,7 +220,8 @@ def reference_decoder_directions(count: int) -> np.ndarray:
 
 
 DECODER_CASES = ["ptm-rgb-8", "ptm-lrgb-16", "hsh-1-8", "hsh-2-16", "hsh-3-16", "hsh-2-jpeg", "rbf-rgb-16",
-                 "rbf-ycc-8", "rbf-fallback-8", "lambertian-8", "tiles-hsh1-8", "compat-unknown-colour-model-8"]
+                 "rbf-ycc-8", "rbf-fallback-8", "lambertian-8", "tiles-hsh1-8", "compat-unknown-colour-model-8",
+                 "rbf-ycocg-8"]
 
 
 def jpeg_tolerance(document: dict, light) -> float:

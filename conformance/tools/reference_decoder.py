@@ -88,7 +88,7 @@ def srgb_eotf(v):
     return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
 
 
-SUPPORTED = {"ptm": ("colorModel", ("rgb", "lrgb")), "hsh": ("order", (1, 2, 3)), "rbf": ("colorModel", ("rgb", "ycc")),
+SUPPORTED = {"ptm": ("colorModel", ("rgb", "lrgb")), "hsh": ("order", (1, 2, 3)), "rbf": ("colorModel", ("rgb", "ycc", "ycocg")),
              "lambertian": ("signal", ("linear",))}
 
 
@@ -158,8 +158,12 @@ def _evaluate_model(gltf, root, view, extension, model, path, light) -> np.ndarr
                 ycc.append(blended[0] + a[..., q:q + k] @ blended[1:])
                 offset += (k + 1) * n
                 q += k
-            y, cb, cr = ycc
-            out = np.stack([y + 1.402 * cr, y - 0.344136 * cb - 0.714136 * cr, y + 1.772 * cb], -1)
+            if model.get("colorModel") == "ycocg":
+                y, co, cg = ycc
+                out = np.stack([y + co / 2 - cg / 2, y + cg / 2, y - co / 2 - cg / 2], -1)
+            else:
+                y, cb, cr = ycc
+                out = np.stack([y + 1.402 * cr, y - 0.344136 * cb - 0.714136 * cr, y + 1.772 * cb], -1)
     elif kind == "lambertian":
         maps = extension["maps"]
         normal_map, albedo_map = maps[model["normalMap"]], maps[model["albedoMap"]]

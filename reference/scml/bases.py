@@ -122,3 +122,18 @@ def rgb_to_ycc(values: np.ndarray) -> np.ndarray:
 def ycc_to_rgb(values: np.ndarray) -> np.ndarray:
     """RGB from full-range YCbCr, the spec's inverse (SCML-RBF ycc output)."""
     return values @ RGB_FROM_YCC.T.astype(values.dtype)
+
+
+RGB_FROM_YCOCG = np.array([[1.0, 0.5, -0.5],
+                           [1.0, 0.0, 0.5],
+                           [1.0, -0.5, -0.5]])
+
+
+def ycocg_to_rgb(values: np.ndarray) -> np.ndarray:
+    """RGB from (Y, Co, Cg) along the last axis, the spec's ``ycocg`` output (Relight's ``mycc`` transform)."""
+    return values @ RGB_FROM_YCOCG.T.astype(values.dtype)
+
+
+def chroma_to_rgb(values: np.ndarray, color_model: str) -> np.ndarray:
+    """RGB from the three channels of a separate-PCA colour model (``ycc`` or ``ycocg``)."""
+    return ycocg_to_rgb(values) if color_model == "ycocg" else ycc_to_rgb(values)

@@ -186,11 +186,11 @@ class RBFModel:
 
     def relight(self, direction) -> np.ndarray:
         """Values H×W×3 at ``direction``: 3k multiply-adds per pixel after the blend, clamped to [0, 1]."""
-        from .bases import ycc_to_rgb
+        from .bases import chroma_to_rgb
         mean, components = self.blended_basis(direction)
         values = self.coefficients @ components.astype(np.float32) + mean.astype(np.float32)
-        if self.color_model == "ycc":
-            values = ycc_to_rgb(values)
+        if self.color_model != "rgb":
+            values = chroma_to_rgb(values, self.color_model)
         return np.clip(values, 0, 1)
 
     def normals(self) -> np.ndarray:
@@ -209,9 +209,9 @@ class RBFModel:
         for start in range(0, len(flat), PIXEL_CHUNK):
             chunk = flat[start:start + PIXEL_CHUNK].astype(np.float64)
             values = np.einsum("pk,nkc->pnc", chunk, comps) + means[None]
-            if self.color_model == "ycc":
-                from .bases import ycc_to_rgb
-                values = ycc_to_rgb(values)
+            if self.color_model != "rgb":
+                from .bases import chroma_to_rgb
+                values = chroma_to_rgb(values, self.color_model)
             values = np.clip(values, 0, 1)
             if self.signal == "srgb":
                 values = srgb_to_linear(values)

@@ -688,7 +688,7 @@ def _lambertian(ctx, model, maps, pointer):
 def _rbf(ctx, root, view, model, pointer, channels):
     color_model = model.get("colorModel", "rgb")
     components = model["components"]
-    if color_model in ("rgb", "ycc") and len(components) != (1 if color_model == "rgb" else 3):
+    if color_model in ("rgb", "ycc", "ycocg") and len(components) != (1 if color_model == "rgb" else 3):
         ctx.report.add("RBF_COMPONENTS", f"{pointer}/components", reason=f"{color_model} needs {1 if color_model == 'rgb' else 3} component counts")
         return
     if channels != 3:
@@ -704,7 +704,7 @@ def _rbf(ctx, root, view, model, pointer, channels):
         ctx.check_index(light, "lights", f"{pointer}/lights/{index}", lights)
     n = len(centres)
     expected = (components[0] + 1) * n * 3 if color_model == "rgb" else sum((k + 1) * n for k in components)
-    if color_model in ("rgb", "ycc") and len(model["basis"]) != expected:
+    if color_model in ("rgb", "ycc", "ycocg") and len(model["basis"]) != expected:
         ctx.report.add("RBF_BASIS_SIZE", f"{pointer}/basis", found=len(model["basis"]), expected=expected)
 
 

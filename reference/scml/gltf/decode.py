@@ -200,7 +200,7 @@ def _supported(entry: dict) -> bool:
     if kind == "hsh":
         return entry.get("order") in (1, 2, 3) and entry.get("signal", "srgb") in ("srgb", "linear")
     if kind == "rbf":
-        return entry.get("colorModel", "rgb") in ("rgb", "ycc") and entry.get("signal", "srgb") in ("srgb", "linear")
+        return entry.get("colorModel", "rgb") in ("rgb", "ycc", "ycocg") and entry.get("signal", "srgb") in ("srgb", "linear")
     if kind == "lambertian":
         return entry.get("signal", "srgb") == "linear"
     return False
