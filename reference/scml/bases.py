@@ -64,6 +64,19 @@ def srgb_to_linear(values: np.ndarray) -> np.ndarray:
     return np.where(values <= 0.04045, values / 12.92, ((values + 0.055) / 1.055) ** 2.4)
 
 
+_EOTF_STEPS = 1 << 14
+_EOTF_TABLE = None
+
+
+def srgb_to_linear_table(values: np.ndarray) -> np.ndarray:
+    """sRGB EOTF by a 16 385-entry table (float32 out, error < 1e-4): for derived maps over many relightings."""
+    global _EOTF_TABLE
+    if _EOTF_TABLE is None:
+        _EOTF_TABLE = srgb_to_linear(np.linspace(0.0, 1.0, _EOTF_STEPS + 1)).astype(np.float32)
+    index = np.clip(values, 0.0, 1.0) * np.float32(_EOTF_STEPS) + np.float32(0.5)
+    return _EOTF_TABLE[index.astype(np.int32)]
+
+
 def linear_to_srgb(values: np.ndarray) -> np.ndarray:
     """sRGB OETF: linear values (clamped to [0, 1]) to display values in [0, 1]."""
     values = np.clip(values, 0.0, 1.0)

@@ -93,17 +93,31 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--seed", type=int, default=1, help="random seed of the scene (default 1)")
     demo.add_argument("--keep", type=Path, help="keep the demo's files in this folder")
 
-    importer = sub.add_parser("import", help="convert a legacy file (PTM) to EXT_scml without refitting",
-                              epilog="example:\n  scml import tablet.ptm -o tablet.glb", formatter_class=formatter)
-    importer.add_argument("source", type=Path, help="a .ptm file (PTM 1.1/1.2: RGB, LRGB, JPEG_RGB, JPEG_LRGB)")
+    importer = sub.add_parser("import", help="convert a legacy PTM, RTI, Relight or WebRTIViewer file to EXT_scml without refitting",
+                              epilog="examples:\n  scml import tablet.ptm -o tablet.glb\n  scml import coin.rti -o coin.glb\n"
+                                     "  scml import relight_output/ -o coin.glb\n  scml import webrti/info.xml -o tablet.glb",
+                              formatter_class=formatter)
+    importer.add_argument("source", type=Path,
+                          help="a .ptm (PTM 1.1/1.2: RGB, LUM, LRGB, JPEG_RGB, JPEG_LRGB), an .rti (HSH 4/9/16 terms, PTM), "
+                               "a Relight web folder or its info.json (ptm, lptm, hsh, rbf, ycc; plain, DeepZoom or "
+                               "tarzoom planes) or a WebRTIViewer folder or its info.xml")
     importer.add_argument("-o", "--output", type=Path, required=True, help="output .gltf or .glb")
+    importer.add_argument("--no-maps", action="store_true",
+                          help="do not derive normal, albedo and ambient maps (faster; generic viewers then show grey)")
 
-    export = sub.add_parser("export", help="write an EXT_scml PTM model back as a legacy PTM file",
-                            epilog="example:\n  scml export tablet.glb --to ptm -o tablet.ptm", formatter_class=formatter)
+    export = sub.add_parser("export", help="write an EXT_scml model back as a PTM, RTI or Relight web folder",
+                            epilog="examples:\n  scml export tablet.glb --to ptm -o tablet.ptm\n"
+                                   "  scml export coin.glb --to rti -o coin.rti\n  scml export coin.glb --to relight -o coin_web/",
+                            formatter_class=formatter)
     export.add_argument("file", type=Path)
-    export.add_argument("--to", choices=("ptm",), required=True, help="legacy format (ptm; rti and relight are planned)")
-    export.add_argument("--model", help="model id (default: the first PTM model)")
-    export.add_argument("-o", "--output", type=Path, required=True)
+    export.add_argument("--to", choices=("ptm", "rti", "relight"), required=True,
+                        help="ptm: PTM 1.2 RGB/LRGB; rti: HSH (type 3) or rgb PTM (type 1); relight: a folder with "
+                             "info.json and plane images for OpenLIME")
+    export.add_argument("--model", help="model id (default: the first model the target format can hold)")
+    export.add_argument("--jpeg-quality", type=int, metavar="Q",
+                        help="relight only: write JPEG planes of quality Q (1-100) instead of lossless PNG "
+                             "(JPEG planes of the file are copied as they are)")
+    export.add_argument("-o", "--output", type=Path, required=True, help="output file (ptm, rti) or folder (relight)")
 
     bench = sub.add_parser("bench", help="speed against accuracy for every method, with charts and a failure-mode study",
                            epilog="examples:\n  scml bench --quick\n  scml bench -o bench/results", formatter_class=formatter)
@@ -329,15 +343,22 @@ def cmd_demo(args) -> int:
 
 def cmd_import(args) -> int:
     from .legacy.importer import import_file
-    files = import_file(args.source, args.output)
+    files = import_file(args.source, args.output, maps=not args.no_maps)
     size = sum(path.stat().st_size for path in files)
     print(f"wrote {args.output} ({len(files)} file{'s' if len(files) > 1 else ''}, {size / 1024:.1f} KiB) from {args.source}")
     return 0
 
 
 def cmd_export(args) -> int:
-    from .legacy.export import export_ptm
-    export_ptm(args.file, args.output, args.model)
+    from .legacy import export
+    if args.jpeg_quality is not None and (args.to != "relight" or not 1 <= args.jpeg_quality <= 100):
+        raise ScmlError("--jpeg-quality takes 1-100 and applies to --to relight only")
+    if args.to == "ptm":
+        export.export_ptm(args.file, args.output, args.model)
+    elif args.to == "rti":
+        export.export_rti(args.file, args.output, args.model)
+    else:
+        export.export_relight(args.file, args.output, args.model, args.jpeg_quality)
     print(f"wrote {args.output}")
     return 0
 

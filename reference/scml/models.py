@@ -198,22 +198,21 @@ class RBFModel:
 
         The responses are linearised first when the model's signal is sRGB.
         """
-        from .bases import srgb_to_linear
-        operator = np.linalg.pinv(self.centres)  # 3×N
-        h, w, _ = self.coefficients.shape
-        flat = self.coefficients.reshape(-1, self.coefficients.shape[-1])
+        from .bases import chroma_to_rgb, srgb_to_linear_table
+        operator = np.linalg.pinv(self.centres).astype(np.float32)  # 3×N
+        h, w, k = self.coefficients.shape
+        flat = self.coefficients.reshape(-1, k)
         out = np.empty((len(flat), 3), np.float32)
         responses_basis = [self.blended_basis(light) for light in self.centres]
-        means = np.stack([m for m, _ in responses_basis])  # N×3
-        comps = np.stack([c for _, c in responses_basis])  # N×K×3
-        for start in range(0, len(flat), PIXEL_CHUNK):
-            chunk = flat[start:start + PIXEL_CHUNK].astype(np.float64)
-            values = np.einsum("pk,nkc->pnc", chunk, comps) + means[None]
+        means = np.stack([m for m, _ in responses_basis]).astype(np.float32)  # N×3
+        n = len(means)
+        # One GEMM per chunk: the responses at all centres are coefficients × (K, N·3).
+        weights = np.stack([c for _, c in responses_basis], axis=1).reshape(k, n * 3).astype(np.float32)
+        chunk_size = max(1, PIXEL_CHUNK * 16 // max(n, 16))
+        for start in range(0, len(flat), chunk_size):
+            values = (flat[start:start + chunk_size].astype(np.float32) @ weights).reshape(-1, n, 3) + means
             if self.color_model != "rgb":
-                from .bases import chroma_to_rgb
                 values = chroma_to_rgb(values, self.color_model)
-            values = np.clip(values, 0, 1)
-            if self.signal == "srgb":
-                values = srgb_to_linear(values)
-            out[start:start + PIXEL_CHUNK] = values.mean(axis=-1) @ operator.T
+            values = srgb_to_linear_table(values) if self.signal == "srgb" else np.clip(values, 0, 1)
+            out[start:start + chunk_size] = values.mean(axis=-1) @ operator.T
         return _normalise_field(out.reshape(h, w, 3))

@@ -50,6 +50,9 @@ def make_variant(path, variant, width=6, height=4):
     if variant == "rgb":
         path.write_bytes(header("PTM_1.2", "PTM_FORMAT_RGB", width, height) + rgb_blocks.tobytes())
         return np.moveaxis(rgb_blocks, 0, 2), None
+    if variant == "lum":
+        path.write_bytes(header("PTM_1.2", "PTM_FORMAT_LUM", width, height) + lum.tobytes())
+        return lum[:, :, None, :], None
     if variant == "lrgb-1.2":
         path.write_bytes(header("PTM_1.2", "PTM_FORMAT_LRGB", width, height) + lum.tobytes() + rgb.tobytes())
         return lum, rgb
@@ -82,7 +85,7 @@ def make_variant(path, variant, width=6, height=4):
     return np.stack(truth[:6], -1), np.stack(truth[6:], -1)
 
 
-@pytest.mark.parametrize("variant", ["rgb", "lrgb-1.2", "lrgb-1.1", "jpeg-lrgb-predicted"])
+@pytest.mark.parametrize("variant", ["rgb", "lum", "lrgb-1.2", "lrgb-1.1", "jpeg-lrgb-predicted"])
 def test_each_variant_decodes_to_its_own_formula(tmp_path, variant):
     path = tmp_path / "x.ptm"
     stored_lum, stored_rgb = make_variant(path, variant)
@@ -92,7 +95,7 @@ def test_each_variant_decodes_to_its_own_formula(tmp_path, variant):
         np.testing.assert_allclose(model.relight(light), expected, atol=1e-5)
 
 
-@pytest.mark.parametrize("variant", ["rgb", "lrgb-1.2", "lrgb-1.1", "jpeg-lrgb-predicted"])
+@pytest.mark.parametrize("variant", ["rgb", "lum", "lrgb-1.2", "lrgb-1.1", "jpeg-lrgb-predicted"])
 def test_import_then_export_reproduces_the_coefficient_bytes(tmp_path, variant, capsys):
     source = tmp_path / "x.ptm"
     make_variant(source, variant)
@@ -158,7 +161,7 @@ def test_the_real_tablet_imports_and_relights_as_its_format_says(tmp_path, capsy
                             capture_output=True, text=True, timeout=300)
     issues = json.loads(result.stdout)[0]["issues"]
     assert issues["numErrors"] == 0 and issues["numWarnings"] == 0
-    assert {m.semantic for m in decoded.views[0].maps} == {"normal", "ambient"}
+    assert {m.semantic for m in decoded.views[0].maps} == {"normal", "albedo", "ambient"}
 
 
 @pytest.mark.parametrize("content,message", [
@@ -166,6 +169,7 @@ def test_the_real_tablet_imports_and_relights_as_its_format_says(tmp_path, capsy
     (b"GIF89a\n", "not a PTM file"),
     (b"PTM_1.2\nPTM_FORMAT_WEIRD\n", "unknown PTM format"),
     (b"PTM_1.2\nPTM_FORMAT_PTM_LUT\n4\n4\n", "not supported"),
+    (b"PTM_1.2\nPTM_FORMAT_LUM\n4\n4\n1 1 1 1 1 1\n0 0 0 0 0 0\n" + b"\0" * 95, "truncated"),
     (b"PTM_1.2\nPTM_FORMAT_RGB\n100000000\n100000000\n1 1 1 1 1 1\n0 0 0 0 0 0\n", "absurd PTM dimensions"),
     (b"PTM_1.2\nPTM_FORMAT_RGB\n4\n4\n1 1 1 1 1 1\n0 0 0 0 0 0\n" + b"\0" * 100, "truncated"),
     (b"PTM_1.2\nPTM_FORMAT_JPEG_LRGB\n4\n4\n1 1 1 1 1 1\n0 0 0 0 0 0\n90\n" + b"0 " * 27 + b"\n0 1 2 3 4 5 6 7 8\n"

@@ -104,9 +104,13 @@ class _Resources:
         start = view.get("byteOffset", 0)
         return data[start:start + view["byteLength"]]
 
-    def texture(self, index: int) -> np.ndarray:
+    def image_bytes(self, index: int) -> bytes:
+        """The encoded bytes of texture ``index``'s image."""
         image = self.gltf["images"][self.gltf["textures"][index]["source"]]
-        data = self.buffer_view(image["bufferView"]) if "bufferView" in image else self.uri(image["uri"])
+        return self.buffer_view(image["bufferView"]) if "bufferView" in image else self.uri(image["uri"])
+
+    def texture(self, index: int) -> np.ndarray:
+        data = self.image_bytes(index)
         try:
             return decode_image(data)
         except Exception as error:  # noqa: BLE001 - any decoder failure is the file's fault
@@ -269,3 +273,48 @@ def _model(entry, vector, channels, view, root, maps, decoded):
         albedo_map = DecodedMap("albedo", "", 0, albedo, albedo_entry.get("transfer", "srgb"))
         return LambertianModel(normal, albedo_map.linear(), "linear")
     return None
+
+
+@dataclass
+class PlaneData:
+    """One coefficient plane as stored: encoded bytes, decoded texels H×W×C, what its channels hold."""
+
+    data: bytes
+    texels: np.ndarray
+    coefficients: list
+    offset: list
+    scale: list
+    bit_depth: int
+
+    @property
+    def is_jpeg(self) -> bool:
+        return self.data[:2] == b"\xff\xd8"
+
+
+def model_planes(path: Path, kinds: tuple, model_id: str | None = None) -> tuple[DecodedFile, dict, dict, list]:
+    """(decoded file, model JSON entry, root view, [PlaneData]) for the first model of one of ``kinds`` in view 0.
+
+    For exporters that want a model's stored bytes rather than its values.
+    """
+    path = Path(path)
+    decoded = read_file(path)
+    gltf, blob = _load(path)
+    resources = _Resources(gltf, path.parent, blob, False)
+    view = decoded.root["views"][0]
+    extension = gltf["materials"][view["material"]]["extensions"]["EXT_scml"]
+    entries = [m for m in extension.get("models", []) if m.get("type") in kinds and (model_id is None or m.get("id") == model_id)]
+    if not entries:
+        wanted = f"model {model_id!r}" if model_id else f"{' or '.join(kinds)} model"
+        raise ScmlError(f"{path}: no {wanted} to export")
+    entry = entries[0]
+    if entry["id"] not in decoded.views[0].models:
+        raise ScmlError(f"{path}: model {entry['id']!r} cannot be decoded by this version")
+    planes = []
+    for plane in entry.get("planes", []):
+        index = plane["texture"]["index"]
+        texels = resources.texture(index)
+        if texels.ndim == 2:
+            texels = texels[..., None]
+        planes.append(PlaneData(resources.image_bytes(index), texels, list(plane["coefficients"]), list(plane["offset"]),
+                                list(plane["scale"]), plane.get("bitDepth", 8)))
+    return decoded, entry, view, planes

@@ -47,6 +47,22 @@ class MapData:
 
 
 @dataclass
+class StoredPlane:
+    """A coefficient plane written as given: encoded image bytes, the coefficients its channels hold, offsets, scales.
+
+    Legacy imports use it to keep a source's own JPEG or PNG bytes, so that
+    coefficients transfer without re-encoding.
+    """
+
+    data: bytes
+    mime: str
+    coefficients: list
+    offset: list
+    scale: list
+    bit_depth: int = 8
+
+
+@dataclass
 class ViewContent:
     """Everything one view holds."""
 
@@ -60,6 +76,7 @@ class ViewContent:
     acquisition: int | None = None
     processing: dict = field(default_factory=dict)
     exact: dict = field(default_factory=dict)  # model id -> (uint8 texels H×W×K, offsets [K], scales [K])
+    stored: dict = field(default_factory=dict)  # model id -> [StoredPlane]
 
 
 class _Writer:
@@ -171,6 +188,14 @@ def _exact_planes(writer: _Writer, texels: np.ndarray, offsets: list, scales: li
     return planes
 
 
+def _stored_plane(writer: _Writer, plane: StoredPlane) -> dict:
+    entry = {"texture": {"index": writer.texture(plane.data, plane.mime)}, "coefficients": list(plane.coefficients),
+             "offset": [short_float(v) for v in plane.offset], "scale": [short_float(v) for v in plane.scale]}
+    if plane.bit_depth != 8:
+        entry["bitDepth"] = plane.bit_depth
+    return entry
+
+
 def terms_per_channel(model) -> int | None:
     """Basis terms per colour channel for channel-major coefficient vectors (PTM rgb, HSH), else None."""
     if isinstance(model, PTMModel) and model.color_model == "rgb":
@@ -244,7 +269,9 @@ def build(views: list[ViewContent], *, stem: str, binary: bool, bits: int = 8, j
             entry = {"id": model_id, **properties}
             if model_id in view.processing:
                 entry["processing"] = view.processing[model_id]
-            if model_id in view.exact:
+            if model_id in view.stored:
+                entry["planes"] = [_stored_plane(writer, plane) for plane in view.stored[model_id]]
+            elif model_id in view.exact:
                 entry["planes"] = _exact_planes(writer, *view.exact[model_id], terms_per_channel(model))
             elif vector is not None:
                 entry["planes"], _ = _planes(writer, vector, bits, jpeg_quality, terms_per_channel(model))

@@ -1,44 +1,236 @@
-"""Import legacy files into EXT_scml: coefficients transferred exactly, maps derived where the source has none."""
+"""Import legacy files into EXT_scml: coefficients transferred exactly, maps derived where the source has none.
+
+Sources: PTM (.ptm), RTI (.rti), Relight web folders (info.json) and
+WebRTIViewer multiresolution folders (info.xml).  Each reader yields an
+:class:`Imported`: the model in the spec's conventions plus the planes that
+hold its bytes unchanged, with offsets and scales converted exactly.
+"""
 from __future__ import annotations
 
+import io
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
 
 from .. import __version__
-from ..bases import ptm_basis
 from ..errors import ScmlError
-from ..gltf.encode import MapData, ViewContent, write_file
-from ..scenes import synthrti_dome
-from .ptm import read_ptm
+from ..gltf.encode import StoredPlane, ViewContent, write_file
+from ..imageio import encode_png
+from ..models import HSHModel, PTMModel, RBFModel
+from .derive import derivation_step, derived_maps
+
+# Relight's PTM term j is 1, lx, ly, lx², lx·ly, ly²; the spec's order is lu², lv², lu·lv, lu, lv, 1.
+RELIGHT_PTM_TO_SPEC = (5, 3, 4, 0, 2, 1)
 
 
-def import_file(source: Path, output: Path) -> list[Path]:
-    """Convert ``source`` (a .ptm file) to ``output`` (.gltf or .glb); returns the files written."""
+@dataclass
+class Imported:
+    """A legacy file in the spec's terms: one model, the planes that hold its bytes, and what the source said."""
+
+    width: int
+    height: int
+    model_id: str
+    model: object
+    source_format: str
+    parameters: dict
+    stored: list = field(default_factory=list)
+    exact: tuple | None = None
+    lights: np.ndarray | None = None
+    pixel_size: float | None = None
+
+    @property
+    def channels(self) -> int:
+        """Colour channels of the model's output (1 for a PTM_FORMAT_LUM source)."""
+        coefficients = self.model.coefficients
+        return coefficients.shape[2] if coefficients.ndim == 4 else 3
+
+
+def detect(source: Path) -> str:
+    """'ptm', 'rti', 'relight' or 'webrti' from the path; raises a one-line error for anything else."""
     source = Path(source)
-    if source.suffix.lower() != ".ptm":
-        raise ScmlError(f"{source}: only PTM files can be imported so far (RTI and Relight are planned)")
-    ptm = read_ptm(source)
-    model = ptm.model()
-    texels, offsets, scales = ptm.texels()
-    header = {k: v for k, v in ptm.header.items()}
-    processing = [{"software": "scml", "version": __version__, "operation": "import",
-                   "source": f"{source.name} ({ptm.format})", "parameters": header},
-                  {"software": "scml", "version": __version__, "operation": "derive",
-                   "parameters": {"normal": "ptmMaximum (closed form, rim fallback)",
-                                  "ambient": "lz-weighted mean of the model over a 49-light virtual dome"}}]
-    virtual = synthrti_dome()
-    weights = virtual[:, 2] / virtual[:, 2].sum()
-    # The model is linear in its basis: the weighted mean of relit images is one evaluation with the mean basis
-    # (before the [0, 1] clamp, which the mean of in-range relightings does not need).
-    mean_basis = (weights[:, None] * ptm_basis(virtual)).sum(axis=0).astype(np.float32)
-    if model.color_model == "lrgb":
-        ambient = model.coefficients[..., 6:9] * (model.coefficients[..., :6] @ mean_basis)[..., None]
+    if not source.exists():
+        raise ScmlError(f"{source}: no such file or folder")
+    if source.is_dir():
+        if (source / "info.json").is_file():
+            return "relight"
+        if (source / "info.xml").is_file():
+            return "webrti"
+        raise ScmlError(f"{source}: a folder to import needs info.json (Relight) or info.xml (WebRTIViewer)")
+    name = source.name.lower()
+    if name.endswith(".ptm"):
+        return "ptm"
+    if name.endswith(".rti") or name.endswith(".hsh"):
+        return "rti"
+    if name == "info.json":
+        return "relight"
+    if name == "info.xml":
+        return "webrti"
+    raise ScmlError(f"{source}: unknown legacy format (import .ptm, .rti, a Relight folder or info.json, "
+                    f"or a WebRTIViewer folder or info.xml)")
+
+
+def _texels_plane(texels: np.ndarray, coefficients: list, offsets: list, scales: list) -> StoredPlane:
+    return StoredPlane(encode_png(np.ascontiguousarray(texels)), "image/png", coefficients, offsets, scales)
+
+
+def _jpeg_keepable(data: bytes | None) -> bool:
+    """True for 3-component 4:4:4 JPEG bytes without an ICC profile (SCML-QUANT-4, -6, -9)."""
+    if not data or data[:2] != b"\xff\xd8":
+        return False
+    with Image.open(io.BytesIO(data)) as image:
+        layers = getattr(image, "layer", [])
+        return (image.mode == "RGB" and "icc_profile" not in image.info and len(layers) == 3
+                and all(layer[1:3] == (1, 1) for layer in layers))
+
+
+def planes_from_textures(textures: list, sources: list, mapping: list, offsets, scales) -> tuple[list, int]:
+    """Stored planes for textures of 3 channels, channel c of texture j holding position 3j + c.
+
+    ``mapping[p]`` is the spec coefficient index of source position p;
+    ``offsets``/``scales`` are per position.  The source bytes are kept when
+    a texture is a usable JPEG with all three channels in use; otherwise its
+    texels go into a lossless PNG.  Returns (planes, number kept as JPEG).
+    """
+    planes, kept = [], 0
+    count = len(mapping)
+    for j, texels in enumerate(textures):
+        positions = [p for p in range(3 * j, 3 * j + 3) if p < count]
+        coefficients = [mapping[p] for p in positions]
+        plane_offsets = [float(offsets[p]) for p in positions]
+        plane_scales = [float(scales[p]) for p in positions]
+        if len(positions) == 3:
+            if _jpeg_keepable(sources[j]):
+                planes.append(StoredPlane(sources[j], "image/jpeg", coefficients, plane_offsets, plane_scales))
+                kept += 1
+            else:
+                planes.append(_texels_plane(texels, coefficients, plane_offsets, plane_scales))
+        else:
+            for c, p in enumerate(positions):
+                planes.append(_texels_plane(texels[..., c], [mapping[p]], [plane_offsets[c]], [plane_scales[c]]))
+    return planes, kept
+
+
+def vector_from_planes(width: int, height: int, count: int, textures: list, mapping: list, offsets, scales) -> np.ndarray:
+    """H×W×count float32 coefficient vector in the spec's order, value = offset + scale · t / 255 (SCML-QUANT-1)."""
+    vector = np.empty((height, width, count), np.float32)
+    for p, index in enumerate(mapping):
+        texels = textures[p // 3][..., p % 3]
+        vector[..., index] = np.float32(offsets[p]) + np.float32(scales[p]) * (texels.astype(np.float32) / 255.0)
+    return vector
+
+
+def _relight(source: Path) -> Imported:
+    from .relight import read_relight
+    rf = read_relight(source)
+    name = f"{rf.folder / 'info.json'}"
+    count, kind, space = rf.nplanes, rf.kind, rf.colorspace
+    scale, bias = rf.scale, rf.bias
+    offsets = -bias * scale  # (t/255 − bias)·scale = −bias·scale + scale·t/255
+    lights = rf.lights
+    if kind in ("sh", "h", "bilinear"):
+        raise ScmlError(f"{name}: Relight type {kind!r} has no EXT_scml model yet (the spec holds ptm, hsh and rbf); "
+                        f"nothing was written")
+    if kind in ("ptm", "hsh") and space == "rgb":
+        n = count // 3
+        if count % 3 or (kind == "ptm" and n != 6) or (kind == "hsh" and n not in (4, 9, 16)):
+            raise ScmlError(f"{name}: {kind} rgb with {count} planes is not a {kind} basis")
+        term = RELIGHT_PTM_TO_SPEC if kind == "ptm" else range(n)
+        mapping = [n * (p % 3) + term[p // 3] for p in range(count)]
+    elif kind == "ptm" and space == "lrgb":
+        if count != 9:
+            raise ScmlError(f"{name}: ptm lrgb needs 9 planes, not {count}")
+        mapping = [6, 7, 8] + [RELIGHT_PTM_TO_SPEC[p - 3] for p in range(3, 9)]
+    elif kind == "rbf" and space == "mrgb":
+        mapping = list(range(count))
+    elif kind == "rbf" and space == "mycc":
+        luma, chroma, _ = rf.info["yccplanes"]
+        first = [0, luma, luma + chroma]
+        mapping = [first[p % 3] + p // 3 if p < 3 * chroma else chroma + (p - 3 * chroma) for p in range(count)]
     else:
-        ambient = model.coefficients @ mean_basis
-    ambient = np.clip(ambient, 0, 1)
-    maps = [MapData("normal", "ptmMaximum", model.normals(), processing=1),
-            MapData("ambient", "lightAverage", ambient, processing=1)]
-    view = ViewContent(ptm.width, ptm.height, models={"ptm": model}, maps=maps, processing={"ptm": 0},
-                       exact={"ptm": (texels, offsets, scales)})
-    return write_file(Path(output), [view], processing=processing)
+        raise ScmlError(f"{name}: Relight {kind} with colorspace {space!r} has no EXT_scml equivalent")
+    vector = vector_from_planes(rf.width, rf.height, count, rf.planes, mapping, offsets, scale)
+    if kind == "ptm":
+        model = PTMModel(vector.reshape(rf.height, rf.width, 3, 6) if space == "rgb" else vector, space, "srgb")
+    elif kind == "hsh":
+        order = {4: 1, 9: 2, 16: 3}[count // 3]
+        model = HSHModel(vector.reshape(rf.height, rf.width, 3, count // 3), order, "srgb")
+    else:
+        if len(lights) == 0:
+            raise ScmlError(f"{name}: an rbf model needs 'lights'")
+        sigma = rf.info.get("sigma")
+        if not isinstance(sigma, (int, float)) or not sigma > 0:
+            raise ScmlError(f"{name}: an rbf model needs a positive 'sigma', not {sigma!r}")
+        decoded = rf.decoded_basis()  # (count + 1) × N × 3
+        if space == "mrgb":
+            basis, components, color_model = decoded.reshape(-1), [count], "rgb"
+        else:
+            luma, chroma, _ = rf.info["yccplanes"]
+            blocks = []
+            for colour, k in enumerate((luma, chroma, chroma)):
+                rows = [decoded[0, :, colour]]
+                for index in range(k):
+                    position = mapping.index([0, luma, luma + chroma][colour] + index)
+                    rows.append(decoded[position + 1, :, colour])
+                blocks.append(np.stack(rows).reshape(-1))
+            basis, components, color_model = np.concatenate(blocks), [luma, chroma, chroma], "ycocg"
+        centres = lights / np.linalg.norm(lights, axis=1, keepdims=True)
+        model = RBFModel(vector, basis, components, centres, float(sigma), 0.001, color_model, "srgb")
+    planes, kept = planes_from_textures(rf.planes, rf.jpegs, mapping, offsets, scale)
+    header = {key: value for key, value in rf.info.items() if key not in ("lights", "basis")}
+    header["layout"] = rf.layout
+    header["planesKeptAsJpeg"] = kept
+    pixel = rf.info.get("pixelSizeInMM")
+    return Imported(rf.width, rf.height, kind, model, f"Relight {kind}/{space}, {rf.layout} planes", header,
+                    stored=planes, lights=lights if len(lights) else None,
+                    pixel_size=pixel / 1000.0 if isinstance(pixel, (int, float)) and pixel > 0 else None)
+
+
+def _ptm(source: Path) -> Imported:
+    from .ptm import read_ptm
+    ptm = read_ptm(source)
+    return Imported(ptm.width, ptm.height, "ptm", ptm.model(), ptm.format, dict(ptm.header), exact=ptm.texels())
+
+
+def _rti(source: Path) -> Imported:
+    from .rti import read_rti
+    return read_rti(source).imported()
+
+
+def _webrti(source: Path) -> Imported:
+    from .webrti import read_webrti
+    return read_webrti(source).imported()
+
+
+READERS = {"ptm": _ptm, "rti": _rti, "relight": _relight, "webrti": _webrti}
+
+
+def import_file(source: Path, output: Path, maps: bool = True) -> list[Path]:
+    """Convert a legacy file or folder ``source`` to ``output`` (.gltf or .glb); returns the files written.
+
+    With ``maps`` (the default) normal, albedo and ambient maps are derived
+    from the model, so generic glTF viewers show the albedo with the normal map.
+    """
+    source = Path(source)
+    imported = READERS[detect(source)](source)
+    model = imported.model
+    processing = [{"software": "scml", "version": __version__, "operation": "import",
+                   "source": f"{source.name} ({imported.source_format})", "parameters": imported.parameters}]
+    derived = []
+    if maps:
+        processing.append({"software": "scml", "version": __version__, "operation": "derive",
+                           "parameters": derivation_step(model)})
+        derived = derived_maps(model, processing=1)
+    acquisitions = None
+    view_acquisition = None
+    if imported.lights is not None:
+        unit = imported.lights / np.linalg.norm(imported.lights, axis=1, keepdims=True)
+        acquisitions = [{"lights": [{"direction": [float(v) for v in light]} for light in unit]}]
+        view_acquisition = 0
+    view = ViewContent(imported.width, imported.height, models={imported.model_id: model}, maps=derived,
+                       processing={imported.model_id: 0}, acquisition=view_acquisition, pixel_size=imported.pixel_size,
+                       stored={imported.model_id: imported.stored} if imported.stored else {},
+                       exact={imported.model_id: imported.exact} if imported.exact is not None else {})
+    bands = [{"name": "luminance", "channels": 1}] if imported.channels == 1 else None
+    return write_file(Path(output), [view], processing=processing, acquisitions=acquisitions, bands=bands)

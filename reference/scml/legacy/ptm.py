@@ -1,7 +1,7 @@
 """HP Labs Polynomial Texture Maps (PTM 1.1 and 1.2): read every common variant, write the raw ones.
 
-Supported: PTM_FORMAT_RGB, PTM_FORMAT_LRGB (1.2 block layout and 1.1
-per-pixel interleaving), PTM_FORMAT_JPEG_RGB and PTM_FORMAT_JPEG_LRGB with
+Supported: PTM_FORMAT_RGB, PTM_FORMAT_LUM (six interleaved bytes per pixel,
+one grey channel), PTM_FORMAT_LRGB (1.2 block layout and 1.1 per-pixel interleaving), PTM_FORMAT_JPEG_RGB and PTM_FORMAT_JPEG_LRGB with
 plane prediction (reference planes, the inversion transform) and side
 information.  Coefficients are transferred, never refitted: the decoded
 bytes are kept with the header's scale and bias, and rows are turned
@@ -26,7 +26,7 @@ from ..models import PTMModel
 FORMATS = {"PTM_FORMAT_RGB": 0, "PTM_FORMAT_LUM": 1, "PTM_FORMAT_LRGB": 2, "PTM_FORMAT_PTM_LUT": 3,
            "PTM_FORMAT_PTM_C_LUT": 4, "PTM_FORMAT_JPEG_RGB": 5, "PTM_FORMAT_JPEG_LRGB": 6,
            "PTM_FORMAT_JPEGLS_RGB": 7, "PTM_FORMAT_JPEGLS_LRGB": 8}
-SUPPORTED = ("PTM_FORMAT_RGB", "PTM_FORMAT_LRGB", "PTM_FORMAT_JPEG_RGB", "PTM_FORMAT_JPEG_LRGB")
+SUPPORTED = ("PTM_FORMAT_RGB", "PTM_FORMAT_LUM", "PTM_FORMAT_LRGB", "PTM_FORMAT_JPEG_RGB", "PTM_FORMAT_JPEG_LRGB")
 MAX_SIDE = 1 << 15  # pixels per side; larger headers are refused before any allocation
 
 
@@ -40,7 +40,7 @@ class PTMFile:
     height: int
     scale: list
     bias: list
-    luminance: np.ndarray  # H×W×6 uint8 for LRGB, H×W×3×6 for RGB
+    luminance: np.ndarray  # H×W×6 uint8 for LRGB, H×W×3×6 for RGB, H×W×1×6 for LUM
     colour: np.ndarray | None  # H×W×3 uint8 for LRGB
     header: dict = field(default_factory=dict)
 
@@ -57,8 +57,9 @@ class PTMFile:
         """The coefficient vector as bytes with its exact offsets and scales (EXT_scml layout, SCML-PTM-4)."""
         offsets = [-s * b / 255.0 for s, b in zip(self.scale, self.bias)]
         if self.colour is None:
-            vector = self.luminance.transpose(0, 1, 2, 3).reshape(self.height, self.width, 18)
-            return vector, offsets * 3, list(self.scale) * 3
+            channels = self.luminance.shape[2]
+            vector = self.luminance.reshape(self.height, self.width, 6 * channels)
+            return vector, offsets * channels, list(self.scale) * channels
         vector = np.concatenate([self.luminance, self.colour], axis=-1)
         return vector, offsets + [0.0, 0.0, 0.0], list(self.scale) + [1.0, 1.0, 1.0]
 
@@ -143,6 +144,9 @@ def read_ptm(path: Path) -> PTMFile:
         elif lrgb:
             both = np.frombuffer(reader.take(9 * pixels), np.uint8).reshape(height, width, 9)
             luminance, colour = both[..., :6], both[..., 6:]
+        elif name == "PTM_FORMAT_LUM":
+            luminance = np.frombuffer(reader.take(6 * pixels), np.uint8).reshape(height, width, 1, 6)
+            colour = None
         else:
             blocks = np.frombuffer(reader.take(18 * pixels), np.uint8).reshape(3, height, width, 6)
             luminance, colour = np.moveaxis(blocks, 0, 2), None
@@ -203,13 +207,16 @@ def _jpeg_planes(reader: _Reader, header: dict, count: int, width: int, height: 
 
 
 def write_ptm(path: Path, ptm: PTMFile) -> None:
-    """Write ``ptm`` as an uncompressed PTM 1.2 (RGB or LRGB; JPEG sources are written raw)."""
+    """Write ``ptm`` as an uncompressed PTM 1.2 (RGB, LUM or LRGB; JPEG sources are written raw)."""
     lrgb = ptm.colour is not None
-    name = "PTM_FORMAT_LRGB" if lrgb else "PTM_FORMAT_RGB"
+    grey = not lrgb and ptm.luminance.shape[2] == 1
+    name = "PTM_FORMAT_LRGB" if lrgb else "PTM_FORMAT_LUM" if grey else "PTM_FORMAT_RGB"
     header = (f"PTM_1.2\n{name}\n{ptm.width}\n{ptm.height}\n" + " ".join(f"{s:f}" for s in ptm.scale) + "\n"
               + " ".join(str(int(b)) for b in ptm.bias) + "\n").encode()
     if lrgb:
         body = ptm.luminance[::-1].tobytes() + ptm.colour[::-1].tobytes()
+    elif grey:
+        body = ptm.luminance[::-1, :, 0].tobytes()
     else:
         body = np.moveaxis(ptm.luminance[::-1], 2, 0).tobytes()
     Path(path).write_bytes(header + body)
