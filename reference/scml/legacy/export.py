@@ -121,7 +121,12 @@ def export_rti(source: Path, output: Path, model_id: str | None = None) -> None:
         scale = [float(max(h - l, 1e-9)) for l, h in zip(low, high)]
         bias = [float(v) for v in low]
         data = np.clip(np.rint((values - low) / np.array(scale) * 255), 0, 255).astype(np.uint8)
-    rti = RTIFile(1 if entry["type"] == "ptm" else 3, width, height, list(scale), list(bias), data)
+    rti_type = 1 if entry["type"] == "ptm" else 3
+    source_header = _imported_parameters(decoded.root)
+    comments = source_header.get("comments") if source_header.get("rtiType") == rti_type else None
+    rti = RTIFile(rti_type, width, height, list(scale), list(bias), data,
+                  basis_type=int(source_header.get("basisType", 2)) if comments is not None else 2,
+                  comments=[str(c) for c in comments] if isinstance(comments, list) else [])
     write_rti(Path(output), rti)
 
 
@@ -229,14 +234,21 @@ def export_relight(source: Path, output: Path, model_id: str | None = None, jpeg
     _write_folder(Path(output), info, images, suffix)
 
 
+def _imported_parameters(root: dict) -> dict:
+    """The header values a legacy import recorded (empty when the file was not imported)."""
+    for step in root.get("processing", []):
+        if step.get("operation") == "import" and isinstance(step.get("parameters"), dict):
+            return step["parameters"]
+    return {}
+
+
 def _imported_ranges(root: dict, count: int) -> list | None:
     """The basis ranges of a Relight source recorded by the import step, so that the basis bytes round-trip."""
-    for step in root.get("processing", []):
-        materials = step.get("parameters", {}).get("materials") if isinstance(step.get("parameters"), dict) else None
-        if step.get("operation") == "import" and isinstance(materials, list) and materials:
-            ranges = materials[0].get("range") if isinstance(materials[0], dict) else None
-            if isinstance(ranges, list) and len(ranges) == count:
-                return [float(v) for v in ranges]
+    materials = _imported_parameters(root).get("materials")
+    if isinstance(materials, list) and materials and isinstance(materials[0], dict):
+        ranges = materials[0].get("range")
+        if isinstance(ranges, list) and len(ranges) == count and all(isinstance(v, (int, float)) for v in ranges):
+            return [float(v) for v in ranges]
     return None
 
 
