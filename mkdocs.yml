@@ -23,6 +23,7 @@ nav:
       - PTM model: reference/model.ptm.md
       - HSH model: reference/model.hsh.md
       - PCA-RBF model: reference/model.rbf.md
+      - Bilinear PCA model: reference/model.bilinear.md
       - Lambertian model: reference/model.lambertian.md
       - Coefficient plane: reference/plane.md
       - Map: reference/map.md

@@ -210,6 +210,33 @@ def example_rbf(color_model: str) -> Builder:
     return builder
 
 
+def grid_directions(resolution: int) -> np.ndarray:
+    """Directions of the bilinear grid nodes (the octahedral map inverted; nodes below the horizon lifted to lz = 0.05)."""
+    out = []
+    for j in range(resolution):
+        for i in range(resolution):
+            u, v = i / (resolution - 1) * 2 - 1, j / (resolution - 1) * 2 - 1
+            lx, ly = (u - v) / 2, (u + v) / 2
+            lz = max(1 - abs(lx) - abs(ly), 0.05)
+            out.append(np.array([lx, ly, lz]) / np.sqrt(lx * lx + ly * ly + lz * lz))
+    return np.array(out)
+
+
+def example_bilinear() -> Builder:
+    builder, _, normals, albedo = base_builder("bilinear")
+    resolution, k = 4, 3
+    nodes = grid_directions(resolution)
+    data = samples(normals, albedo, nodes)
+    mean, components, coefficients = _pca(data.reshape(-1, len(nodes) * 3), k)
+    basis = np.concatenate([mean[None], components]).reshape(-1)
+    maps, base, normal = fallback_maps(builder, normals, albedo)
+    model = {"id": "bln", "type": "bilinear", "colorModel": "rgb", "signal": "linear", "processing": 0,
+             "components": [k], "resolution": resolution, "basis": [float(np.float32(v)) for v in basis],
+             "planes": planes_for(builder, coefficients.reshape(HEIGHT, WIDTH, -1))}
+    builder.add_view(WIDTH, HEIGHT, {"models": [model], "maps": maps}, base_color=base, normal=normal, acquisition=0)
+    return builder
+
+
 def example_lambertian() -> Builder:
     builder, _, normals, albedo = base_builder("lambertian")
     maps, base, normal = fallback_maps(builder, normals, albedo)
@@ -320,7 +347,7 @@ def all_examples() -> list[Builder]:
     """Every example, in a fixed order."""
     return [example_ptm("rgb"), example_ptm("lrgb"), example_hsh(1, 8), example_hsh(2, 16), example_hsh(3, 8),
             example_rbf("rgb"), example_rbf("ycc"), example_lambertian(), example_metadata(),
-            example_annotations(), example_multispectral(), example_six_views(), example_tiles()]
+            example_annotations(), example_multispectral(), example_six_views(), example_tiles(), example_bilinear()]
 
 
 def write_all(folder: Path = EXAMPLES) -> list[Path]:

@@ -192,6 +192,16 @@ def decoder_case(name: str, seed: int) -> tuple[dict, list]:
                  "sigma": 100.0 if fallback else 0.5, "cutoff": 0.001, "basis": basis,
                  "planes": _planes(builder, rng, sum(components), bits)}
         requirements += ["SCML-RBF-1", "SCML-RBF-3", "SCML-RBF-4", "SCML-RBF-5"] + (["SCML-RBF-2"] if fallback else [])
+    elif kind == "bilinear":
+        resolution = 5
+        components = [2, 1, 1] if "ycocg" in rest else [3]
+        nodes = resolution * resolution
+        size = sum((k + 1) * nodes for k in components) if len(components) == 3 else (components[0] + 1) * nodes * 3
+        basis = [round(float(v), 6) for v in rng.uniform(-0.3, 0.6, size)]
+        model = {"id": "m", "type": "bilinear", "colorModel": "ycocg" if len(components) == 3 else "rgb",
+                 "components": components, "resolution": resolution, "basis": basis,
+                 "planes": _planes(builder, rng, sum(components), bits)}
+        requirements += ["SCML-BLN-1", "SCML-BLN-2"]
     elif kind == "lambertian":
         normals = rng.normal(size=(HEIGHT, WIDTH, 3))
         normals[..., 2] = np.abs(normals[..., 2]) + 0.5
@@ -221,7 +231,7 @@ def reference_decoder_directions(count: int) -> np.ndarray:
 
 DECODER_CASES = ["ptm-rgb-8", "ptm-lrgb-16", "hsh-1-8", "hsh-2-16", "hsh-3-16", "hsh-2-jpeg", "rbf-rgb-16",
                  "rbf-ycc-8", "rbf-fallback-8", "lambertian-8", "tiles-hsh1-8", "compat-unknown-colour-model-8",
-                 "rbf-ycocg-8"]
+                 "rbf-ycocg-8", "bilinear-rgb-16", "bilinear-ycocg-8"]
 
 
 def jpeg_tolerance(document: dict, light) -> float:

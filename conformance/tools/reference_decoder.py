@@ -69,6 +69,21 @@ def hsh_terms(l, n):
     return np.array(table[:n])
 
 
+def grid_weights(l, resolution):
+    """Bilinear grid weights of SCML-BLN-1: the octahedral grid position, then the four surrounding nodes."""
+    r = resolution
+    s = abs(l[0]) + abs(l[1]) + abs(l[2])
+    x = ((l[0] + l[1]) / s + 1) / 2 * (r - 1)
+    y = ((l[1] - l[0]) / s + 1) / 2 * (r - 1)
+    i = int(min(r - 2, max(0, np.floor(x))))
+    j = int(min(r - 2, max(0, np.floor(y))))
+    dx, dy = x - i, y - j
+    w = np.zeros(r * r)
+    for a, b, weight in ((i, j, (1 - dx) * (1 - dy)), (i + 1, j, dx * (1 - dy)), (i, j + 1, (1 - dx) * dy), (i + 1, j + 1, dx * dy)):
+        w[a + b * r] += weight
+    return w
+
+
 def rbf_weights(l, centres, sigma, cutoff):
     d2 = np.sum((centres - l) ** 2, axis=1)
     u = np.exp(-d2 / sigma ** 2)
@@ -89,6 +104,7 @@ def srgb_eotf(v):
 
 
 SUPPORTED = {"ptm": ("colorModel", ("rgb", "lrgb")), "hsh": ("order", (1, 2, 3)), "rbf": ("colorModel", ("rgb", "ycc", "ycocg")),
+             "bilinear": ("colorModel", ("rgb", "ycc", "ycocg")),
              "lambertian": ("signal", ("linear",))}
 
 
@@ -135,15 +151,18 @@ def _evaluate_model(gltf, root, view, extension, model, path, light) -> np.ndarr
         a = _vector(gltf, path.parent, model)
         basis = hsh_terms(l, n)
         out = np.stack([a[..., n * c:n * c + n] @ basis for c in range(channels)], -1)
-    elif kind == "rbf":
+    elif kind in ("rbf", "bilinear"):
         a = _vector(gltf, path.parent, model)
-        lights = root["acquisitions"][view["acquisition"]]["lights"]
-        chosen = model.get("lights", list(range(len(lights))))
-        centres = np.array([lights[i]["direction"] for i in chosen], np.float64)
-        centres /= np.linalg.norm(centres, axis=1, keepdims=True)
-        w = rbf_weights(l, centres, model["sigma"], model.get("cutoff", 0.001))
+        if kind == "rbf":
+            lights = root["acquisitions"][view["acquisition"]]["lights"]
+            chosen = model.get("lights", list(range(len(lights))))
+            centres = np.array([lights[i]["direction"] for i in chosen], np.float64)
+            centres /= np.linalg.norm(centres, axis=1, keepdims=True)
+            w = rbf_weights(l, centres, model["sigma"], model.get("cutoff", 0.001))
+        else:
+            w = grid_weights(l, model["resolution"])
         basis = np.asarray(model["basis"], np.float64)
-        n = len(centres)
+        n = len(w)
         if model.get("colorModel", "rgb") == "rgb":
             k = model["components"][0]
             rows = basis.reshape(k + 1, n, 3)

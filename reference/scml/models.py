@@ -144,29 +144,25 @@ def _normalise_field(vectors: np.ndarray) -> np.ndarray:
     return np.where(length > 1e-12, vectors / np.maximum(length, 1e-12), fallback).astype(np.float32)
 
 
-@dataclass
-class RBFModel:
-    """PCA-RBF model: per-pixel coefficients H×W×K, the basis in the spec's layout, kernel centres and σ.
+class _PCAModel:
+    """Shared evaluation of PCA models whose basis is blended by per-light weights over D sample directions.
 
-    ``components`` is [k] for ``rgb`` and [kY, kCb, kCr] for ``ycc``; ``basis``
-    is the flat array of SCML-RBF-3.
+    Subclasses provide ``weights(direction)`` (D,) and ``sample_directions``
+    (the unit directions normals are derived from); the basis layout is the
+    spec's: ``rgb`` (k + 1) × D × 3, ``ycc``/``ycocg`` blocks of (k_g + 1) × D.
     """
 
-    coefficients: np.ndarray
-    basis: np.ndarray
-    components: list
-    centres: np.ndarray
-    sigma: float
-    cutoff: float = 0.001
-    color_model: str = "rgb"
-    signal: str = "srgb"
-    condition: float = float("nan")
+    def weights(self, direction) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    @property
+    def dimensions(self) -> int:
+        return len(self.weights(np.array([0.0, 0.0, 1.0])))
 
     def blended_basis(self, direction) -> tuple[np.ndarray, np.ndarray]:
         """(mean (3,), components K×3) at ``direction``: the per-frame blend a decoder computes once."""
-        from .bases import rbf_weights
-        weights = rbf_weights(_light(direction), self.centres, self.sigma, self.cutoff)
-        n = len(self.centres)
+        weights = self.weights(_light(direction))
+        n = len(weights)
         if self.color_model == "rgb":
             rows = self.basis.reshape(self.components[0] + 1, n, 3)
             blended = np.einsum("i,pic->pc", weights, rows)
@@ -194,19 +190,20 @@ class RBFModel:
         return np.clip(values, 0, 1)
 
     def normals(self) -> np.ndarray:
-        """Normals by least-squares photometric stereo on the model's own responses at its kernel centres.
+        """Normals by least-squares photometric stereo on the model's own responses at its sample directions.
 
         The responses are linearised first when the model's signal is sRGB.
         """
         from .bases import chroma_to_rgb, srgb_to_linear_table
-        operator = np.linalg.pinv(self.centres).astype(np.float32)  # 3×N
+        directions = self.sample_directions
+        operator = np.linalg.pinv(directions).astype(np.float32)  # 3×N
         h, w, k = self.coefficients.shape
         flat = self.coefficients.reshape(-1, k)
         out = np.empty((len(flat), 3), np.float32)
-        responses_basis = [self.blended_basis(light) for light in self.centres]
+        responses_basis = [self.blended_basis(light) for light in directions]
         means = np.stack([m for m, _ in responses_basis]).astype(np.float32)  # N×3
         n = len(means)
-        # One GEMM per chunk: the responses at all centres are coefficients × (K, N·3).
+        # One GEMM per chunk: the responses at all directions are coefficients × (K, N·3).
         weights = np.stack([c for _, c in responses_basis], axis=1).reshape(k, n * 3).astype(np.float32)
         chunk_size = max(1, PIXEL_CHUNK * 16 // max(n, 16))
         for start in range(0, len(flat), chunk_size):
@@ -216,3 +213,81 @@ class RBFModel:
             values = srgb_to_linear_table(values) if self.signal == "srgb" else np.clip(values, 0, 1)
             out[start:start + chunk_size] = values.mean(axis=-1) @ operator.T
         return _normalise_field(out.reshape(h, w, 3))
+
+
+@dataclass
+class RBFModel(_PCAModel):
+    """PCA-RBF model: per-pixel coefficients H×W×K, the basis in the spec's layout, kernel centres and σ.
+
+    ``components`` is [k] for ``rgb`` and [kY, kC1, kC2] for ``ycc``/``ycocg``;
+    ``basis`` is the flat array of SCML-RBF-3.
+    """
+
+    coefficients: np.ndarray
+    basis: np.ndarray
+    components: list
+    centres: np.ndarray
+    sigma: float
+    cutoff: float = 0.001
+    color_model: str = "rgb"
+    signal: str = "srgb"
+    condition: float = float("nan")
+
+    def weights(self, direction) -> np.ndarray:
+        from .bases import rbf_weights
+        return rbf_weights(_light(direction), self.centres, self.sigma, self.cutoff)
+
+    @property
+    def sample_directions(self) -> np.ndarray:
+        return self.centres
+
+
+def bilinear_weights(direction: np.ndarray, resolution: int) -> np.ndarray:
+    """Weights (resolution²,) of the grid nodes at a unit light (SCML-BLN-1): four non-zero, summing to 1."""
+    lx, ly, lz = (float(v) for v in direction)
+    s = abs(lx) + abs(ly) + abs(lz)
+    x = ((lx + ly) / s + 1) / 2 * (resolution - 1)
+    y = ((ly - lx) / s + 1) / 2 * (resolution - 1)
+    i = min(resolution - 2, max(0, math.floor(x)))
+    j = min(resolution - 2, max(0, math.floor(y)))
+    dx, dy = x - i, y - j
+    weights = np.zeros(resolution * resolution)
+    weights[i + j * resolution] = (1 - dx) * (1 - dy)
+    weights[i + 1 + j * resolution] = dx * (1 - dy)
+    weights[i + (j + 1) * resolution] = (1 - dx) * dy
+    weights[i + 1 + (j + 1) * resolution] = dx * dy
+    return weights
+
+
+def bilinear_node_directions(resolution: int) -> np.ndarray:
+    """Unit directions of the grid nodes that lie on the upper hemisphere (lz > 0.05), inverting the octahedral map."""
+    nodes = []
+    for j in range(resolution):
+        for i in range(resolution):
+            u = i / (resolution - 1) * 2 - 1
+            v = j / (resolution - 1) * 2 - 1
+            lx, ly = (u - v) / 2, (u + v) / 2
+            lz = 1 - abs(lx) - abs(ly)
+            if lz > 0.05:
+                nodes.append(np.array([lx, ly, lz]) / math.sqrt(lx * lx + ly * ly + lz * lz))
+    return np.array(nodes)
+
+
+@dataclass
+class BilinearModel(_PCAModel):
+    """Bilinear PCA model (Relight's ``bilinear``): coefficients H×W×K and a basis sampled on a resolution² grid."""
+
+    coefficients: np.ndarray
+    basis: np.ndarray
+    components: list
+    resolution: int
+    color_model: str = "rgb"
+    signal: str = "srgb"
+    condition: float = float("nan")
+
+    def weights(self, direction) -> np.ndarray:
+        return bilinear_weights(_light(direction), self.resolution)
+
+    @property
+    def sample_directions(self) -> np.ndarray:
+        return bilinear_node_directions(self.resolution)

@@ -103,16 +103,28 @@ def relight_render(folder: Path, light) -> np.ndarray:
         w = hsh(light, n // 3)
         out = sum(w[j] * coefficient[..., 3 * j:3 * j + 3] for j in range(n // 3))
     else:
-        lights = np.array(info["lights"]).reshape(-1, 3)
         raw = np.frombuffer((folder / "materials.bin").read_bytes(), np.uint8) if "basis" not in info \
             else np.array(info["basis"], np.uint8)
-        basis = raw.reshape(n + 1, len(lights), 3).astype(np.float64)
+        if kind == "rbf":
+            lights = np.array(info["lights"]).reshape(-1, 3)
+            weights = np.exp(-np.sum((lights - np.array(light)) ** 2, axis=1) / info["sigma"] ** 2)
+            weights /= weights.sum()
+            weights = np.where(weights > 0.001, weights, 0.0)
+            weights /= weights.sum()
+        else:  # OpenLIME's BLN: the light rotated 45° on the octahedral map, four grid samples
+            r = info["resolution"]
+            s = abs(x) + abs(y) + abs(z)
+            gx, gy = ((x + y) / s + 1) / 2 * (r - 1), ((y - x) / s + 1) / 2 * (r - 1)
+            sx, sy = min(r - 2, max(0, math.floor(gx))), min(r - 2, max(0, math.floor(gy)))
+            dx, dy = gx - sx, gy - sy
+            weights = np.zeros(r * r)
+            weights[sx + sy * r] += (1 - dx) * (1 - dy)
+            weights[sx + 1 + sy * r] += dx * (1 - dy)
+            weights[sx + (sy + 1) * r] += (1 - dx) * dy
+            weights[sx + 1 + (sy + 1) * r] += dx * dy
+        basis = raw.reshape(n + 1, len(weights), 3).astype(np.float64)
         basis[0] /= 255.0
         basis[1:] = (basis[1:] - 127) / np.array(material["range"])[:, None, None]
-        weights = np.exp(-np.sum((lights - np.array(light)) ** 2, axis=1) / info["sigma"] ** 2)
-        weights /= weights.sum()
-        weights = np.where(weights > 0.001, weights, 0.0)
-        weights /= weights.sum()
         lw = np.einsum("l,plk->pk", weights, basis)  # (n + 1) × 3
         if space == "mrgb":
             out = lw[0] + coefficient @ lw[1:]

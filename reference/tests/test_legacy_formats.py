@@ -84,7 +84,7 @@ def dome(count=24):
 
 
 def write_relight(folder: Path, variant: str, layout: str = "image", width=40, height=24) -> None:
-    """A small Relight folder: ptm, lptm, hsh4, hsh9, rbf, ycc; planes plain, DeepZoom, tarzoom or interleaved."""
+    """A small Relight folder: ptm, lptm, hsh4, hsh9, rbf, ycc, bln, ybln; planes plain, DeepZoom, tarzoom or interleaved."""
     folder.mkdir()
     lights = dome()
     if variant == "ptm":
@@ -97,9 +97,14 @@ def write_relight(folder: Path, variant: str, layout: str = "image", width=40, h
     elif variant == "rbf":
         info = relight_info("rbf", "mrgb", 6, width, height, lights, nplanes=6, sigma=0.4)
         (folder / "materials.bin").write_bytes(RNG.integers(60, 200, (7 * len(lights) * 3), dtype=np.uint8).tobytes())
-    else:  # Y, Co, Cg with 5 luma and 2 + 2 chroma planes
-        info = relight_info("rbf", "mycc", 9, width, height, lights, yccplanes=[5, 2, 2], sigma=0.4)
-        basis = RNG.integers(60, 200, (10, len(lights), 3))
+    elif variant == "bln":
+        info = relight_info("bilinear", "mrgb", 6, width, height, lights, nplanes=6, resolution=5)
+        info["basis"] = [int(v) for v in RNG.integers(60, 200, 7 * 25 * 3)]
+    else:  # Y, Co, Cg with 5 luma and 2 + 2 chroma planes; rbf or bilinear
+        kind, nodes = ("bilinear", 36) if variant == "ybln" else ("rbf", len(lights))
+        extra = {"resolution": 6} if variant == "ybln" else {"sigma": 0.4}
+        info = relight_info(kind, "mycc", 9, width, height, lights, yccplanes=[5, 2, 2], **extra)
+        basis = RNG.integers(60, 200, (10, nodes, 3))
         for position in range(9):  # Relight fills the channels a chroma or luma plane does not use with 127
             used = position % 3 if position < 6 else 0
             basis[position + 1, :, [c for c in range(3) if c != used]] = 127
@@ -146,7 +151,7 @@ def write_relight(folder: Path, variant: str, layout: str = "image", width=40, h
     (folder / "info.json").write_text(json.dumps(info))
 
 
-RELIGHT_VARIANTS = ["ptm", "lptm", "hsh4", "hsh9", "rbf", "ycc"]
+RELIGHT_VARIANTS = ["ptm", "lptm", "hsh4", "hsh9", "rbf", "ycc", "bln", "ybln"]
 
 
 @pytest.mark.parametrize("variant", RELIGHT_VARIANTS)
@@ -180,7 +185,8 @@ def _assert_same_relight(source: Path, back: Path) -> None:
     if before["colorspace"] in ("mrgb", "mycc"):
         raw = before.get("basis") or list(np.frombuffer((source / "materials.bin").read_bytes(), np.uint8))
         assert after["basis"] == [int(v) for v in raw]
-        assert after["sigma"] == before["sigma"]
+        key = "sigma" if before["type"] == "rbf" else "resolution"
+        assert after[key] == before[key]
 
 
 def test_a_tiled_source_exports_lossless_png_planes(tmp_path, capsys):
@@ -195,7 +201,7 @@ def test_a_tiled_source_exports_lossless_png_planes(tmp_path, capsys):
 
 
 @pytest.mark.realdata
-@pytest.mark.parametrize("folder", ["ptm", "lptm", "hsh", "rbf27", "ycc1044"])
+@pytest.mark.parametrize("folder", ["ptm", "lptm", "hsh", "rbf27", "ycc1044", "bilinear18"])
 def test_real_relight_outputs_import_exactly_and_round_trip(tmp_path, folder, capsys):
     source = real(RELIGHT_TEST / folder)
     assert main(["import", str(source), "-o", str(tmp_path / "x.glb")]) == 0
@@ -214,12 +220,6 @@ def test_real_relight_outputs_import_exactly_and_round_trip(tmp_path, folder, ca
 @pytest.mark.parametrize("folder", ["ptm", "hsh", "bln", "ybln"])
 def test_openlime_layouts_reassemble_at_full_resolution(tmp_path, folder, capsys):
     source = real(OPENLIME / folder)
-    if folder in ("bln", "ybln"):
-        from scml.legacy.relight import read_relight
-        assert read_relight(source).planes[0].shape == (1024, 1024, 3)  # tarzoom reassembled
-        assert main(["import", str(source), "-o", str(tmp_path / "x.glb")]) == 1
-        assert "bilinear" in capsys.readouterr().err and not (tmp_path / "x.glb").exists()
-        return
     assert main(["import", str(source), "-o", str(tmp_path / "x.glb")]) == 0
     model = model_of(tmp_path / "x.glb")
     for light in LIGHTS[:3]:
@@ -228,8 +228,8 @@ def test_openlime_layouts_reassemble_at_full_resolution(tmp_path, folder, capsys
 
 @pytest.mark.realdata
 def test_every_real_import_passes_both_validators(tmp_path, capsys):
-    sources = [real(RELIGHT_TEST / f) for f in ("ptm", "lptm", "hsh", "rbf27", "ycc1044")] + \
-              [real(OPENLIME / "hsh"), real(WEBRTI)]
+    sources = [real(RELIGHT_TEST / f) for f in ("ptm", "lptm", "hsh", "rbf27", "ycc1044", "bilinear18")] + \
+              [real(OPENLIME / "hsh"), real(OPENLIME / "ybln"), real(WEBRTI)]
     outputs = []
     for index, source in enumerate(sources):
         outputs.append(tmp_path / f"{index}.glb")
@@ -349,7 +349,7 @@ def _relight_broken(tmp_path: Path, damage) -> Path:
      "'width' must be an integer"),
     (lambda f: (f / "info.json").write_text(json.dumps({**json.loads((f / "info.json").read_text()), "type": "neural"})),
      "unknown Relight type"),
-    (lambda f: (f / "info.json").write_text(json.dumps({**json.loads((f / "info.json").read_text()), "type": "bilinear"})),
+    (lambda f: (f / "info.json").write_text(json.dumps({**json.loads((f / "info.json").read_text()), "type": "sh"})),
      "no EXT_scml model yet"),
     (lambda f: (f / "plane_0.tzi").write_text(json.dumps({**json.loads((f / "plane_0.tzi").read_text()), "offsets": [0, 5]})),
      "increasing byte offsets"),

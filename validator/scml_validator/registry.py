@@ -87,6 +87,8 @@ ISSUES = [
           ("SCML-MODEL-4", "SCML-PTM-2", "SCML-PTM-3", "SCML-HSH-3", "SCML-RBF-4"), "Semantic"),
     Issue("RBF_BASIS_SIZE", ERROR, "The basis has {found} numbers; {expected} are needed.", ("SCML-RBF-3",), "Semantic"),
     Issue("RBF_COMPONENTS", ERROR, "{reason}.", ("SCML-RBF-4", "SCML-RBF-5", "SCML-RBF-6"), "Semantic"),
+    Issue("BILINEAR_BASIS_SIZE", ERROR, "The basis has {found} numbers; {expected} are needed for the grid.", ("SCML-BLN-2",), "Semantic"),
+    Issue("BILINEAR_COMPONENTS", ERROR, "{reason}.", ("SCML-BLN-2", "SCML-BLN-3"), "Semantic"),
     Issue("LAMBERTIAN_MAPS", ERROR, "{reason}.", ("SCML-LAMB-2", "SCML-LAMB-3"), "Semantic"),
     Issue("MAP_DUPLICATE", ERROR, "Two maps share semantic, band and method.", ("SCML-MAP-6",), "Semantic"),
     Issue("MAP_ARRAY_LENGTH", ERROR, "offset and scale have {found} entries; the image has {channels} channel(s).",

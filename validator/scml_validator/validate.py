@@ -30,7 +30,7 @@ SCHEMA_CODES = {"required": "SCHEMA_REQUIRED", "type": "SCHEMA_TYPE", "minimum":
                 "uniqueItems": "SCHEMA_ARRAY_LENGTH", "minLength": "SCHEMA_ARRAY_LENGTH", "enum": "SCHEMA_VALUE",
                 "const": "SCHEMA_VALUE", "format": "SCHEMA_VALUE", "anyOf": "SCHEMA_COMBINATION",
                 "oneOf": "SCHEMA_COMBINATION", "not": "SCHEMA_COMBINATION", "contains": "SCHEMA_COMBINATION"}
-KNOWN_TYPES = ("ptm", "hsh", "rbf", "lambertian")
+KNOWN_TYPES = ("ptm", "hsh", "rbf", "bilinear", "lambertian")
 
 
 def _pointer(*parts) -> str:
@@ -541,7 +541,7 @@ def _expected_count(model, channels):
         return {"rgb": 6 * channels, "lrgb": 9}.get(model["colorModel"])
     if kind == "hsh":
         return (model["order"] + 1) ** 2 * channels
-    if kind == "rbf":
+    if kind in ("rbf", "bilinear"):
         return sum(model["components"])
     return None
 
@@ -606,6 +606,8 @@ def _material(ctx, root, bands, view, material_index, extension, size):
             continue
         if model["type"] == "rbf":
             _rbf(ctx, root, view, model, model_pointer, channels)
+        if model["type"] == "bilinear":
+            _bilinear(ctx, model, model_pointer, channels)
         expected = _expected_count(model, channels)
         holders: dict[int, int] = {}
         for p_index, plane in enumerate(model.get("planes", [])):
@@ -706,6 +708,21 @@ def _rbf(ctx, root, view, model, pointer, channels):
     expected = (components[0] + 1) * n * 3 if color_model == "rgb" else sum((k + 1) * n for k in components)
     if color_model in ("rgb", "ycc", "ycocg") and len(model["basis"]) != expected:
         ctx.report.add("RBF_BASIS_SIZE", f"{pointer}/basis", found=len(model["basis"]), expected=expected)
+
+
+def _bilinear(ctx, model, pointer, channels):
+    color_model = model.get("colorModel", "rgb")
+    components = model["components"]
+    if color_model in ("rgb", "ycc", "ycocg") and len(components) != (1 if color_model == "rgb" else 3):
+        ctx.report.add("BILINEAR_COMPONENTS", f"{pointer}/components",
+                       reason=f"{color_model} needs {1 if color_model == 'rgb' else 3} component counts")
+        return
+    if channels != 3:
+        ctx.report.add("BILINEAR_COMPONENTS", f"{pointer}/band", reason="a bilinear model needs a 3-channel band")
+    nodes = model["resolution"] ** 2
+    expected = (components[0] + 1) * nodes * 3 if color_model == "rgb" else sum((k + 1) * nodes for k in components)
+    if color_model in ("rgb", "ycc", "ycocg") and len(model["basis"]) != expected:
+        ctx.report.add("BILINEAR_BASIS_SIZE", f"{pointer}/basis", found=len(model["basis"]), expected=expected)
 
 
 FRAGMENT = re.compile(r"^xywh=pixel:([0-9.]+),([0-9.]+),([0-9.]+),([0-9.]+)$")

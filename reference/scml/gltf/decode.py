@@ -19,7 +19,7 @@ import numpy as np
 from ..bases import srgb_to_linear, unit
 from ..errors import ScmlError
 from ..imageio import decode_image
-from ..models import HSHModel, LambertianModel, PTMModel, RBFModel, _normalise_field
+from ..models import BilinearModel, HSHModel, LambertianModel, PTMModel, RBFModel, _normalise_field
 from .quantize import dequantize
 
 SUPPORTED_MAJOR = 0
@@ -203,7 +203,7 @@ def _supported(entry: dict) -> bool:
         return entry.get("colorModel") in ("rgb", "lrgb") and entry.get("signal", "srgb") in ("srgb", "linear")
     if kind == "hsh":
         return entry.get("order") in (1, 2, 3) and entry.get("signal", "srgb") in ("srgb", "linear")
-    if kind == "rbf":
+    if kind in ("rbf", "bilinear"):
         return entry.get("colorModel", "rgb") in ("rgb", "ycc", "ycocg") and entry.get("signal", "srgb") in ("srgb", "linear")
     if kind == "lambertian":
         return entry.get("signal", "srgb") == "linear"
@@ -267,6 +267,9 @@ def _model(entry, vector, channels, view, root, maps, decoded):
         centres = unit(np.array([lights[i]["direction"] for i in chosen], np.float64))
         return RBFModel(vector, np.asarray(entry["basis"], np.float32), list(entry["components"]), centres,
                         float(entry["sigma"]), float(entry.get("cutoff", 0.001)), entry.get("colorModel", "rgb"), signal)
+    if kind == "bilinear":
+        return BilinearModel(vector, np.asarray(entry["basis"], np.float32), list(entry["components"]),
+                             int(entry["resolution"]), entry.get("colorModel", "rgb"), signal)
     if kind == "lambertian":
         normal_entry, normal = maps[entry["normalMap"]]
         albedo_entry, albedo = maps[entry["albedoMap"]]

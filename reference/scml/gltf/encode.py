@@ -22,7 +22,7 @@ from .. import __version__
 from ..bases import linear_to_srgb
 from ..errors import ScmlError
 from ..imageio import encode_jpeg, encode_png
-from ..models import HSHModel, LambertianModel, PTMModel, RBFModel
+from ..models import BilinearModel, HSHModel, LambertianModel, PTMModel, RBFModel
 from .quantize import quantize, short_float
 
 NEAREST, LINEAR, CLAMP = 9728, 9729, 33071
@@ -217,6 +217,11 @@ def model_vector(model) -> tuple[dict, np.ndarray | None]:
         properties = {"type": "rbf", "colorModel": model.color_model, "signal": model.signal,
                       "components": [int(c) for c in model.components], "sigma": float(model.sigma),
                       "cutoff": float(model.cutoff), "basis": [short_float(v) for v in np.asarray(model.basis, np.float32)]}
+        return properties, model.coefficients
+    if isinstance(model, BilinearModel):
+        properties = {"type": "bilinear", "colorModel": model.color_model, "signal": model.signal,
+                      "components": [int(c) for c in model.components], "resolution": int(model.resolution),
+                      "basis": [short_float(v) for v in np.asarray(model.basis, np.float32)]}
         return properties, model.coefficients
     if isinstance(model, LambertianModel):
         return {"type": "lambertian", "signal": "linear"}, None

@@ -6,14 +6,16 @@ every imported file use the photometric-stereo viewing styles too.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
 from ..bases import linear_to_srgb, srgb_to_linear_table
 from ..gltf.encode import MapData
-from ..models import HSHModel, PTMModel, RBFModel
+from ..models import BilinearModel, HSHModel, PTMModel, RBFModel
 
-NORMAL_METHODS = {PTMModel: "ptmMaximum", HSHModel: "hshThreeLight", RBFModel: "rbfPhotometricStereo"}
+NORMAL_METHODS = {PTMModel: "ptmMaximum", HSHModel: "hshThreeLight", RBFModel: "rbfPhotometricStereo",
+                  BilinearModel: "rbfPhotometricStereo"}
 ROW_BLOCK = 256
 
 
@@ -29,13 +31,8 @@ def virtual_lights() -> np.ndarray:
 
 
 def _rows(model, start: int, stop: int):
-    """The model restricted to image rows start:stop (a view, no copy)."""
-    if isinstance(model, RBFModel):
-        return RBFModel(model.coefficients[start:stop], model.basis, model.components, model.centres, model.sigma,
-                        model.cutoff, model.color_model, model.signal)
-    if isinstance(model, HSHModel):
-        return HSHModel(model.coefficients[start:stop], model.order, model.signal)
-    return PTMModel(model.coefficients[start:stop], model.color_model, model.signal)
+    """The model restricted to image rows start:stop (the coefficients are a view, not a copy)."""
+    return replace(model, coefficients=model.coefficients[start:stop])
 
 
 def ambient_and_albedo(model, lights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:

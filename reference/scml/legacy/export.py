@@ -142,20 +142,20 @@ def _relight_mapping(entry: dict) -> tuple[str, str, list, dict]:
         return "hsh", "rgb", [n * (p % 3) + p // 3 for p in range(3 * n)], {"nplanes": 3 * n}
     color_model, components = entry.get("colorModel", "rgb"), entry["components"]
     if color_model == "rgb":
-        return "rbf", "mrgb", list(range(components[0])), {"nplanes": components[0]}
+        return kind, "mrgb", list(range(components[0])), {"nplanes": components[0]}
     if color_model == "ycocg" and components[1] == components[2] and components[0] >= components[1]:
         luma, chroma = components[0], components[1]
         first = [0, luma, luma + chroma]
         count = luma + 2 * chroma
         mapping = [first[p % 3] + p // 3 if p < 3 * chroma else chroma + (p - 3 * chroma) for p in range(count)]
-        return "rbf", "mycc", mapping, {"yccplanes": [luma, chroma, chroma]}
-    raise ScmlError(f"an rbf model with colorModel {color_model!r} and components {components} has no Relight form "
+        return kind, "mycc", mapping, {"yccplanes": [luma, chroma, chroma]}
+    raise ScmlError(f"an {kind} model with colorModel {color_model!r} and components {components} has no Relight form "
                     f"(Relight holds rgb, and ycocg with equal chroma counts)")
 
 
 def _relight_basis(entry: dict, model, mapping: list, ranges: list | None) -> tuple[list, list]:
     """Relight's uint8 basis ((nplanes + 1) × N × 3, mean as byte/255, the rest 127 + range · value) and ranges."""
-    n = len(model.centres)
+    n = model.dimensions
     count = len(mapping)
     decoded = np.zeros((count + 1, n, 3))
     basis = np.asarray(model.basis, np.float64)
@@ -180,14 +180,14 @@ def _relight_basis(entry: dict, model, mapping: list, ranges: list | None) -> tu
 
 
 def export_relight(source: Path, output: Path, model_id: str | None = None, jpeg_quality: int | None = None) -> None:
-    """Write a PTM, HSH or RBF model of ``source`` as a Relight web folder (info.json + plane_j images).
+    """Write a PTM, HSH, RBF or bilinear model of ``source`` as a Relight web folder (info.json + plane_j images).
 
     Planes are written losslessly (PNG, ``"format": "png"``) unless the
     file's own planes are JPEGs in Relight's grouping (their bytes are copied)
     or ``jpeg_quality`` asks for JPEG.  OpenLIME's plain-image layout expects
     ``.jpg`` planes.
     """
-    decoded, entry, view, planes = model_planes(source, ("ptm", "hsh", "rbf"), model_id)
+    decoded, entry, view, planes = model_planes(source, ("ptm", "hsh", "rbf", "bilinear"), model_id)
     model = decoded.views[0].models[entry["id"]]
     if model.coefficients.ndim == 4 and model.coefficients.shape[2] != 3:
         raise ScmlError(f"{source}: Relight folders hold 3 colour channels; this model has {model.coefficients.shape[2]}")
@@ -224,10 +224,13 @@ def export_relight(source: Path, output: Path, model_id: str | None = None, jpeg
     if kind == "rbf":
         info["sigma"] = float(entry["sigma"])
         info["lights"] = [float(v) for v in np.asarray(model.centres).reshape(-1)]
-        source_ranges = _imported_ranges(decoded.root, count)
-        info["basis"], material["range"] = _relight_basis(entry, model, mapping, source_ranges)
     elif lights:
         info["lights"] = [float(v) for light in lights for v in light["direction"]]
+    if kind == "bilinear":
+        info["resolution"] = int(entry["resolution"])
+    if kind in ("rbf", "bilinear"):
+        source_ranges = _imported_ranges(decoded.root, count)
+        info["basis"], material["range"] = _relight_basis(entry, model, mapping, source_ranges)
     info["materials"] = [material]
     if view.get("pixelSize"):
         info["pixelSizeInMM"] = view["pixelSize"] * 1000.0

@@ -18,7 +18,7 @@ from .. import __version__
 from ..errors import ScmlError
 from ..gltf.encode import StoredPlane, ViewContent, write_file
 from ..imageio import encode_png
-from ..models import HSHModel, PTMModel, RBFModel
+from ..models import BilinearModel, HSHModel, PTMModel, RBFModel
 from .derive import derivation_step, derived_maps
 
 # Relight's PTM term j is 1, lx, ly, lx², lx·ly, ly²; the spec's order is lu², lv², lu·lv, lu, lv, 1.
@@ -129,9 +129,9 @@ def _relight(source: Path) -> Imported:
     scale, bias = rf.scale, rf.bias
     offsets = -bias * scale  # (t/255 − bias)·scale = −bias·scale + scale·t/255
     lights = rf.lights
-    if kind in ("sh", "h", "bilinear"):
-        raise ScmlError(f"{name}: Relight type {kind!r} has no EXT_scml model yet (the spec holds ptm, hsh and rbf); "
-                        f"nothing was written")
+    if kind in ("sh", "h"):
+        raise ScmlError(f"{name}: Relight type {kind!r} has no EXT_scml model yet (the spec holds ptm, hsh, rbf and "
+                        f"bilinear); nothing was written")
     if kind in ("ptm", "hsh") and space == "rgb":
         n = count // 3
         if count % 3 or (kind == "ptm" and n != 6) or (kind == "hsh" and n not in (4, 9, 16)):
@@ -142,9 +142,9 @@ def _relight(source: Path) -> Imported:
         if count != 9:
             raise ScmlError(f"{name}: ptm lrgb needs 9 planes, not {count}")
         mapping = [6, 7, 8] + [RELIGHT_PTM_TO_SPEC[p - 3] for p in range(3, 9)]
-    elif kind == "rbf" and space == "mrgb":
+    elif kind in ("rbf", "bilinear") and space == "mrgb":
         mapping = list(range(count))
-    elif kind == "rbf" and space == "mycc":
+    elif kind in ("rbf", "bilinear") and space == "mycc":
         luma, chroma, _ = rf.info["yccplanes"]
         first = [0, luma, luma + chroma]
         mapping = [first[p % 3] + p // 3 if p < 3 * chroma else chroma + (p - 3 * chroma) for p in range(count)]
@@ -157,12 +157,12 @@ def _relight(source: Path) -> Imported:
         order = {4: 1, 9: 2, 16: 3}[count // 3]
         model = HSHModel(vector.reshape(rf.height, rf.width, 3, count // 3), order, "srgb")
     else:
-        if len(lights) == 0:
+        if kind == "rbf" and len(lights) == 0:
             raise ScmlError(f"{name}: an rbf model needs 'lights'")
         sigma = rf.info.get("sigma")
-        if not isinstance(sigma, (int, float)) or not sigma > 0:
+        if kind == "rbf" and (not isinstance(sigma, (int, float)) or not sigma > 0):
             raise ScmlError(f"{name}: an rbf model needs a positive 'sigma', not {sigma!r}")
-        decoded = rf.decoded_basis()  # (count + 1) × N × 3
+        decoded = rf.decoded_basis()  # (count + 1) × N × 3, N lights or resolution² grid nodes
         if space == "mrgb":
             basis, components, color_model = decoded.reshape(-1), [count], "rgb"
         else:
@@ -175,8 +175,11 @@ def _relight(source: Path) -> Imported:
                     rows.append(decoded[position + 1, :, colour])
                 blocks.append(np.stack(rows).reshape(-1))
             basis, components, color_model = np.concatenate(blocks), [luma, chroma, chroma], "ycocg"
-        centres = lights / np.linalg.norm(lights, axis=1, keepdims=True)
-        model = RBFModel(vector, basis, components, centres, float(sigma), 0.001, color_model, "srgb")
+        if kind == "rbf":
+            centres = lights / np.linalg.norm(lights, axis=1, keepdims=True)
+            model = RBFModel(vector, basis, components, centres, float(sigma), 0.001, color_model, "srgb")
+        else:
+            model = BilinearModel(vector, basis, components, int(rf.info["resolution"]), color_model, "srgb")
     planes, kept = planes_from_textures(rf.planes, rf.jpegs, mapping, offsets, scale)
     header = {key: value for key, value in rf.info.items() if key not in ("lights", "basis")}
     header["layout"] = rf.layout
