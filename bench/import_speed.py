@@ -1,9 +1,12 @@
 """Benchmark: importing a 48 MB LRGB PTM (2310×2310, PTM_FORMAT_LRGB) into EXT_scml.
 
-The published comparison in the design brief measured 42 s for a web viewer
-to parse such a file. The coefficients here are noise (incompressible, and
-almost every pixel takes the rim branch of the normal derivation), which is
-a worst case. Writes ``bench/results/import_speed.json``.
+The design brief cites 42 s for a published web viewer to parse such a file.
+Two sources of the same size: the real tablet (../shared/data/ptm/tablet1.ptm)
+tiled to 2310×2310, which behaves like a real capture, and Gaussian noise,
+a worst case (hardly compressible, and nearly every pixel takes the rim branch
+of the normal derivation).  Each is imported in a fresh process with the
+default derived maps and with ``--no-maps`` (the coefficient transfer alone);
+the floor is reading the file.  Writes ``bench/results/import_speed.json``.
 """
 from __future__ import annotations
 
@@ -17,31 +20,69 @@ from pathlib import Path
 
 import numpy as np
 
-RESULTS = Path(__file__).resolve().parent / "results"
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "bench" / "results"
+TABLET = ROOT.parent / "shared" / "data" / "ptm" / "tablet1.ptm"
+SIDE = 2310
+HEADER = f"PTM_1.2\nPTM_FORMAT_LRGB\n{SIDE}\n{SIDE}\n"
+
+
+def noise_source(path: Path) -> None:
+    rng = np.random.default_rng(0)
+    luminance = np.clip(rng.normal(128, 20, (SIDE, SIDE, 6)), 0, 255).astype(np.uint8)
+    colour = rng.integers(60, 200, (SIDE, SIDE, 3), dtype=np.uint8)
+    path.write_bytes((HEADER + "1.5 1.5 1.8 1.0 1.0 1.2\n120 128 100 127 127 0\n").encode()
+                     + luminance.tobytes() + colour.tobytes())
+
+
+def tablet_source(path: Path) -> bool:
+    """The real tablet's bytes tiled (mirrored, so that tiles meet smoothly) to SIDE×SIDE; False without the data."""
+    if not TABLET.exists():
+        return False
+    sys.path.insert(0, str(ROOT / "reference"))
+    from scml.legacy.ptm import read_ptm
+    ptm = read_ptm(TABLET)
+    def tile(array):
+        row = np.concatenate([array, array[:, ::-1]] * 3, axis=1)
+        return np.concatenate([row, row[::-1]] * 3, axis=0)[:SIDE, :SIDE][::-1]  # PTM rows are bottom-up
+    header = HEADER + " ".join(f"{s:f}" for s in ptm.scale) + "\n" + " ".join(str(int(b)) for b in ptm.bias) + "\n"
+    path.write_bytes(header.encode() + np.ascontiguousarray(tile(ptm.luminance)).tobytes()
+                     + np.ascontiguousarray(tile(ptm.colour)).tobytes())
+    return True
+
+
+def timed_import(source: Path, output: Path, *options: str) -> float:
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "scml.cli", "import", str(source), "-o", str(output), *options],
+                   check=True, capture_output=True)
+    return time.perf_counter() - start
 
 
 def main() -> int:
-    side = 2310
-    rng = np.random.default_rng(0)
+    runs = []
     with tempfile.TemporaryDirectory(prefix="scml-import-bench-") as folder:
-        source = Path(folder) / "big.ptm"
-        luminance = np.clip(rng.normal(128, 20, (side, side, 6)), 0, 255).astype(np.uint8)
-        colour = rng.integers(60, 200, (side, side, 3), dtype=np.uint8)
-        header = f"PTM_1.2\nPTM_FORMAT_LRGB\n{side}\n{side}\n1.5 1.5 1.8 1.0 1.0 1.2\n120 128 100 127 127 0\n".encode()
-        source.write_bytes(header + luminance.tobytes() + colour.tobytes())
-        start = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "scml.cli", "import", str(source), "-o", str(Path(folder) / "big.glb")],
-                       check=True, capture_output=True)
-        seconds = time.perf_counter() - start
-        start = time.perf_counter()
-        source.read_bytes()
-        read_seconds = time.perf_counter() - start
-        report = {"benchmark": "import_speed", "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-                  "source_bytes": source.stat().st_size, "output_bytes": (Path(folder) / "big.glb").stat().st_size,
-                  "seconds": seconds, "read_only_seconds": read_seconds}
-    RESULTS.mkdir(exist_ok=True)
+        folder = Path(folder)
+        sources = {"noise": folder / "noise.ptm"}
+        noise_source(sources["noise"])
+        if tablet_source(folder / "tablet.ptm"):
+            sources["tablet-tiled"] = folder / "tablet.ptm"
+        else:
+            print(f"note: {TABLET} absent; only the noise source is measured", file=sys.stderr)
+        for name, source in sources.items():
+            start = time.perf_counter()
+            source.read_bytes()
+            floor = time.perf_counter() - start
+            for label, options in (("default (normal, albedo, ambient maps)", ()), ("--no-maps", ("--no-maps",))):
+                output = folder / f"{name}.glb"
+                seconds = min(timed_import(source, output, *options) for _ in range(2))
+                runs.append({"source": name, "options": label, "source_bytes": source.stat().st_size,
+                             "output_bytes": output.stat().st_size, "seconds": round(seconds, 3),
+                             "read_only_seconds": round(floor, 4), "ratio_to_read": round(seconds / floor, 1)})
+                print(f"{name:13s} {label:40s} {seconds:6.2f} s  {output.stat().st_size / 1e6:6.1f} MB")
+    report = {"benchmark": "import_speed", "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+              "runs": runs}
+    RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "import_speed.json").write_text(json.dumps(report, indent=2) + "\n")
-    print(json.dumps(report, indent=2))
     return 0
 
 

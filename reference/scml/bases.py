@@ -74,7 +74,7 @@ def srgb_to_linear_table(values: np.ndarray) -> np.ndarray:
     if _EOTF_TABLE is None:
         _EOTF_TABLE = srgb_to_linear(np.linspace(0.0, 1.0, _EOTF_STEPS + 1)).astype(np.float32)
     index = np.clip(values, 0.0, 1.0) * np.float32(_EOTF_STEPS) + np.float32(0.5)
-    return _EOTF_TABLE[index.astype(np.int32)]
+    return np.take(_EOTF_TABLE, index.astype(np.int32))
 
 
 def linear_to_srgb(values: np.ndarray) -> np.ndarray:

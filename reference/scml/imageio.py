@@ -34,8 +34,26 @@ def encode_png(pixels: np.ndarray, srgb: bool = False, level: int = 6) -> bytes:
     chunks = [_chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, depth, colour_type, 0, 0, 0))]
     if srgb:
         chunks.append(_chunk(b"sRGB", b"\x00"))
-    chunks += [_chunk(b"IDAT", zlib.compress(filtered.tobytes(), level)), _chunk(b"IEND", b"")]
+    data = filtered.tobytes()
+    chunks += [_chunk(b"IDAT", zlib.compress(data, _deflate_level(data, level))), _chunk(b"IEND", b"")]
     return PNG_SIGNATURE + b"".join(chunks)
+
+
+PROBE = 1 << 17
+
+
+def _deflate_level(data: bytes, level: int) -> int:
+    """``level``, or 0 (stored blocks) for large data that three probes show to be incompressible.
+
+    Deflating noise-like planes gains nothing and costs ~20 ms per MB; storing
+    them is 15 times faster and the PNG stays valid.
+    """
+    if len(data) < 8 * PROBE:
+        return level
+    for start in (0, len(data) // 2, len(data) - PROBE):
+        if len(zlib.compress(data[start:start + PROBE], 1)) < 0.98 * PROBE:
+            return level
+    return 0
 
 
 def _filter_up(rows: np.ndarray) -> np.ndarray:

@@ -56,11 +56,17 @@ def ptm_normals(a: np.ndarray) -> np.ndarray:
     where L(θ) is a trigonometric polynomial of degree 2: the best of 32
     angles refined by Newton steps on L'(θ) = 0.
     """
+    from concurrent.futures import ThreadPoolExecutor
+    import os
     shape = a.shape[:-1]
     flat = a.reshape(-1, 6)
     normals = np.empty((len(flat), 3), np.float32)
-    for start in range(0, len(flat), PIXEL_CHUNK):
+
+    def chunk(start: int) -> None:
         normals[start:start + PIXEL_CHUNK] = _ptm_normals_chunk(flat[start:start + PIXEL_CHUNK].astype(np.float64))
+
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:  # numpy releases the GIL in the chunk's ufuncs
+        list(pool.map(chunk, range(0, len(flat), PIXEL_CHUNK)))
     return normals.reshape(shape + (3,))
 
 
@@ -85,7 +91,8 @@ def _ptm_normals_chunk(a: np.ndarray) -> np.ndarray:
         r = a[rim]
         theta = _RIM_ANGLES[np.argmax(r[:, :5] @ _RIM_BASIS, axis=1)]
         for _ in range(4):
-            c2, s2, c1, s1 = np.cos(2 * theta), np.sin(2 * theta), np.cos(theta), np.sin(theta)
+            c1, s1 = np.cos(theta), np.sin(theta)
+            c2, s2 = 2 * c1 * c1 - 1, 2 * s1 * c1
             first = (r[:, 1] - r[:, 0]) * s2 + r[:, 2] * c2 - r[:, 3] * s1 + r[:, 4] * c1
             second = 2 * (r[:, 1] - r[:, 0]) * c2 - 2 * r[:, 2] * s2 - r[:, 3] * c1 - r[:, 4] * s1
             step = np.where(second < -1e-12, first / np.where(second < -1e-12, second, -1.0), 0.0)

@@ -416,3 +416,32 @@ def test_import_errors_raise_scml_error_not_tracebacks(tmp_path):
     with pytest.raises(ScmlError):
         from scml.legacy.importer import import_file
         import_file(tmp_path / "missing.rti", tmp_path / "x.glb")
+
+
+def _dem(folder: Path, low=90.0, high=100.0, cell=0.5, size=(12, 8)) -> np.ndarray:
+    folder.mkdir()
+    values = RNG.integers(0, 65536, (size[1], size[0]))
+    values.flat[0], values.flat[1] = 0, 65535
+    pixels = np.stack([values >> 8, values & 255, np.zeros_like(values)], -1).astype(np.uint8)
+    Image.fromarray(pixels).save(folder / "elevation.png")
+    (folder / "info.json").write_text(json.dumps({"width": size[0], "height": size[1], "format": "png", "type": "dem",
+                                                  "cellsize": cell, "min": low, "max": high}))
+    return (low + (high - low) * values / 65535.0) / cell
+
+
+def test_a_relight_dem_becomes_a_depth_map_in_pixels(tmp_path, capsys):
+    expected = _dem(tmp_path / "dem")
+    assert main(["import", str(tmp_path / "dem"), "-o", str(tmp_path / "dem.glb")]) == 0
+    (depth,) = [m for m in read_file(tmp_path / "dem.glb").views[0].maps if m.semantic == "depth"]
+    step = (expected.max() - expected.min()) / 65535
+    assert np.abs(depth.values[..., 0] - expected).max() <= step
+    assert_clean(tmp_path / "dem.glb")
+
+
+@pytest.mark.realdata
+def test_the_real_relight_dem_imports(tmp_path, capsys):
+    source = real(RELIGHT_TEST / "dem")
+    assert main(["import", str(source), "-o", str(tmp_path / "dem.glb")]) == 0
+    (depth,) = [m for m in read_file(tmp_path / "dem.glb").views[0].maps if m.semantic == "depth"]
+    assert depth.values.shape[:2] == (1000, 1000)
+    assert 90 / 0.5 - 1e-6 <= depth.values.min() and depth.values.max() <= 100 / 0.5 + 1e-6

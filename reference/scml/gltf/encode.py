@@ -228,27 +228,40 @@ def model_vector(model) -> tuple[dict, np.ndarray | None]:
     raise ScmlError(f"cannot encode a model of type {type(model).__name__}")
 
 
-def _map_entry(writer: _Writer, data: MapData) -> dict:
-    values = np.asarray(data.values, np.float64)
+def _map_image(data: MapData) -> tuple[bytes, dict]:
+    """(PNG bytes, the entry's properties besides the texture) of one map; float32 throughout (maps are 8/16-bit)."""
     entry = {"semantic": data.semantic, "method": data.method}
     if data.band:
         entry["band"] = data.band
     if data.processing is not None:
         entry["processing"] = data.processing
     if data.semantic == "normal":
-        texels = np.rint((np.clip(values, -1, 1) + 1) / 2 * 255).astype(np.uint8)
-        entry["texture"] = {"index": writer.texture(encode_png(texels), "image/png")}
-    elif data.semantic in ("albedo", "ambient"):
+        values = np.asarray(data.values, np.float32)
+        texels = np.rint((np.clip(values, -1, 1) + 1) * np.float32(127.5)).astype(np.uint8)
+        return encode_png(texels), entry
+    if data.semantic in ("albedo", "ambient"):
+        values = np.asarray(data.values, np.float32)
         display = values if data.semantic == "ambient" else linear_to_srgb(values)
-        texels = np.rint(np.clip(display, 0, 1) * 255).astype(np.uint8)
-        entry["texture"] = {"index": writer.texture(encode_png(texels, srgb=True), "image/png")}
-    elif data.semantic == "depth":
+        texels = np.rint(np.clip(display, 0, 1) * np.float32(255)).astype(np.uint8)
+        return encode_png(texels, srgb=True), entry
+    if data.semantic == "depth":
+        values = np.asarray(data.values, np.float64)
         texels, offset, scale, _ = quantize(values.reshape(values.shape[:2] + (1,)), 16)
         entry.update({"unit": data.unit or "px", "bitDepth": 16, "offset": offset, "scale": scale})
-        entry["texture"] = {"index": writer.texture(encode_png(texels), "image/png")}
-    else:
-        raise ScmlError(f"unknown map semantic {data.semantic!r}")
-    return entry
+        return encode_png(texels), entry
+    raise ScmlError(f"unknown map semantic {data.semantic!r}")
+
+
+def _map_entries(writer: _Writer, maps: list) -> list:
+    """Map entries with their textures; the images are encoded on all cores, textures added in order."""
+    from concurrent.futures import ThreadPoolExecutor
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        encoded = list(pool.map(_map_image, maps))
+    entries = []
+    for data, entry in encoded:
+        entry["texture"] = {"index": writer.texture(data, "image/png")}
+        entries.append(entry)
+    return entries
 
 
 def build(views: list[ViewContent], *, stem: str, binary: bool, bits: int = 8, jpeg_quality: int | None = None,
@@ -267,7 +280,7 @@ def build(views: list[ViewContent], *, stem: str, binary: bool, bits: int = 8, j
         if side in sides:
             raise ScmlError(f"two views on side {side!r}")
         sides.add(side)
-        maps = [_map_entry(writer, m) for m in view.maps]
+        maps = _map_entries(writer, view.maps)
         models = []
         for model_id, model in view.models.items():
             properties, vector = model_vector(model)

@@ -6,6 +6,8 @@ every imported file use the photometric-stereo viewing styles too.
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 
 import numpy as np
@@ -16,17 +18,17 @@ from ..models import BilinearModel, HSHModel, PTMModel, RBFModel
 
 NORMAL_METHODS = {PTMModel: "ptmMaximum", HSHModel: "hshThreeLight", RBFModel: "rbfPhotometricStereo",
                   BilinearModel: "rbfPhotometricStereo"}
-ROW_BLOCK = 256
+ROW_BLOCK = 64
 
 
 def virtual_lights() -> np.ndarray:
-    """17 unit directions: the zenith and two rings of 8 at 30° and 60° elevation (azimuths offset by 22.5°)."""
+    """9 unit directions: the zenith and a ring of 8 at 45° elevation (azimuths 0°, 45°, … 315°)."""
     lights = [[0.0, 0.0, 1.0]]
-    for elevation, start in ((math.radians(30), 0.0), (math.radians(60), math.pi / 8)):
-        for k in range(8):
-            azimuth = start + k * math.pi / 4
-            lights.append([math.cos(elevation) * math.cos(azimuth), math.cos(elevation) * math.sin(azimuth),
-                           math.sin(elevation)])
+    elevation = math.radians(45)
+    for k in range(8):
+        azimuth = k * math.pi / 4
+        lights.append([math.cos(elevation) * math.cos(azimuth), math.cos(elevation) * math.sin(azimuth),
+                       math.sin(elevation)])
     return np.array(lights)
 
 
@@ -41,36 +43,47 @@ def ambient_and_albedo(model, lights: np.ndarray | None = None) -> tuple[np.ndar
     Ambient: the lz-weighted mean of the model's output over ``lights``
     (method ``lightAverage``).  Albedo: least-squares photometric stereo on
     the model's linearised outputs at the same lights, ρ_c = |G⁻¹ Σ_i l_i I_ic|
-    (method ``photometricStereo``).  Rows are processed in blocks so that
-    memory stays at a few images.
+    (method ``photometricStereo``).  Blocks of rows run on all cores, so that
+    memory stays at a few images per core.
     """
     lights = virtual_lights() if lights is None else lights
     weights = lights[:, 2] / lights[:, 2].sum()
-    inverse_gram = np.linalg.inv(lights.T @ lights).astype(np.float32)
+    # One GEMM gives both: column 0 the ambient weights, columns 1-3 the least-squares operator G⁻¹ lᵢ.
+    operator = np.concatenate([weights[:, None], lights @ np.linalg.inv(lights.T @ lights)], axis=1).astype(np.float32)
     height, width = model.coefficients.shape[:2]
     channels = model.coefficients.shape[2] if model.coefficients.ndim == 4 else 3
     ambient = np.empty((height, width, channels), np.float32)
     albedo = np.empty((height, width, channels), np.float32)
-    for start in range(0, height, ROW_BLOCK):
+
+    def block(start: int) -> None:
         part = _rows(model, start, min(start + ROW_BLOCK, height))
-        mean = 0.0
-        moments = 0.0
-        for light, weight in zip(lights, weights):
-            values = part.relight(light).astype(np.float32)
-            mean = mean + weight * values
-            linear = srgb_to_linear_table(values) if part.signal == "srgb" else values
-            moments = moments + linear[..., None, :] * light.astype(np.float32)[:, None]  # rows×W×3(xyz)×3(channel)
-        ambient[start:start + len(mean)] = mean if part.signal == "srgb" else linear_to_srgb(np.clip(mean, 0, 1))
-        scaled = np.einsum("ij,hwjc->hwic", inverse_gram, moments)
-        albedo[start:start + len(mean)] = np.linalg.norm(scaled, axis=2)
-    return np.clip(ambient, 0, 1), np.clip(albedo, 0, 1)
+        rows = part.coefficients.shape[0]
+        stack = np.empty((len(lights), rows * width * channels), np.float32)
+        linear = np.empty_like(stack) if part.signal == "srgb" else stack
+        for i, light in enumerate(lights):
+            stack[i] = part.relight(light).reshape(-1)
+            if part.signal == "srgb":  # while the relit block is still in cache
+                linear[i] = srgb_to_linear_table(stack[i])
+        mean = (operator[:, :1].T @ stack).reshape(rows, width, channels)
+        scaled = operator[:, 1:].T @ linear  # 3 × values: G⁻¹ Σ_i l_i I_i per pixel and channel
+        ambient[start:start + rows] = mean if part.signal == "srgb" else linear_to_srgb(np.clip(mean, 0, 1))
+        albedo[start:start + rows] = np.sqrt(np.einsum("ij,ij->j", scaled, scaled)).reshape(rows, width, channels)
+
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        list(pool.map(block, range(0, height, ROW_BLOCK)))
+    np.clip(ambient, 0, 1, out=ambient)
+    np.clip(albedo, 0, 1, out=albedo)
+    return ambient, albedo
 
 
 def derived_maps(model, processing: int) -> list[MapData]:
     """Normal, albedo and ambient maps of ``model``, each citing processing step ``processing``."""
-    ambient, albedo = ambient_and_albedo(model)
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        normals = pool.submit(model.normals)  # numpy releases the GIL: the normals overlap the relightings
+        ambient, albedo = ambient_and_albedo(model)
+        normals = normals.result()
     method = NORMAL_METHODS[type(model)]
-    return [MapData("normal", method, model.normals(), processing=processing),
+    return [MapData("normal", method, normals, processing=processing),
             MapData("albedo", "photometricStereo", albedo, processing=processing),
             MapData("ambient", "lightAverage", ambient, processing=processing)]
 
@@ -78,7 +91,7 @@ def derived_maps(model, processing: int) -> list[MapData]:
 def derivation_step(model) -> dict:
     """Parameters of the derivation, for the processing step that the maps cite."""
     return {"normal": NORMAL_METHODS[type(model)],
-            "albedo": "least-squares photometric stereo on the model's linearised output at 17 virtual lights "
-                      "(zenith, 8 at 30°, 8 at 60° elevation)",
-            "ambient": "lz-weighted mean of the model's output at the same 17 lights"}
+            "albedo": "least-squares photometric stereo on the model's linearised output at 9 virtual lights "
+                      "(zenith and 8 at 45° elevation)",
+            "ambient": "lz-weighted mean of the model's output at the same 9 lights"}
 

@@ -8,6 +8,7 @@ hold its bytes unchanged, with offsets and scales converted exactly.
 from __future__ import annotations
 
 import io
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -16,7 +17,7 @@ from PIL import Image
 
 from .. import __version__
 from ..errors import ScmlError
-from ..gltf.encode import StoredPlane, ViewContent, write_file
+from ..gltf.encode import MapData, StoredPlane, ViewContent, write_file
 from ..imageio import encode_png
 from ..models import BilinearModel, HSHModel, PTMModel, RBFModel
 from .derive import derivation_step, derived_maps
@@ -39,10 +40,13 @@ class Imported:
     exact: tuple | None = None
     lights: np.ndarray | None = None
     pixel_size: float | None = None
+    maps: list = field(default_factory=list)  # maps the source itself holds (a Relight DEM's depth)
 
     @property
     def channels(self) -> int:
         """Colour channels of the model's output (1 for a PTM_FORMAT_LUM source)."""
+        if self.model is None:
+            return 3
         coefficients = self.model.coefficients
         return coefficients.shape[2] if coefficients.ndim == 4 else 3
 
@@ -121,8 +125,30 @@ def vector_from_planes(width: int, height: int, count: int, textures: list, mapp
     return vector
 
 
+def _relight_dem(source: Path) -> Imported:
+    """A Relight DEM folder: elevation.png packs 16 bits as R·256 + G between info's min and max (inferred)."""
+    from .relight import _decode, _positive_int, _read_bytes, _read_json
+    folder = source if source.is_dir() else source.parent
+    info = _read_json(folder / "info.json")
+    name = str(folder / "info.json")
+    width, height = _positive_int(info, "width", name), _positive_int(info, "height", name)
+    low, high, cell = info.get("min"), info.get("max"), info.get("cellsize")
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in (low, high, cell)) \
+            or not cell > 0 or high < low:
+        raise ScmlError(f"{name}: a DEM needs finite 'min' ≤ 'max' and a positive 'cellsize'")
+    pixels = _decode(_read_bytes(folder / "elevation.png"), str(folder / "elevation.png"), (width, height)).astype(np.float64)
+    elevation = low + (high - low) * (pixels[..., 0] * 256 + pixels[..., 1]) / 65535.0
+    # Elevation and cell size share Relight's (unstated) length unit, so depth in view pixels needs no unit.
+    depth = MapData("depth", "imported", (elevation / cell)[..., None], unit="px", processing=0)
+    header = {key: info[key] for key in ("width", "height", "format", "type", "cellsize", "min", "max") if key in info}
+    return Imported(width, height, "", None, "Relight DEM (elevation.png, 16 bits in R and G)", header, maps=[depth])
+
+
 def _relight(source: Path) -> Imported:
-    from .relight import read_relight
+    from .relight import _read_json, read_relight
+    folder = source if source.is_dir() else source.parent
+    if _read_json(folder / "info.json").get("type") == "dem":
+        return _relight_dem(source)
     rf = read_relight(source)
     name = f"{rf.folder / 'info.json'}"
     count, kind, space = rf.nplanes, rf.kind, rf.colorspace
@@ -220,8 +246,8 @@ def import_file(source: Path, output: Path, maps: bool = True) -> list[Path]:
     model = imported.model
     processing = [{"software": "scml", "version": __version__, "operation": "import",
                    "source": f"{source.name} ({imported.source_format})", "parameters": imported.parameters}]
-    derived = []
-    if maps:
+    derived = list(imported.maps)
+    if maps and model is not None:
         processing.append({"software": "scml", "version": __version__, "operation": "derive",
                            "parameters": derivation_step(model)})
         derived = derived_maps(model, processing=1)
@@ -231,8 +257,8 @@ def import_file(source: Path, output: Path, maps: bool = True) -> list[Path]:
         unit = imported.lights / np.linalg.norm(imported.lights, axis=1, keepdims=True)
         acquisitions = [{"lights": [{"direction": [float(v) for v in light]} for light in unit]}]
         view_acquisition = 0
-    view = ViewContent(imported.width, imported.height, models={imported.model_id: model}, maps=derived,
-                       processing={imported.model_id: 0}, acquisition=view_acquisition, pixel_size=imported.pixel_size,
+    view = ViewContent(imported.width, imported.height, models={imported.model_id: model} if model is not None else {},
+                       maps=derived, processing={imported.model_id: 0}, acquisition=view_acquisition, pixel_size=imported.pixel_size,
                        stored={imported.model_id: imported.stored} if imported.stored else {},
                        exact={imported.model_id: imported.exact} if imported.exact is not None else {})
     bands = [{"name": "luminance", "channels": 1}] if imported.channels == 1 else None

@@ -46,12 +46,19 @@ class PTMFile:
 
     def model(self) -> PTMModel:
         """The PTM as a model with outputs in [0, 1] (coefficients a_k / 255, colour rgb / 255)."""
-        scale = np.asarray(self.scale, np.float32)
+        scale = np.asarray(self.scale, np.float32) / np.float32(255.0)
         bias = np.asarray(self.bias, np.float32)
-        coefficients = scale * (self.luminance.astype(np.float32) - bias) / 255.0
         if self.colour is None:
+            coefficients = self.luminance.astype(np.float32)
+            coefficients -= bias
+            coefficients *= scale
             return PTMModel(coefficients, "rgb", "srgb")
-        return PTMModel(np.concatenate([coefficients, self.colour.astype(np.float32) / 255.0], axis=-1), "lrgb", "srgb")
+        # One output array filled in place: fresh memory is slow to touch, so no temporaries of the full size.
+        out = np.empty(self.luminance.shape[:2] + (9,), np.float32)
+        np.subtract(self.luminance, bias, out=out[..., :6], dtype=np.float32)
+        out[..., :6] *= scale
+        np.multiply(self.colour, np.float32(1 / 255.0), out=out[..., 6:], dtype=np.float32)
+        return PTMModel(out, "lrgb", "srgb")
 
     def texels(self) -> tuple[np.ndarray, list, list]:
         """The coefficient vector as bytes with its exact offsets and scales (EXT_scml layout, SCML-PTM-4)."""
