@@ -7,6 +7,7 @@ use_directory_urls: false
 nav:
   - Home: index.md
   - Getting started: getting-started.md
+  - Converting legacy files: legacy-formats.md
   - Specification: spec/EXT_scml/README.md
   - Requirement index: requirements.md
   - Validator issue codes: validator-issues.md
