@@ -445,3 +445,72 @@ def test_the_real_relight_dem_imports(tmp_path, capsys):
     (depth,) = [m for m in read_file(tmp_path / "dem.glb").views[0].maps if m.semantic == "depth"]
     assert depth.values.shape[:2] == (1000, 1000)
     assert 90 / 0.5 - 1e-6 <= depth.values.min() and depth.values.max() <= 100 / 0.5 + 1e-6
+
+
+# ---------------------------------------------------------------- fuzzing: only one-line errors, never a crash
+
+from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
+
+
+def _mutated(data: bytes, cuts, flips) -> bytes:
+    data = bytearray(data[:max(0, len(data) - cuts)] if cuts else data)
+    for position, value in flips:
+        if data:
+            data[position % len(data)] = value
+    return bytes(data)
+
+
+FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+# Flips land anywhere, or in the first 80 bytes where headers and indexes live.
+MUTATIONS = (st.integers(0, 400), st.lists(st.tuples(st.integers(0, 80) | st.integers(0, 10 ** 6), st.integers(0, 255)),
+                                             max_size=6))
+
+
+@FUZZ
+@given(*MUTATIONS)
+def test_fuzzed_rti_files_never_crash_the_reader(tmp_path, cuts, flips):
+    source = tmp_path / "x.rti"
+    if not source.exists():
+        write_rti(source, 3, 9)
+    path = tmp_path / "fuzz.rti"
+    path.write_bytes(_mutated(source.read_bytes(), cuts, flips))
+    from scml.legacy.rti import read_rti
+    try:
+        read_rti(path).model()
+    except ScmlError:
+        pass
+
+
+@FUZZ
+@given(*MUTATIONS)
+def test_fuzzed_relight_indexes_never_crash_the_reader(tmp_path, cuts, flips):
+    source = tmp_path / "web"
+    if not source.exists():
+        write_relight(source, "ycc", "tarzoom")
+    target = tmp_path / "fuzz"
+    shutil.rmtree(target, ignore_errors=True)
+    shutil.copytree(source, target)
+    for name in ("info.json", "plane_0.tzi", "plane_1.tzb"):
+        (target / name).write_bytes(_mutated((source / name).read_bytes(), cuts, flips))
+    from scml.legacy.importer import _relight
+    try:
+        _relight(target)
+    except ScmlError:
+        pass
+
+
+@FUZZ
+@given(*MUTATIONS)
+def test_fuzzed_webrti_folders_never_crash_the_reader(tmp_path, cuts, flips):
+    source = tmp_path / "web"
+    if not source.exists():
+        write_webrti(source, "HSH_RTI")
+    target = tmp_path / "fuzz"
+    shutil.rmtree(target, ignore_errors=True)
+    shutil.copytree(source, target)
+    (target / "info.xml").write_bytes(_mutated((source / "info.xml").read_bytes(), cuts, flips))
+    from scml.legacy.webrti import read_webrti
+    try:
+        read_webrti(target).imported()
+    except ScmlError:
+        pass

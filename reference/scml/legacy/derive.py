@@ -37,13 +37,13 @@ def _rows(model, start: int, stop: int):
     return replace(model, coefficients=model.coefficients[start:stop])
 
 
-def ambient_and_albedo(model, lights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(ambient in display values, linear albedo), both H×W×C in [0, 1] (C = 1 for a grey PTM, else 3).
+def ambient_and_albedo(model, lights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(ambient in display values, linear albedo, photometric-stereo normals): H×W×C, H×W×C in [0, 1], H×W×3.
 
     Ambient: the lz-weighted mean of the model's output over ``lights``
     (method ``lightAverage``).  Albedo: least-squares photometric stereo on
     the model's linearised outputs at the same lights, ρ_c = |G⁻¹ Σ_i l_i I_ic|
-    (method ``photometricStereo``).  Blocks of rows run on all cores, so that
+    (method ``photometricStereo``); the normals are the direction of Σ_c G⁻¹ Σ_i l_i I_ic.  Blocks of rows run on all cores, so that
     memory stays at a few images per core.
     """
     lights = virtual_lights() if lights is None else lights
@@ -54,6 +54,7 @@ def ambient_and_albedo(model, lights: np.ndarray | None = None) -> tuple[np.ndar
     channels = model.coefficients.shape[2] if model.coefficients.ndim == 4 else 3
     ambient = np.empty((height, width, channels), np.float32)
     albedo = np.empty((height, width, channels), np.float32)
+    normals = np.empty((height, width, 3), np.float32)
 
     def block(start: int) -> None:
         part = _rows(model, start, min(start + ROW_BLOCK, height))
@@ -68,30 +69,41 @@ def ambient_and_albedo(model, lights: np.ndarray | None = None) -> tuple[np.ndar
         scaled = operator[:, 1:].T @ linear  # 3 × values: G⁻¹ Σ_i l_i I_i per pixel and channel
         ambient[start:start + rows] = mean if part.signal == "srgb" else linear_to_srgb(np.clip(mean, 0, 1))
         albedo[start:start + rows] = np.sqrt(np.einsum("ij,ij->j", scaled, scaled)).reshape(rows, width, channels)
+        normals[start:start + rows] = scaled.reshape(3, rows, width, channels).sum(axis=-1).transpose(1, 2, 0)
 
     with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
         list(pool.map(block, range(0, height, ROW_BLOCK)))
     np.clip(ambient, 0, 1, out=ambient)
     np.clip(albedo, 0, 1, out=albedo)
-    return ambient, albedo
+    length = np.linalg.norm(normals, axis=-1, keepdims=True)
+    normals = np.where(length > 1e-12, normals / np.maximum(length, 1e-12), np.float32([0, 0, 1])).astype(np.float32)
+    return ambient, albedo, normals
 
 
 def derived_maps(model, processing: int) -> list[MapData]:
-    """Normal, albedo and ambient maps of ``model``, each citing processing step ``processing``."""
+    """Normal, albedo and ambient maps of ``model``, each citing processing step ``processing``.
+
+    PTM and HSH normals come from the model's closed forms; PCA models (RBF,
+    bilinear) take the photometric-stereo normals of the same virtual-light pass
+    that gives albedo and ambient.
+    """
+    closed_form = isinstance(model, (PTMModel, HSHModel))
     with ThreadPoolExecutor(max_workers=1) as pool:
-        normals = pool.submit(model.normals)  # numpy releases the GIL: the normals overlap the relightings
-        ambient, albedo = ambient_and_albedo(model)
-        normals = normals.result()
-    method = NORMAL_METHODS[type(model)]
-    return [MapData("normal", method, normals, processing=processing),
+        # numpy releases the GIL: the closed-form normals overlap the relightings
+        closed = pool.submit(model.normals) if closed_form else None
+        ambient, albedo, ps_normals = ambient_and_albedo(model)
+        normals = closed.result() if closed_form else ps_normals
+    return [MapData("normal", NORMAL_METHODS[type(model)], normals, processing=processing),
             MapData("albedo", "photometricStereo", albedo, processing=processing),
             MapData("ambient", "lightAverage", ambient, processing=processing)]
 
 
 def derivation_step(model) -> dict:
     """Parameters of the derivation, for the processing step that the maps cite."""
-    return {"normal": NORMAL_METHODS[type(model)],
-            "albedo": "least-squares photometric stereo on the model's linearised output at 9 virtual lights "
-                      "(zenith and 8 at 45° elevation)",
+    lights = "9 virtual lights (zenith and 8 at 45° elevation)"
+    normal = NORMAL_METHODS[type(model)]
+    if not isinstance(model, (PTMModel, HSHModel)):
+        normal += f" (least-squares photometric stereo on the model's linearised output at the {lights})"
+    return {"normal": normal,
+            "albedo": f"least-squares photometric stereo on the model's linearised output at {lights}",
             "ambient": "lz-weighted mean of the model's output at the same 9 lights"}
-
