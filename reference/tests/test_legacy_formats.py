@@ -239,10 +239,10 @@ def test_every_real_import_passes_both_validators(tmp_path, capsys):
 
 # ---------------------------------------------------------------- RTI
 
-def write_rti(path: Path, rti_type: int, terms: int, width=7, height=5, texels=None) -> np.ndarray:
+def write_rti(path: Path, rti_type: int, terms: int, width=7, height=5, texels=None, scale=None, bias=None) -> np.ndarray:
     texels = RNG.integers(0, 256, (height, width, 3, terms), dtype=np.uint8) if texels is None else texels
-    scale = RNG.uniform(0.5, 2.0, terms).astype("<f4")
-    bias = RNG.uniform(-1.0, 0.2, terms).astype("<f4")
+    scale = (RNG.uniform(0.5, 2.0, terms) if scale is None else np.asarray(scale)).astype("<f4")
+    bias = (RNG.uniform(-1.0, 0.2, terms) if bias is None else np.asarray(bias)).astype("<f4")
     header = f"#HSH1.2\n{rti_type}\n{width} {height} 3\n{terms} 2 1\n".encode()
     path.write_bytes(header + scale.tobytes() + bias.tobytes() + texels.tobytes())
     return texels
@@ -265,7 +265,7 @@ def test_rti_rows_run_top_to_bottom(tmp_path, capsys):
     """A file whose first stored row is bright must show a bright top row."""
     texels = np.zeros((6, 4, 3, 4), np.uint8)
     texels[0, :, :, 0] = 255
-    write_rti(tmp_path / "top.rti", 3, 4, width=4, height=6, texels=texels)
+    write_rti(tmp_path / "top.rti", 3, 4, width=4, height=6, texels=texels, scale=[1.0] * 4, bias=[0.0] * 4)
     assert main(["import", str(tmp_path / "top.rti"), "-o", str(tmp_path / "top.glb"), "--no-maps"]) == 0
     image = model_of(tmp_path / "top.glb").relight(np.array([0.0, 0.0, 1.0])).mean(axis=(1, 2))
     assert image[0] > image[-1]
