@@ -514,3 +514,27 @@ def test_fuzzed_webrti_folders_never_crash_the_reader(tmp_path, cuts, flips):
         read_webrti(target).imported()
     except ScmlError:
         pass
+
+
+def test_generated_imports_of_every_kind_pass_both_validators(tmp_path, capsys):
+    outputs = []
+    for variant, layout in [(v, "image") for v in RELIGHT_VARIANTS] + [("hsh9", "deepzoom"), ("ybln", "itarzoom")]:
+        source = tmp_path / f"{variant}-{layout}"
+        write_relight(source, variant, layout)
+        outputs.append(tmp_path / f"{variant}-{layout}.glb")
+        assert main(["import", str(source), "-o", str(outputs[-1])]) == 0
+    for kind in ("LRGB_PTM", "RGB_PTM", "HSH_RTI"):
+        write_webrti(tmp_path / kind, kind)
+        outputs.append(tmp_path / f"{kind}.gltf")
+        assert main(["import", str(tmp_path / kind), "-o", str(outputs[-1])]) == 0
+    assert_clean(*outputs)
+
+
+@pytest.mark.realdata
+@pytest.mark.slow
+def test_the_large_relight_bilinear_head_imports_to_its_formula(tmp_path, capsys):
+    source = real(DATA / "relight" / "head" / "demo")
+    assert main(["import", str(source), "-o", str(tmp_path / "head.glb")]) == 0
+    model = model_of(tmp_path / "head.glb")
+    for light in LIGHTS[1:3]:
+        assert np.abs(model.relight(light) - relight_render(source, light)).max() <= LEVEL
