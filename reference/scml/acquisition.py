@@ -19,6 +19,7 @@ import numpy as np
 import png
 from PIL import Image
 
+from . import decode_process
 from .bases import srgb_to_linear
 from .imageio import png_bit_depth, read_file_pixels
 from .errors import AcquisitionError, ScmlWarning
@@ -71,15 +72,29 @@ class Acquisition:
         except (OSError, ValueError, Image.DecompressionBombError):
             return 0
 
-    def iter_pixels(self, prefetch: int = PREFETCH) -> Iterator[np.ndarray]:
+    def iter_pixels(self, prefetch: int = PREFETCH, hold: int | None = None) -> Iterator[np.ndarray]:
         """Yield each image once as its integer texels (uint8 or uint16, H×W×C), in light order.
 
-        Up to ``prefetch`` images are decoded ahead on a second thread while
-        the caller works, so decoding overlaps fitting.  All images must have
-        the size of the first.
+        Up to ``prefetch`` images are decoded ahead while the caller works, so
+        decoding overlaps fitting: in a child process on Linux (the arrays are
+        views of shared memory, valid while the caller holds at most ``hold``
+        of them, by default ``prefetch``), on a thread elsewhere.  All images must have the
+        size of the first.
         """
         expected = None
         prefetch = max(1, prefetch)
+        slot_bytes = self.image_bytes()
+        if decode_process.available() and len(self.images) > prefetch and slot_bytes > 0:
+            decoded = decode_process.iter_decoded(self.images, slot_bytes, prefetch, prefetch if hold is None else hold)
+            for index, pixels in enumerate(decoded):
+                if expected is None:
+                    expected = pixels.shape
+                    self.shape = pixels.shape
+                elif pixels.shape != expected:
+                    raise AcquisitionError(f"{self.images[index].name}: size {pixels.shape[1]}x{pixels.shape[0]} differs "
+                                           f"from the first image's {expected[1]}x{expected[0]}")
+                yield pixels
+            return
         with ThreadPoolExecutor(max_workers=1) as pool:
             pending = deque(pool.submit(read_pixels, path) for path in self.images[:prefetch])
             for index, path in enumerate(self.images):
@@ -267,7 +282,7 @@ class ArrayAcquisition(Acquisition):
     def image_bytes(self) -> int:
         return int(self.stack[0].nbytes) if len(self.stack) else 0
 
-    def iter_pixels(self, prefetch: int = PREFETCH) -> Iterator[np.ndarray]:
+    def iter_pixels(self, prefetch: int = PREFETCH, hold: int | None = None) -> Iterator[np.ndarray]:
         self.shape = self.stack.shape[1:]
         yield from self.stack
 

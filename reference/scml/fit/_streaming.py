@@ -2,14 +2,18 @@
 from __future__ import annotations
 
 import warnings
+
 import numpy as np
 from scipy.linalg.blas import sgemm
+from threadpoolctl import threadpool_limits
 
 from ..acquisition import linear_lookup_table
 from ..bases import srgb_to_linear
 from ..errors import FitError, ScmlWarning
+from ..memory import populated_zeros
 
 CONDITION_WARNING = 1e3
+PREFETCH_DURING_FOLD = 4
 DEFAULT_BLOCK_BYTES = 256 * 1024 * 1024
 
 
@@ -37,6 +41,18 @@ def solve_operator(design: np.ndarray, what: str, ridge: float | None = None) ->
 
 def accumulate(acquisition, operator: np.ndarray, linear: bool = False, progress=None,
                block_bytes: int = DEFAULT_BLOCK_BYTES) -> np.ndarray:
+    """See :func:`_accumulate`; BLAS runs single-threaded meanwhile.
+
+    The decoder thread already keeps one core busy, and a multi-threaded BLAS
+    on the other core only contends with it: on 2 cores the first fold (which
+    also faults in the coefficient memory) took 1.46 s with two BLAS threads
+    and 0.30 s with one.
+    """
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _accumulate(acquisition, operator, linear, progress, block_bytes)
+
+
+def _accumulate(acquisition, operator: np.ndarray, linear: bool, progress, block_bytes: int) -> np.ndarray:
     """Σ_i operator[:, i] ⊗ image_i in one pass over the images: float32 H×W×C×M coefficients.
 
     Each image is decoded once and its texels are kept, as integers, in a
@@ -52,13 +68,15 @@ def accumulate(acquisition, operator: np.ndarray, linear: bool = False, progress
     filled, columns = 0, []
     convert_linear = linear and acquisition.signal == "srgb"
     shape = None
-    # Decode up to one block ahead so that the decoder keeps working while a block is folded in.
-    ahead = max(1, min(operator.shape[1], block_bytes // max(acquisition.image_bytes(), 1)))
-    for index, pixels in enumerate(acquisition.iter_pixels(prefetch=ahead)):
-        if result is None:
+    # The decoder works ahead while a block is folded in; the block's images stay in the decoder's memory.
+    image_bytes = acquisition.image_bytes()
+    hold = max(1, min(operator.shape[1], block_bytes // max(image_bytes, 1)))
+    images = acquisition.iter_pixels(prefetch=PREFETCH_DURING_FOLD, hold=hold)
+    for index, pixels in enumerate(images):
+        if block is None:
             shape = pixels.shape
             values = int(np.prod(shape))
-            result = np.zeros((values, operator.shape[0]), np.float32)
+            result = populated_zeros((values, operator.shape[0]), np.float32)
             per_image = values * pixels.dtype.itemsize
             capacity = max(1, min(operator.shape[1], block_bytes // per_image))
             block, dtype = [], pixels.dtype
