@@ -14,7 +14,7 @@ from ..memory import populated_zeros
 
 CONDITION_WARNING = 1e3
 PREFETCH_DURING_FOLD = 4
-DEFAULT_BLOCK_BYTES = 256 * 1024 * 1024
+DEFAULT_BLOCK_BYTES = 384 * 1024 * 1024
 
 
 def solve_operator(design: np.ndarray, what: str, ridge: float | None = None) -> tuple[np.ndarray, float]:
@@ -56,7 +56,8 @@ def _accumulate(acquisition, operator: np.ndarray, linear: bool, progress, block
     """Σ_i operator[:, i] ⊗ image_i in one pass over the images: float32 H×W×C×M coefficients.
 
     Each image is decoded once and its texels are kept, as integers, in a
-    block of up to ``block_bytes``.  A full block is folded into the
+    block; the block and the images decoded ahead take at most
+    ``block_bytes`` (and at least three images).  A full block is folded into the
     coefficients tile by tile: a tile of texels is turned into floats (cast,
     or for ``linear`` on sRGB inputs looked up in the sRGB table) and added
     by one in-place BLAS product, so the coefficients are read and written
@@ -70,15 +71,15 @@ def _accumulate(acquisition, operator: np.ndarray, linear: bool, progress, block
     shape = None
     # The decoder works ahead while a block is folded in; the block's images stay in the decoder's memory.
     image_bytes = acquisition.image_bytes()
-    hold = max(1, min(operator.shape[1], block_bytes // max(image_bytes, 1)))
+    # The decoder's slots (held + prefetched + 1 images) are the working memory that block_bytes bounds.
+    hold = max(1, min(operator.shape[1], block_bytes // max(image_bytes, 1) - PREFETCH_DURING_FOLD - 1))
     images = acquisition.iter_pixels(prefetch=PREFETCH_DURING_FOLD, hold=hold)
     for index, pixels in enumerate(images):
         if block is None:
             shape = pixels.shape
             values = int(np.prod(shape))
             result = populated_zeros((values, operator.shape[0]), np.float32)
-            per_image = values * pixels.dtype.itemsize
-            capacity = max(1, min(operator.shape[1], block_bytes // per_image))
+            capacity = hold
             block, dtype = [], pixels.dtype
             channel_scale = np.ones((capacity, shape[-1]), np.float32)
         if pixels.dtype != dtype or pixels.shape != shape:

@@ -7,25 +7,28 @@ from ..acquisition import Acquisition
 from ..bases import hsh_basis, hsh_terms, ptm_basis
 from ..models import HSHModel, PTMModel
 from ..progress import progress_bar
-from ._streaming import accumulate, solve_operator
+from ._streaming import DEFAULT_BLOCK_BYTES, accumulate, solve_operator
 
 
 def _signal(acquisition: Acquisition, linear: bool) -> str:
     return "linear" if linear or acquisition.signal == "linear" else "srgb"
 
 
-def fit_ptm(acquisition: Acquisition, color_model: str = "rgb", linear: bool = False) -> PTMModel:
+def fit_ptm(acquisition: Acquisition, color_model: str = "rgb", linear: bool = False,
+            budget_bytes: int = DEFAULT_BLOCK_BYTES) -> PTMModel:
     """Fit a PTM (HP basis order) to the images, or to their linear values when ``linear``.
 
     ``color_model`` is ``"rgb"`` (6 coefficients per channel) or ``"lrgb"``
     (6 luminance coefficients and a per-pixel colour, see :func:`lrgb_from_rgb`).
     The model's output signal is ``linear`` when fitted on linear values.
+    ``budget_bytes`` bounds the decoded images held besides the coefficients
+    (see :func:`~scml.fit._streaming.accumulate`).
     """
     if color_model not in ("rgb", "lrgb"):
         raise ValueError(f"PTM colour model must be 'rgb' or 'lrgb', not {color_model!r}")
     operator, condition = solve_operator(ptm_basis(acquisition.directions), "PTM")
     with progress_bar(len(acquisition), "fit PTM") as bar:
-        coefficients = accumulate(acquisition, operator, linear, bar)
+        coefficients = accumulate(acquisition, operator, linear, bar, budget_bytes)
     signal = _signal(acquisition, linear)
     if color_model == "rgb":
         return PTMModel(coefficients, "rgb", signal, condition)
@@ -48,10 +51,14 @@ def lrgb_from_rgb(coefficients: np.ndarray, design: np.ndarray) -> np.ndarray:
     return np.concatenate([luminance, colour], axis=-1).astype(np.float32)
 
 
-def fit_hsh(acquisition: Acquisition, order: int = 2, linear: bool = False) -> HSHModel:
-    """Fit hemispherical harmonics of ``order`` (1-3) per channel, on linear values when ``linear``."""
+def fit_hsh(acquisition: Acquisition, order: int = 2, linear: bool = False,
+            budget_bytes: int = DEFAULT_BLOCK_BYTES) -> HSHModel:
+    """Fit hemispherical harmonics of ``order`` (1-3) per channel, on linear values when ``linear``.
+
+    ``budget_bytes`` bounds the decoded images held besides the coefficients.
+    """
     terms = hsh_terms(order)
     operator, condition = solve_operator(hsh_basis(acquisition.directions, order), f"HSH order {order} ({terms} terms)")
     with progress_bar(len(acquisition), f"fit HSH{terms}") as bar:
-        coefficients = accumulate(acquisition, operator, linear, bar)
+        coefficients = accumulate(acquisition, operator, linear, bar, budget_bytes)
     return HSHModel(coefficients, order, _signal(acquisition, linear), condition)

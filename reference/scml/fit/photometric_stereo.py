@@ -20,12 +20,13 @@ def fit_lambertian(acquisition: Acquisition, method: str = "ls",
     ``method``: ``"ls"`` (least squares, one pass over the images) or
     ``"robust"`` (see :func:`robust_normals`: trimming, L1 IRLS, then a
     Lambertian-consistency refinement; saturated samples never count).
-    ``budget_bytes`` bounds the working memory of the robust method.
+    ``budget_bytes`` bounds the working memory: the decoded images held by
+    least squares, the bands of the memory-mapped stack of the robust method.
     """
     if method == "ls":
         operator, condition = solve_operator(acquisition.directions, "photometric stereo")
         with progress_bar(len(acquisition), "fit PS") as bar:
-            g = accumulate(acquisition, operator, True, bar)
+            g = accumulate(acquisition, operator, True, bar, budget_bytes)
         return _from_scaled_normals(g, condition)
     if method == "robust":
         return _fit_robust(acquisition, budget_bytes)
