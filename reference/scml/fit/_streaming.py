@@ -13,8 +13,7 @@ from ..errors import FitError, ScmlWarning
 from ..memory import populated_zeros
 
 CONDITION_WARNING = 1e3
-PREFETCH_DURING_FOLD = 4
-DEFAULT_BLOCK_BYTES = 384 * 1024 * 1024
+DEFAULT_BLOCK_BYTES = 512 * 1024 * 1024
 
 
 def solve_operator(design: np.ndarray, what: str, ridge: float | None = None) -> tuple[np.ndarray, float]:
@@ -39,6 +38,12 @@ def solve_operator(design: np.ndarray, what: str, ridge: float | None = None) ->
     return np.linalg.solve(gram, design.T), condition
 
 
+def block_images(block_bytes: int, image_bytes: int, lights: int) -> int:
+    """Images per folded block: the decoder holds a block being folded and decodes the next one meanwhile,
+    2 · block + 1 images in all, within ``block_bytes`` (at least one image per block)."""
+    return max(1, min(lights, (block_bytes // max(image_bytes, 1) - 1) // 2))
+
+
 def accumulate(acquisition, operator: np.ndarray, linear: bool = False, progress=None,
                block_bytes: int = DEFAULT_BLOCK_BYTES) -> np.ndarray:
     """See :func:`_accumulate`; BLAS runs single-threaded meanwhile.
@@ -56,8 +61,8 @@ def _accumulate(acquisition, operator: np.ndarray, linear: bool, progress, block
     """Σ_i operator[:, i] ⊗ image_i in one pass over the images: float32 H×W×C×M coefficients.
 
     Each image is decoded once and its texels are kept, as integers, in a
-    block; the block and the images decoded ahead take at most
-    ``block_bytes`` (and at least three images).  A full block is folded into the
+    block; the block and the next one, decoded meanwhile, take at most
+    ``block_bytes`` (and at least three images, see :func:`block_images`).  A full block is folded into the
     coefficients tile by tile: a tile of texels is turned into floats (cast,
     or for ``linear`` on sRGB inputs looked up in the sRGB table) and added
     by one in-place BLAS product, so the coefficients are read and written
@@ -71,9 +76,8 @@ def _accumulate(acquisition, operator: np.ndarray, linear: bool, progress, block
     shape = None
     # The decoder works ahead while a block is folded in; the block's images stay in the decoder's memory.
     image_bytes = acquisition.image_bytes()
-    # The decoder's slots (held + prefetched + 1 images) are the working memory that block_bytes bounds.
-    hold = max(1, min(operator.shape[1], block_bytes // max(image_bytes, 1) - PREFETCH_DURING_FOLD - 1))
-    images = acquisition.iter_pixels(prefetch=PREFETCH_DURING_FOLD, hold=hold)
+    hold = block_images(block_bytes, image_bytes, operator.shape[1])
+    images = acquisition.iter_pixels(prefetch=hold, hold=hold)
     for index, pixels in enumerate(images):
         if block is None:
             shape = pixels.shape
@@ -134,3 +138,64 @@ def _fold(result: np.ndarray, block: list, columns: list, channel_scale: np.ndar
         if scaled:
             out.reshape(len(block), -1, channels)[:] *= channel_scale[:, None, :]
         sgemm(1.0, weights, out.T, beta=1.0, c=result[start:start + width].T, trans_b=1, overwrite_c=1)
+
+
+def accumulate_mixed(acquisition, weights: np.ndarray, linear: bool = False, progress=None,
+                     block_bytes: int = DEFAULT_BLOCK_BYTES) -> np.ndarray:
+    """Σ_i image_i (P×C) @ weights[i] (C×K) in one pass over the images: float32 P×K.
+
+    Unlike :func:`accumulate` the channels mix (PCA coefficients of a pixel's
+    RGB responses).  Images are gathered in blocks of up to ``block_bytes``
+    of decoded texels; each block is folded tile by tile with one BLAS
+    product of (tile × b·C) by (b·C × K).  Texel normalisation is applied
+    here; per-light factors belong in ``weights``.
+    """
+    with threadpool_limits(limits=1, user_api="blas"):
+        image_bytes = acquisition.image_bytes()
+        lights = weights.shape[0]
+        hold = block_images(block_bytes, image_bytes, lights)
+        result, block, first = None, [], 0
+        for index, pixels in enumerate(acquisition.iter_pixels(prefetch=hold, hold=hold)):
+            flat = pixels.reshape(-1, pixels.shape[-1])
+            if result is None:
+                result = populated_zeros((len(flat), weights.shape[2]), np.float32)
+                shape = pixels.shape
+            elif pixels.shape != shape:
+                raise FitError("all images of an acquisition must have the same size and bit depth")
+            block.append(flat)
+            if len(block) == hold or index == lights - 1:
+                _fold_mixed(result, block, weights[first:first + len(block)], linear)
+                first += len(block)
+                block = []
+            if progress is not None:
+                progress.update(1)
+        if result is None:
+            raise FitError("the acquisition has no images")
+        return result
+
+
+MIXED_TILE_PIXELS = 1 << 14
+
+
+def _fold_mixed(result: np.ndarray, block: list, weights: np.ndarray, linear: bool) -> None:
+    """result (P×K) += [float(image_j) for j in block] (P×b·C) @ weights (b·C×K), in place, a tile at a time."""
+    b, channels, k = weights.shape
+    dtype = block[0].dtype
+    factor = 1.0 if dtype == np.float32 or linear else 1.0 / np.iinfo(dtype).max
+    stacked = np.asfortranarray((weights * np.float32(factor)).reshape(b * channels, k))
+    table = linear_lookup_table(dtype) if linear and dtype != np.float32 else None
+    floats = np.empty((MIXED_TILE_PIXELS, b, channels), np.float32)
+    for start in range(0, len(block[0]), MIXED_TILE_PIXELS):
+        width = min(MIXED_TILE_PIXELS, len(block[0]) - start)
+        out = floats[:width]
+        for j, image in enumerate(block):
+            part = image[start:start + width]
+            if table is not None:
+                np.take(table, part, out=out[:, j])
+            elif linear:
+                out[:, j] = srgb_to_linear(part)
+            else:
+                np.copyto(out[:, j], part, casting="unsafe")
+        # result rows (C order) are the columns of a Fortran K×tile matrix: Cᵀ += Wᵀ Xᵀ updates them in place.
+        sgemm(1.0, stacked, out.reshape(width, b * channels).T, beta=1.0, c=result[start:start + width].T,
+              trans_a=1, overwrite_c=1)

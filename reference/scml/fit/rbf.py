@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..acquisition import Acquisition
-from ..bases import median_nearest_chord, rgb_to_ycc
+from ..acquisition import Acquisition, to_float
+from ..bases import YCC_FROM_RGB, median_nearest_chord, rgb_to_ycc
 from ..models import RBFModel
-from ._stack import DEFAULT_BUDGET_BYTES, band_rows, memory_mapped_stack
+from ..progress import progress_bar
+from ._streaming import DEFAULT_BLOCK_BYTES, accumulate_mixed
 
 PCA_SAMPLE_PIXELS = 200_000
 SIGMA_FACTOR = 0.6
@@ -24,13 +25,19 @@ def default_sigma(directions: np.ndarray) -> float:
 
 
 def fit_rbf(acquisition: Acquisition, components: int = 18, color_model: str = "rgb", sigma: float | None = None,
-            linear: bool = False, budget_bytes: int = DEFAULT_BUDGET_BYTES, seed: int = 0) -> RBFModel:
+            linear: bool = False, budget_bytes: int = DEFAULT_BLOCK_BYTES, seed: int = 0) -> RBFModel:
     """Fit a PCA-RBF model with ``components`` (k ≥ 1) principal components.
 
     ``color_model``: ``"rgb"`` (one PCA of 3N-vectors) or ``"ycc"`` (PCAs of
     Y with k and of Cb, Cr with max(1, k // 3) components each).  ``sigma``
     (chord units of unit vectors) defaults to :func:`default_sigma`.
     ``linear`` fits on linear values (output signal ``linear``).
+
+    Two passes over the images and no stack: the first keeps a fixed random
+    sample of pixels (up to 200 000) for the PCA; the second projects every
+    pixel, image by image, since a coefficient is linear in the pixel's
+    responses (Σ_i x_i W_i minus the mean's projection).  ``budget_bytes``
+    bounds the decoded images held in the second pass.
     """
     if color_model not in ("rgb", "ycc"):
         raise ValueError(f"RBF colour model must be 'rgb' or 'ycc', not {color_model!r}")
@@ -39,44 +46,77 @@ def fit_rbf(acquisition: Acquisition, components: int = 18, color_model: str = "
     directions = acquisition.directions
     n = len(directions)
     sigma = float(sigma) if sigma is not None else default_sigma(directions)
-    rng = np.random.default_rng(seed)
-    with memory_mapped_stack(acquisition) as stack:
-        _, height, width, channels = stack.shape
-        if channels != 3:
+    convert = linear and acquisition.signal == "srgb"
+    scale = _intensity_scale(acquisition, n)
+    with progress_bar(2 * n, "fit PCA-RBF") as bar:
+        samples = _sample(acquisition, convert, seed, bar) * scale[None]  # S×N×3
+        if samples.shape[2] != 3:
             raise ValueError("PCA-RBF needs 3-channel images")
-        rows = band_rows(stack.shape, budget_bytes)
-        keep = min(1.0, PCA_SAMPLE_PIXELS / (height * width))
         groups = _groups(color_model, components)
-        sums = [np.zeros(size * n) for size in (g[1] for g in groups)]
-        grams = [np.zeros((size * n, size * n)) for size in (g[1] for g in groups)]
-        count = 0
-        for top in range(0, height, rows):
-            vectors = _vectors(stack.band(top, rows, linear), color_model)
-            chosen = rng.random(vectors[0].shape[0]) < keep
-            count += int(chosen.sum())
-            for g, block in enumerate(vectors):
-                sample = block[chosen].astype(np.float64)
-                sums[g] += sample.sum(axis=0)
-                grams[g] += sample.T @ sample
-        count = max(count, 1)
+        vectors = _vectors_of_samples(samples, color_model)
         means, bases = [], []
-        for g, (k, _) in enumerate(groups):
-            mean = sums[g] / count
-            covariance = grams[g] / count - np.outer(mean, mean)
-            values, vectors_ = np.linalg.eigh(covariance)
+        for (k, _), block in zip(groups, vectors):
+            mean = block.mean(axis=0, dtype=np.float64)
+            centred = (block - mean.astype(np.float32)).astype(np.float32)
+            covariance = (centred.T @ centred).astype(np.float64) / len(centred)  # float32 GEMM: values lie in [0, 1]
+            values, eigenvectors = np.linalg.eigh(covariance)
             order = np.argsort(values)[::-1][:min(k, len(values))]
             means.append(mean)
-            bases.append(vectors_[:, order].T)
-        coefficients = np.zeros((height, width, sum(b.shape[0] for b in bases)), np.float32)
-        for top in range(0, height, rows):
-            vectors = _vectors(stack.band(top, rows, linear), color_model)
-            band = vectors[0].shape[0] // width
-            parts = [(block - means[g]) @ bases[g].T for g, block in enumerate(vectors)]
-            coefficients[top:top + band] = np.concatenate(parts, axis=1).reshape(band, width, -1)
+            bases.append(eigenvectors[:, order].T)
+        weights, offset = _projection(means, bases, n, color_model)
+        weights *= scale[:, :, None]
+        coefficients = accumulate_mixed(acquisition, weights, convert, bar, budget_bytes)
+        coefficients -= offset.astype(np.float32)
+    height, width = acquisition.shape[:2]
     basis = _layout(means, bases, n, color_model)
     counts = [b.shape[0] for b in bases]
-    return RBFModel(coefficients, basis, counts, directions, sigma, color_model=color_model,
+    return RBFModel(coefficients.reshape(height, width, -1), basis, counts, directions, sigma, color_model=color_model,
                     signal="linear" if linear or acquisition.signal == "linear" else "srgb")
+
+
+def _intensity_scale(acquisition: Acquisition, n: int) -> np.ndarray:
+    """N×3 factors dividing each light's values by its intensity (ones when none are given)."""
+    if acquisition.intensities is None:
+        return np.ones((n, 3), np.float32)
+    intensities = np.asarray(acquisition.intensities, np.float64).reshape(n, -1)
+    return (1.0 / np.broadcast_to(intensities, (n, 3))).astype(np.float32)
+
+
+def _sample(acquisition: Acquisition, convert: bool, seed: int, bar) -> np.ndarray:
+    """S×N×C float32 values of a fixed random set of pixels, from one pass over the images."""
+    samples = index = None
+    for light, pixels in enumerate(acquisition.iter_pixels()):
+        flat = pixels.reshape(-1, pixels.shape[-1])
+        if samples is None:
+            count = min(PCA_SAMPLE_PIXELS, len(flat))
+            index = np.sort(np.random.default_rng(seed).choice(len(flat), size=count, replace=False))
+            samples = np.empty((count, len(acquisition), flat.shape[1]), np.float32)
+        samples[:, light] = to_float(flat[index], linear=convert)
+        bar.update(1)
+    return samples
+
+
+def _vectors_of_samples(samples: np.ndarray, color_model: str) -> list[np.ndarray]:
+    """Per-pixel response vectors of the samples: [(S, 3N)] for rgb, [(S, N)] × 3 (Y, Cb, Cr) for ycc."""
+    if color_model == "rgb":
+        return [samples.reshape(len(samples), -1)]
+    ycc = rgb_to_ycc(samples)
+    return [np.ascontiguousarray(ycc[..., c]) for c in range(3)]
+
+
+def _projection(means: list, bases: list, n: int, color_model: str) -> tuple[np.ndarray, np.ndarray]:
+    """(W: N×3×K float32, offset: K) with coefficient = Σ_i x_i · W[i] − offset for a pixel's RGB responses x_i."""
+    if color_model == "rgb":
+        (mean,), (basis,) = means, bases
+        weights = basis.T.reshape(n, 3, -1)  # basis rows index (light, channel) as i·3 + c
+        return weights.astype(np.float32), basis @ mean
+    transform = YCC_FROM_RGB.astype(np.float64)  # ycc = M · rgb
+    columns, offsets = [], []
+    for g, (mean, basis) in enumerate(zip(means, bases)):
+        # coefficient m of group g = Σ_i (M[g] · x_i) B[m, i] − B[m] · mean
+        columns.append(np.einsum("c,mi->icm", transform[g], basis))
+        offsets.append(basis @ mean)
+    return np.concatenate(columns, axis=2).astype(np.float32), np.concatenate(offsets)
 
 
 def _groups(color_model: str, k: int) -> list[tuple[int, int]]:
@@ -85,16 +125,6 @@ def _groups(color_model: str, k: int) -> list[tuple[int, int]]:
         return [(k, 3)]
     chroma = max(1, k // 3)
     return [(k, 1), (chroma, 1), (chroma, 1)]
-
-
-def _vectors(band: np.ndarray, color_model: str) -> list[np.ndarray]:
-    """Per-pixel light-response vectors of a band N×r×W×3: [(P, 3N)] or [(P, N)] × 3 for Y, Cb, Cr."""
-    n = band.shape[0]
-    pixels = np.moveaxis(np.asarray(band, dtype=np.float32), 0, 2).reshape(-1, n, 3)  # P×N×3
-    if color_model == "rgb":
-        return [pixels.reshape(len(pixels), n * 3)]
-    ycc = rgb_to_ycc(pixels)
-    return [ycc[..., c] for c in range(3)]
 
 
 def _layout(means, bases, n, color_model) -> np.ndarray:
