@@ -9,7 +9,7 @@ PY_STAMP := $(VENV)/.installed
 NODE_STAMP := node_modules/.installed
 PYTEST_ARGS ?=
 
-.PHONY: demo test docs examples generated evidence clean
+.PHONY: demo test docs examples generated evidence evidence-quick clean
 
 $(PY_STAMP): constraints.txt requirements-dev.txt reference/pyproject.toml validator/pyproject.toml conformance/pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -40,8 +40,14 @@ generated: $(PY_STAMP)
 	$(BIN)/python -m scml_validator.docs
 	$(BIN)/python conformance/tools/build_cases.py
 
-# Re-measure the evidence pages of the docs (about a minute; results depend on the machine).
+# Re-measure the evidence pages of the docs (the full run; results depend on the machine).
 evidence: $(PY_STAMP)
+	$(BIN)/scml bench -o docs/evidence
+	rm -f docs/evidence/*.svg
+	$(BIN)/python tools/evidence_pages.py
+
+# The same in about a minute, with fewer settings and scenes.
+evidence-quick: $(PY_STAMP)
 	$(BIN)/scml bench --quick -o docs/evidence
 	rm -f docs/evidence/*.svg
 	$(BIN)/python tools/evidence_pages.py

@@ -1,7 +1,7 @@
 """Write the docs' evidence pages from the committed benchmark results (docs/evidence/results.json).
 
 ``docs/choosing-a-method.md`` and ``docs/performance.md`` are generated, never
-edited by hand: run ``scml bench --quick -o docs/evidence`` and then
+edited by hand: run ``scml bench -o docs/evidence`` and then
 ``python tools/evidence_pages.py`` (``make evidence`` does both).
 """
 from __future__ import annotations
@@ -47,7 +47,8 @@ def choosing(results: dict) -> str:
                   f"by encode time: {', '.join(_pareto(subset, 'encode_seconds'))}.", ""]
     lines += ["## Where methods fail", "",
               "One synthetic relief, one perturbation at a time; every run's output was finite, and the rows below list the "
-              "refusals and warnings the fitters raised.", "", "![Failure modes](evidence/failure-modes.png)", "",
+              "refusals and warnings the fitters raised.", "", "![Failure modes: held-out PSNR](evidence/failure-modes.png)", "",
+              "![Failure modes: normal error](evidence/failure-modes-normals.png)", "",
               "| study | value | method | held-out PSNR dB | normal error ° | note |", "|---|---|---|---|---|---|"]
     for r in results["failure_modes"]:
         if "refused" in r:
@@ -76,8 +77,22 @@ def performance(results: dict) -> str:
                      f"{r.get('write_seconds_png8', float('nan')):.3f} | "
                      f"{1000 * r['relight_seconds_per_mp']:.1f} | {1000 * r['relight_floor_seconds_per_mp']:.1f} | "
                      f"{r['relight_seconds_per_mp'] / max(r['relight_floor_seconds_per_mp'], 1e-12):.1f} |")
-    lines += ["", "Large-stack figures (8 megapixels × 60 lights, `bench/fit_speed.py`) and validator speed against the "
-              "Khronos glTF-Validator (`bench/validate_speed.py`) are produced by those scripts.", ""]
+    lines += ["", "## Plane options: size against accuracy", "",
+              "The same fitted model written with 8-bit PNG, 16-bit PNG and JPEG (quality 90) planes, decoded again from "
+              "the file and scored on the held-out lights; the encode peak covers fitting and writing the 8-bit file.", "",
+              "| scene | method | fitted PSNR dB | 8-bit PNG dB | B/px | 16-bit PNG dB | B/px | JPEG 90 dB | B/px | encode peak MiB |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+
+    def cell(r, label):
+        value, size = r.get(f"psnr_from_{label}_file"), r.get(f"bytes_per_pixel_{label}")
+        return ("-", "-") if value is None else (f"{value:.2f}", f"{size:.1f}")
+    for r in rows:
+        cells = [c for label in ("png8", "png16", "jpeg90") for c in cell(r, label)]
+        lines.append(f"| {r['scene']} | {r['method']} | {r['psnr']:.2f} | " + " | ".join(cells) +
+                     f" | {r.get('encode_peak_bytes', 0) / 2**20:.1f} |")
+    lines += ["", "Large-stack figures (8 megapixels × 60 lights, `bench/fit_speed.py`), legacy import speed "
+              "(`bench/import_speed.py`) and validator speed against the Khronos glTF-Validator (`bench/validate_speed.py`) "
+              "are produced by those scripts.", ""]
     return "\n".join(lines)
 
 

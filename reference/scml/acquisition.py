@@ -25,7 +25,8 @@ from .imageio import png_bit_depth, read_file_pixels
 from .errors import AcquisitionError, ScmlWarning
 
 UNIT_TOLERANCE = 1e-3
-PREFETCH = 3  # images decoded ahead of the consumer, on one worker thread
+PREFETCH = 3  # images decoded ahead of the consumer
+PROCESS_DECODE_BYTES = 64 << 20  # below this much decoded data a thread decodes: forking a decoder costs more
 NEAR_ZERO = 1e-6
 
 
@@ -76,15 +77,16 @@ class Acquisition:
         """Yield each image once as its integer texels (uint8 or uint16, H×W×C), in light order.
 
         Up to ``prefetch`` images are decoded ahead while the caller works, so
-        decoding overlaps fitting: in a child process on Linux (the arrays are
-        views of shared memory, valid while the caller holds at most ``hold``
-        of them, by default ``prefetch``), on a thread elsewhere.  All images must have the
+        decoding overlaps fitting: in a child process on Linux when the stack
+        holds at least 64 MB of texels (the arrays are views of shared memory,
+        valid while the caller holds at most ``hold`` of them, by default
+        ``prefetch``), on a thread otherwise.  All images must have the
         size of the first.
         """
         expected = None
         prefetch = max(1, prefetch)
         slot_bytes = self.image_bytes()
-        if decode_process.available() and len(self.images) > prefetch and slot_bytes > 0:
+        if decode_process.available() and len(self.images) > prefetch and slot_bytes * len(self.images) >= PROCESS_DECODE_BYTES:
             decoded = decode_process.iter_decoded(self.images, slot_bytes, prefetch, prefetch if hold is None else hold)
             for index, pixels in enumerate(decoded):
                 if expected is None:

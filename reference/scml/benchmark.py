@@ -18,6 +18,7 @@ import math
 import platform
 import tempfile
 import time
+import tracemalloc
 import warnings
 from datetime import datetime, timezone
 from pathlib import Path
@@ -84,7 +85,6 @@ def measure(name: str, fit, acquisition: Acquisition, test_lights, truth, normal
     for _ in acquisition.iter_pixels():
         pass
     decode = time.perf_counter() - start
-    import tracemalloc
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ScmlWarning)
         tracemalloc.start()
@@ -116,17 +116,29 @@ def measure(name: str, fit, acquisition: Acquisition, test_lights, truth, normal
             if hasattr(model, "albedo") and label != "png8":
                 continue
             path = folder / f"{name}-{label}.glb"
+            if label == "png8":
+                tracemalloc.start()
             start = time.perf_counter()
             write_file(path, [ViewContent(w, h, models={name: model}, maps=_maps_for(model), acquisition=0)],
                        acquisitions=[{"lights": [{"direction": [float(v) for v in d]} for d in acquisition.directions]}],
                        **options)
             row[f"write_seconds_{label}"] = time.perf_counter() - start
-            row[f"bytes_per_pixel_{label}"] = path.stat().st_size / (h * w)
             if label == "png8":
-                decoded = next(iter(read_file(path).views[0].models.values()))
-                row["psnr_from_png8_file"] = float(np.mean([psnr(_display(decoded, l), t) for l, t in zip(test_lights, truth)]))
+                _, write_peak = tracemalloc.get_traced_memory()
+                tracemalloc.stop()
+                # Fit and write run one after the other and the model lives through both.
+                row["encode_peak_bytes"] = int(max(peak, write_peak + model_bytes(model)))
+            row[f"bytes_per_pixel_{label}"] = path.stat().st_size / (h * w)
+            decoded = next(iter(read_file(path).views[0].models.values()))
+            row[f"psnr_from_{label}_file"] = float(np.mean([psnr(_display(decoded, l), t) for l, t in zip(test_lights, truth)]))
     row["encode_seconds"] = decode + fit_seconds + row.get("write_seconds_png8", 0.0)
     return row
+
+
+def model_bytes(model) -> int:
+    """Bytes of the arrays a model holds (coefficients, or normals and albedo)."""
+    return int(sum(getattr(model, key).nbytes for key in ("coefficients", "normal", "albedo", "basis")
+                   if isinstance(getattr(model, key, None), np.ndarray)))
 
 
 def synthetic_scene(size: int, seed: int = 3):
@@ -154,7 +166,8 @@ def scenes(quick: bool, size: int, real_data: bool = True, folder: Path | None =
     write_acquisition(scene, synthrti_dome(), photos, fmt="jpg")
     out.append(("synthetic-relief", open_lp(photos / "dirs.lp"), test, linear_to_srgb(scene.render(test)),
                 scene.normals, None))
-    names = [] if not real_data else ["Single/Object2"] if quick else ["Single/Object1", "Single/Object2", "Single/Object3", "Multi/Object1"]
+    names = [] if not real_data else ["Single/Object2"] if quick else ["Single/Object1", "Single/Object2", "Single/Object3",
+                                                                          "Multi/Object1", "Multi/Object2"]
     for name in names:
         folder = DATA / "synthrti" / name / "material1"
         if not folder.exists():
@@ -290,21 +303,23 @@ def charts(results: dict, folder: Path) -> list:
         written.append(folder / f"normal-error.{suffix}")
     plt.close(figure)
     studies = sorted({r["study"] for r in results["failure_modes"]})
-    figure, axes = plt.subplots(1, len(studies), figsize=(3.2 * len(studies), 3.2), squeeze=False)
-    for axis, study in zip(axes[0], studies):
-        subset = [r for r in results["failure_modes"] if r["study"] == study and "psnr" in r]
-        for method in sorted({r["method"] for r in subset}):
-            points = sorted((r["value"], r["psnr"]) for r in subset if r["method"] == method)
-            axis.plot(*zip(*points), marker="o", label=method)
-        axis.set_title(study, fontsize=8)
-        axis.set_ylabel("held-out PSNR (dB)", fontsize=7)
-        axis.tick_params(labelsize=7)
-    axes[0][0].legend(fontsize=6)
-    figure.tight_layout()
-    for suffix in ("png", "svg"):
-        figure.savefig(folder / f"failure-modes.{suffix}", dpi=110)
-        written.append(folder / f"failure-modes.{suffix}")
-    plt.close(figure)
+    for key, label, stem in (("psnr", "held-out PSNR (dB)", "failure-modes"),
+                             ("normal_error_degrees", "mean normal error (degrees)", "failure-modes-normals")):
+        figure, axes = plt.subplots(1, len(studies), figsize=(3.2 * len(studies), 3.2), squeeze=False)
+        for axis, study in zip(axes[0], studies):
+            subset = [r for r in results["failure_modes"] if r["study"] == study and key in r]
+            for method in sorted({r["method"] for r in subset}):
+                points = sorted((r["value"], r[key]) for r in subset if r["method"] == method)
+                axis.plot(*zip(*points), marker="o", label=method)
+            axis.set_title(study, fontsize=8)
+            axis.set_ylabel(label, fontsize=7)
+            axis.tick_params(labelsize=7)
+        axes[0][0].legend(fontsize=6)
+        figure.tight_layout()
+        for suffix in ("png", "svg"):
+            figure.savefig(folder / f"{stem}.{suffix}", dpi=110)
+            written.append(folder / f"{stem}.{suffix}")
+        plt.close(figure)
     return written
 
 

@@ -15,7 +15,13 @@ def test_a_tiny_benchmark_writes_results_and_charts(tmp_path):
     for row in saved["methods"]:
         assert np.isfinite(row["psnr"]) and 0 < row["ssim"] <= 1 and row["fit_seconds"] >= 0
         assert row["bytes_per_pixel_png8"] > 0 and row["relight_seconds_per_mp"] > 0
-    for name in ("psnr-vs-time", "psnr-vs-size", "normal-error", "failure-modes"):
+        assert row["encode_peak_bytes"] >= row["fit_peak_bytes"] > 0
+        if not row["method"].startswith("ps"):
+            # Every plane option is decoded from its file and scored: 16-bit planes keep the fitted accuracy.
+            assert abs(row["psnr_from_png16_file"] - row["psnr"]) < 0.1
+            assert row["bytes_per_pixel_png16"] > row["bytes_per_pixel_png8"]
+            assert np.isfinite(row["psnr_from_jpeg90_file"]) and row["psnr_from_jpeg90_file"] <= row["psnr_from_png16_file"] + 0.5
+    for name in ("psnr-vs-time", "psnr-vs-size", "normal-error", "failure-modes", "failure-modes-normals"):
         for suffix in ("png", "svg"):
             assert (tmp_path / f"{name}.{suffix}").stat().st_size > 1000
     # Graceful degradation: finite output everywhere, refusals and warnings where the layout cannot support a model.

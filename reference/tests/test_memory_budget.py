@@ -18,12 +18,14 @@ BUDGET = 12 * IMAGE_BYTES
 CHILD = """
 import json, sys, warnings
 from pathlib import Path
+import scml.acquisition
 from scml.acquisition import open_lp
 from scml.errors import ScmlWarning
 from scml.fit import fit_hsh, fit_lambertian, fit_ptm
 warnings.simplefilter("ignore", ScmlWarning)
 acquisition = open_lp(Path(sys.argv[1]))
 budget = int(sys.argv[3])
+scml.acquisition.PROCESS_DECODE_BYTES = 0 if sys.argv[4] == "process" else 1 << 62
 def peak():
     for line in Path("/proc/self/status").read_text().splitlines():
         if line.startswith("VmHWM:"):
@@ -49,18 +51,19 @@ def acquisition(folder: Path, lights: int) -> Path:
     return folder / "dirs.lp"
 
 
-def peak_growth(lp: Path, job: str) -> int:
-    out = subprocess.run([sys.executable, "-c", CHILD, str(lp), job, str(BUDGET)], capture_output=True, text=True,
+def peak_growth(lp: Path, job: str, decoder: str) -> int:
+    out = subprocess.run([sys.executable, "-c", CHILD, str(lp), job, str(BUDGET), decoder], capture_output=True, text=True,
                          check=True, timeout=600)
     report = json.loads(out.stdout)
     return report["peak"] - report["before"]
 
 
 @pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="peak memory is read from /proc (Linux)")
+@pytest.mark.parametrize("decoder", ["process", "thread"])
 @pytest.mark.parametrize("job,terms", [("ptm", 6), ("hsh3", 16), ("ps-ls", 3)])
-def test_peak_memory_does_not_grow_with_the_number_of_lights(tmp_path, job, terms):
-    few = peak_growth(acquisition(tmp_path / "few", 20), job)
-    many = peak_growth(acquisition(tmp_path / "many", 80), job)
+def test_peak_memory_does_not_grow_with_the_number_of_lights(tmp_path, job, terms, decoder):
+    few = peak_growth(acquisition(tmp_path / "few", 20), job, decoder)
+    many = peak_growth(acquisition(tmp_path / "many", 80), job, decoder)
     output = SIDE * SIDE * 3 * terms * 4
     stack = 80 * IMAGE_BYTES * 4  # what holding the 80 images as floats would take
     # Coefficients, the budgeted images and their float tiles, the model's own copies: independent of the lights.
