@@ -3,7 +3,8 @@
 Renders a synthetic relief under a 60-light layout at about 8 megapixels,
 writes the images as JPEG (quality 95), then, each in a fresh process,
 measures decode-only, PTM, HSH order 2 and 3, PCA-RBF and least-squares
-photometric stereo: wall time and peak resident memory.  Writes
+photometric stereo: wall time (best of ``--repeats`` runs, every job alike)
+and peak resident memory.  Writes
 ``bench/results/fit_speed.json``.
 
 Usage: ``python bench/fit_speed.py [--width 3264 --height 2448 --lights 60]``.
@@ -91,6 +92,7 @@ def main(argv=None) -> int:
     parser.add_argument("--width", type=int, default=3264)
     parser.add_argument("--height", type=int, default=2448)
     parser.add_argument("--lights", type=int, default=60)
+    parser.add_argument("--repeats", type=int, default=2, help="fresh-process runs per job; the fastest counts (default 2)")
     parser.add_argument("--job", choices=JOBS, help=argparse.SUPPRESS)
     parser.add_argument("--lp", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -102,9 +104,13 @@ def main(argv=None) -> int:
         input_bytes = sum(p.stat().st_size for p in Path(folder).glob("*.jpg"))
         results = []
         for job in JOBS:
-            out = subprocess.run([sys.executable, __file__, "--job", job, "--lp", str(lp)],
-                                 capture_output=True, text=True, check=True)
-            results.append(json.loads(out.stdout))
+            # Best of --repeats fresh processes, the floor included: this VM's timings vary by ±30 % from run to run.
+            runs = [json.loads(subprocess.run([sys.executable, __file__, "--job", job, "--lp", str(lp)],
+                                              capture_output=True, text=True, check=True).stdout)
+                    for _ in range(args.repeats)]
+            best = min(runs, key=lambda run: run["seconds"])
+            best["all_seconds"] = [round(run["seconds"], 3) for run in runs]
+            results.append(best)
             print(f"{job:<8} {results[-1]['seconds']:7.2f} s  peak {results[-1]['peak_rss_bytes'] / 2**20:7.0f} MiB",
                   flush=True)
     floor = results[0]["seconds"]

@@ -111,7 +111,7 @@ def _accumulate(acquisition, operator: np.ndarray, linear: bool, progress, block
     return result.reshape(shape + (operator.shape[0],))
 
 
-TILE_VALUES = 1 << 16
+TILE_VALUES = 64 * 1024
 
 
 
@@ -185,17 +185,18 @@ def _fold_mixed(result: np.ndarray, block: list, weights: np.ndarray, linear: bo
     stacked = np.asfortranarray((weights * np.float32(factor)).reshape(b * channels, k))
     table = linear_lookup_table(dtype) if linear and dtype != np.float32 else None
     floats = np.empty((MIXED_TILE_PIXELS, b, channels), np.float32)
+    texels = np.empty((MIXED_TILE_PIXELS, b, channels), dtype)
     for start in range(0, len(block[0]), MIXED_TILE_PIXELS):
         width = min(MIXED_TILE_PIXELS, len(block[0]) - start)
         out = floats[:width]
-        for j, image in enumerate(block):
-            part = image[start:start + width]
-            if table is not None:
-                np.take(table, part, out=out[:, j])
-            elif linear:
-                out[:, j] = srgb_to_linear(part)
-            else:
-                np.copyto(out[:, j], part, casting="unsafe")
+        # Gather the tile of every image pixel-major in one call, then convert it in one call.
+        np.stack([image[start:start + width] for image in block], axis=1, out=texels[:width])
+        if table is not None:
+            np.take(table, texels[:width], out=out)
+        elif linear:
+            out[:] = srgb_to_linear(texels[:width])
+        else:
+            np.copyto(out, texels[:width], casting="unsafe")
         # result rows (C order) are the columns of a Fortran K×tile matrix: Cᵀ += Wᵀ Xᵀ updates them in place.
         sgemm(1.0, stacked, out.reshape(width, b * channels).T, beta=1.0, c=result[start:start + width].T,
               trans_a=1, overwrite_c=1)
