@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..acquisition import Acquisition, to_float
-from ..bases import YCC_FROM_RGB, median_nearest_chord, rgb_to_ycc
+from ..bases import YCC_FROM_RGB, median_nearest_chord
 from ..models import RBFModel
 from ..progress import progress_bar
 from ._streaming import DEFAULT_BLOCK_BYTES, accumulate_mixed
@@ -49,17 +49,13 @@ def fit_rbf(acquisition: Acquisition, components: int = 18, color_model: str = "
     convert = linear and acquisition.signal == "srgb"
     scale = _intensity_scale(acquisition, n)
     with progress_bar(2 * n, "fit PCA-RBF") as bar:
-        samples = _sample(acquisition, convert, seed, bar) * scale[None]  # S×N×3
-        if samples.shape[2] != 3:
-            raise ValueError("PCA-RBF needs 3-channel images")
+        light_means, covariance = _sample_moments(acquisition, convert, seed, bar)
+        light_means *= scale
+        covariance *= np.outer(scale.reshape(-1), scale.reshape(-1))
         groups = _groups(color_model, components)
-        vectors = _vectors_of_samples(samples, color_model)
         means, bases = [], []
-        for (k, _), block in zip(groups, vectors):
-            mean = block.mean(axis=0, dtype=np.float64)
-            centred = (block - mean.astype(np.float32)).astype(np.float32)
-            covariance = (centred.T @ centred).astype(np.float64) / len(centred)  # float32 GEMM: values lie in [0, 1]
-            values, eigenvectors = np.linalg.eigh(covariance)
+        for (k, _), (mean, group_covariance) in zip(groups, _group_moments(light_means, covariance, color_model)):
+            values, eigenvectors = np.linalg.eigh(group_covariance)
             order = np.argsort(values)[::-1][:min(k, len(values))]
             means.append(mean)
             bases.append(eigenvectors[:, order].T)
@@ -82,26 +78,46 @@ def _intensity_scale(acquisition: Acquisition, n: int) -> np.ndarray:
     return (1.0 / np.broadcast_to(intensities, (n, 3))).astype(np.float32)
 
 
-def _sample(acquisition: Acquisition, convert: bool, seed: int, bar) -> np.ndarray:
-    """S×N×C float32 values of a fixed random set of pixels, from one pass over the images."""
-    samples = index = None
+def _sample_moments(acquisition: Acquisition, convert: bool, seed: int, bar) -> tuple[np.ndarray, np.ndarray]:
+    """(N×3 means, 3N×3N covariance) of a fixed random sample of pixels' responses, from one pass over the images.
+
+    Each image's samples are centred on their own mean as they arrive and
+    their covariance with every earlier light is added at once, so the PCA's
+    work overlaps the decoding and no cancellation of large raw moments occurs.
+    """
+    centred = means = covariance = None
+    lights = len(acquisition)
     for light, pixels in enumerate(acquisition.iter_pixels()):
         flat = pixels.reshape(-1, pixels.shape[-1])
-        if samples is None:
+        if flat.shape[1] != 3:
+            raise ValueError("PCA-RBF needs 3-channel images")
+        if centred is None:
             count = min(PCA_SAMPLE_PIXELS, len(flat))
             index = np.sort(np.random.default_rng(seed).choice(len(flat), size=count, replace=False))
-            samples = np.empty((count, len(acquisition), flat.shape[1]), np.float32)
-        samples[:, light] = to_float(flat[index], linear=convert)
+            centred = np.empty((3 * lights, count), np.float32)  # rows (light, channel)
+            means = np.empty((lights, 3))
+            covariance = np.empty((3 * lights, 3 * lights))
+        values = to_float(flat[index], linear=convert).astype(np.float64)
+        means[light] = values.mean(axis=0)
+        rows = slice(3 * light, 3 * light + 3)
+        centred[rows] = (values - means[light]).T
+        block = (centred[:rows.stop] @ centred[rows].T).astype(np.float64) / centred.shape[1]
+        covariance[:rows.stop, rows] = block
+        covariance[rows, :rows.stop] = block.T
         bar.update(1)
-    return samples
+    if centred is None:
+        raise ValueError("the acquisition has no images")
+    return means, covariance
 
 
-def _vectors_of_samples(samples: np.ndarray, color_model: str) -> list[np.ndarray]:
-    """Per-pixel response vectors of the samples: [(S, 3N)] for rgb, [(S, N)] × 3 (Y, Cb, Cr) for ycc."""
+def _group_moments(means: np.ndarray, covariance: np.ndarray, color_model: str) -> list:
+    """(mean, covariance) of each PCA group: the RGB 3N-vectors, or Y, Cb and Cr N-vectors (linear in RGB)."""
     if color_model == "rgb":
-        return [samples.reshape(len(samples), -1)]
-    ycc = rgb_to_ycc(samples)
-    return [np.ascontiguousarray(ycc[..., c]) for c in range(3)]
+        return [(means.reshape(-1), covariance)]
+    n = len(means)
+    blocks = covariance.reshape(n, 3, n, 3)
+    transform = YCC_FROM_RGB.astype(np.float64)
+    return [(means @ transform[g], np.einsum("c,icjd,d->ij", transform[g], blocks, transform[g])) for g in range(3)]
 
 
 def _projection(means: list, bases: list, n: int, color_model: str) -> tuple[np.ndarray, np.ndarray]:
