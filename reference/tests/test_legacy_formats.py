@@ -228,8 +228,8 @@ def test_openlime_layouts_reassemble_at_full_resolution(tmp_path, folder, capsys
 
 @pytest.mark.realdata
 def test_every_real_import_passes_both_validators(tmp_path, capsys):
-    sources = [real(RELIGHT_TEST / f) for f in ("ptm", "lptm", "hsh", "rbf27", "ycc1044", "bilinear18")] + \
-              [real(OPENLIME / "hsh"), real(OPENLIME / "ybln"), real(WEBRTI)]
+    sources = [real(RELIGHT_TEST / f) for f in ("ptm", "lptm", "hsh", "rbf27", "ycc1044", "bilinear18", "dem")] + \
+              [real(OPENLIME / f) for f in ("ptm", "hsh", "bln", "ybln")] + [real(WEBRTI)]
     outputs = []
     for index, source in enumerate(sources):
         outputs.append(tmp_path / f"{index}.glb")
@@ -538,3 +538,4 @@ def test_the_large_relight_bilinear_head_imports_to_its_formula(tmp_path, capsys
     model = model_of(tmp_path / "head.glb")
     for light in LIGHTS[1:3]:
         assert np.abs(model.relight(light) - relight_render(source, light)).max() <= LEVEL
+    assert_clean(tmp_path / "head.glb")
