@@ -256,6 +256,17 @@ def pareto(points: list) -> list:
     return front
 
 
+def _save(figure, folder: Path, stem: str) -> list:
+    """Write ``figure`` as ``stem``.png and .svg in ``folder``, close it, return the paths."""
+    import matplotlib.pyplot as plt
+    figure.tight_layout()
+    paths = [folder / f"{stem}.{suffix}" for suffix in ("png", "svg")]
+    for path in paths:
+        figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return paths
+
+
 def charts(results: dict, folder: Path) -> list:
     """PSNR against encode time and against bytes per pixel (Pareto front marked), normal error, failure modes."""
     import matplotlib
@@ -282,11 +293,7 @@ def charts(results: dict, folder: Path) -> list:
             axis.set_ylabel("held-out PSNR (dB)")
             axis.set_title(scene, fontsize=9)
             axis.legend(fontsize=7)
-        figure.tight_layout()
-        for suffix in ("png", "svg"):
-            figure.savefig(folder / f"{stem}.{suffix}", dpi=110)
-            written.append(folder / f"{stem}.{suffix}")
-        plt.close(figure)
+        written += _save(figure, folder, stem)
     figure, axis = plt.subplots(figsize=(8, 4))
     names = sorted({r["method"] for r in rows if "normal_error_degrees" in r})
     with_normals = sorted({r["scene"] for r in rows if "normal_error_degrees" in r})
@@ -297,11 +304,7 @@ def charts(results: dict, folder: Path) -> list:
     axis.set_xticks(np.arange(len(names)) + 0.4 - 0.4 / max(len(with_normals), 1), names, rotation=45, ha="right", fontsize=7)
     axis.set_ylabel("mean normal error (degrees)")
     axis.legend(fontsize=7)
-    figure.tight_layout()
-    for suffix in ("png", "svg"):
-        figure.savefig(folder / f"normal-error.{suffix}", dpi=110)
-        written.append(folder / f"normal-error.{suffix}")
-    plt.close(figure)
+    written += _save(figure, folder, "normal-error")
     studies = sorted({r["study"] for r in results["failure_modes"]})
     for key, label, stem in (("psnr", "held-out PSNR (dB)", "failure-modes"),
                              ("normal_error_degrees", "mean normal error (degrees)", "failure-modes-normals")):
@@ -315,11 +318,7 @@ def charts(results: dict, folder: Path) -> list:
             axis.set_ylabel(label, fontsize=7)
             axis.tick_params(labelsize=7)
         axes[0][0].legend(fontsize=6)
-        figure.tight_layout()
-        for suffix in ("png", "svg"):
-            figure.savefig(folder / f"{stem}.{suffix}", dpi=110)
-            written.append(folder / f"{stem}.{suffix}")
-        plt.close(figure)
+        written += _save(figure, folder, stem)
     return written
 
 

@@ -7,6 +7,7 @@ returns H×W×C values in the model's signal space, clamped to [0, 1]
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
@@ -151,7 +152,7 @@ def _normalise_field(vectors: np.ndarray) -> np.ndarray:
     return np.where(length > 1e-12, vectors / np.maximum(length, 1e-12), fallback).astype(np.float32)
 
 
-class _PCAModel:
+class _PCAModel(ABC):
     """Shared evaluation of PCA models whose basis is blended by per-light weights over D sample directions.
 
     Subclasses provide ``weights(direction)`` (D,) and ``sample_directions``
@@ -159,8 +160,9 @@ class _PCAModel:
     spec's: ``rgb`` (k + 1) × D × 3, ``ycc``/``ycocg`` blocks of (k_g + 1) × D.
     """
 
-    def weights(self, direction) -> np.ndarray:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abstractmethod
+    def weights(self, direction) -> np.ndarray:
+        """Weights (D,) of the basis samples at a unit light ``direction``, summing to 1."""
 
     @property
     def dimensions(self) -> int:

@@ -8,7 +8,6 @@ hold its bytes unchanged, with offsets and scales converted exactly.
 from __future__ import annotations
 
 import io
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -126,28 +125,17 @@ def vector_from_planes(width: int, height: int, count: int, textures: list, mapp
 
 
 def _relight_dem(source: Path) -> Imported:
-    """A Relight DEM folder: elevation.png packs 16 bits as R·256 + G between info's min and max (inferred)."""
-    from .relight import _decode, _positive_int, _read_bytes, _read_json
-    folder = source if source.is_dir() else source.parent
-    info = _read_json(folder / "info.json")
-    name = str(folder / "info.json")
-    width, height = _positive_int(info, "width", name), _positive_int(info, "height", name)
-    low, high, cell = info.get("min"), info.get("max"), info.get("cellsize")
-    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in (low, high, cell)) \
-            or not cell > 0 or high < low:
-        raise ScmlError(f"{name}: a DEM needs finite 'min' ≤ 'max' and a positive 'cellsize'")
-    pixels = _decode(_read_bytes(folder / "elevation.png"), str(folder / "elevation.png"), (width, height)).astype(np.float64)
-    elevation = low + (high - low) * (pixels[..., 0] * 256 + pixels[..., 1]) / 65535.0
+    from .relight import read_dem
+    dem = read_dem(source)
     # Elevation and cell size share Relight's (unstated) length unit, so depth in view pixels needs no unit.
-    depth = MapData("depth", "imported", (elevation / cell)[..., None], unit="px", processing=0)
-    header = {key: info[key] for key in ("width", "height", "format", "type", "cellsize", "min", "max") if key in info}
-    return Imported(width, height, "", None, "Relight DEM (elevation.png, 16 bits in R and G)", header, maps=[depth])
+    depth = MapData("depth", "imported", (dem.elevation / dem.cell_size)[..., None], unit="px", processing=0)
+    return Imported(dem.width, dem.height, "", None, "Relight DEM (elevation.png, 16 bits in R and G)", dem.header,
+                    maps=[depth])
 
 
 def _relight(source: Path) -> Imported:
-    from .relight import _read_json, read_relight
-    folder = source if source.is_dir() else source.parent
-    if _read_json(folder / "info.json").get("type") == "dem":
+    from .relight import is_dem, read_relight
+    if is_dem(source):
         return _relight_dem(source)
     rf = read_relight(source)
     name = f"{rf.folder / 'info.json'}"

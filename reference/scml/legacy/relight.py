@@ -305,3 +305,36 @@ def read_relight(path: Path) -> RelightFolder:
                             f"{(nplanes + 1) * dimensions * 3}")
     return RelightFolder(folder, info, width, height, kind, colorspace, nplanes, layout, planes,
                          jpegs or [None] * count, basis)
+
+
+@dataclass
+class RelightDEM:
+    """A Relight DEM: elevation H×W (float64, Relight's length unit) and the cell size in the same unit."""
+
+    width: int
+    height: int
+    elevation: np.ndarray
+    cell_size: float
+    header: dict
+
+
+def is_dem(path: Path) -> bool:
+    """True when the Relight folder (or its info.json) holds a DEM rather than coefficient planes."""
+    folder = Path(path) if Path(path).is_dir() else Path(path).parent
+    return _read_json(folder / "info.json").get("type") == "dem"
+
+
+def read_dem(path: Path) -> RelightDEM:
+    """Read a DEM folder: elevation.png packs 16 bits as R·256 + G between info's min and max (inferred)."""
+    folder = Path(path) if Path(path).is_dir() else Path(path).parent
+    info = _read_json(folder / "info.json")
+    name = str(folder / "info.json")
+    width, height = _positive_int(info, "width", name), _positive_int(info, "height", name)
+    low, high, cell = info.get("min"), info.get("max"), info.get("cellsize")
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in (low, high, cell)) \
+            or not cell > 0 or high < low:
+        raise ScmlError(f"{name}: a DEM needs finite 'min' ≤ 'max' and a positive 'cellsize'")
+    pixels = _decode(_read_bytes(folder / "elevation.png"), str(folder / "elevation.png"), (width, height)).astype(np.float64)
+    elevation = low + (high - low) * (pixels[..., 0] * 256 + pixels[..., 1]) / 65535.0
+    header = {key: info[key] for key in ("width", "height", "format", "type", "cellsize", "min", "max") if key in info}
+    return RelightDEM(width, height, elevation, float(cell), header)
