@@ -73,7 +73,7 @@ class Acquisition:
         except (OSError, ValueError, Image.DecompressionBombError):
             return 0
 
-    def iter_pixels(self, prefetch: int = PREFETCH, hold: int | None = None) -> Iterator[np.ndarray]:
+    def iter_pixels(self, prefetch: int = PREFETCH, hold: int | None = None, reduce: int = 1) -> Iterator[np.ndarray]:
         """Yield each image once as its integer texels (uint8 or uint16, H×W×C), in light order.
 
         Up to ``prefetch`` images are decoded ahead while the caller works, so
@@ -81,31 +81,35 @@ class Acquisition:
         holds at least 64 MB of texels (the arrays are views of shared memory,
         valid while the caller holds at most ``hold`` of them, by default
         ``prefetch``), on a thread otherwise.  All images must have the
-        size of the first.
+        size of the first.  ``reduce`` asks JPEGs for a reduced decode (see
+        :func:`read_pixels`); the acquisition's ``shape`` is then left alone.
         """
         expected = None
         prefetch = max(1, prefetch)
         slot_bytes = self.image_bytes()
         if decode_process.available() and len(self.images) > prefetch and slot_bytes * len(self.images) >= PROCESS_DECODE_BYTES:
-            decoded = decode_process.iter_decoded(self.images, slot_bytes, prefetch, prefetch if hold is None else hold)
+            decoded = decode_process.iter_decoded(self.images, slot_bytes, prefetch, prefetch if hold is None else hold,
+                                                  reduce)
             for index, pixels in enumerate(decoded):
                 if expected is None:
                     expected = pixels.shape
-                    self.shape = pixels.shape
+                    if reduce == 1:
+                        self.shape = pixels.shape
                 elif pixels.shape != expected:
                     raise AcquisitionError(f"{self.images[index].name}: size {pixels.shape[1]}x{pixels.shape[0]} differs "
                                            f"from the first image's {expected[1]}x{expected[0]}")
                 yield pixels
             return
         with ThreadPoolExecutor(max_workers=1) as pool:
-            pending = deque(pool.submit(read_pixels, path) for path in self.images[:prefetch])
+            pending = deque(pool.submit(read_pixels, path, reduce) for path in self.images[:prefetch])
             for index, path in enumerate(self.images):
                 pixels = pending.popleft().result()
                 if index + prefetch < len(self.images):
-                    pending.append(pool.submit(read_pixels, self.images[index + prefetch]))
+                    pending.append(pool.submit(read_pixels, self.images[index + prefetch], reduce))
                 if expected is None:
                     expected = pixels.shape
-                    self.shape = pixels.shape
+                    if reduce == 1:
+                        self.shape = pixels.shape
                 elif pixels.shape != expected:
                     for future in pending:
                         future.cancel()
@@ -141,8 +145,12 @@ def to_float(pixels: np.ndarray, linear: bool = False) -> np.ndarray:
     return np.take(_lookup_table(np.iinfo(pixels.dtype).max + 1, linear), pixels)
 
 
-def read_pixels(path: Path) -> np.ndarray:
-    """Decode one image (JPEG, 8/16-bit PNG, TIFF, TGA) to its integer texels, uint8 or uint16 H×W×C (C = 1 or 3)."""
+def read_pixels(path: Path, reduce: int = 1) -> np.ndarray:
+    """Decode one image (JPEG, 8/16-bit PNG, TIFF, TGA) to its integer texels, uint8 or uint16 H×W×C (C = 1 or 3).
+
+    ``reduce`` (1, 2, 4 or 8) lets a JPEG decode at that fraction of its size
+    by DCT scaling, several times faster; other formats ignore it.
+    """
     path = Path(path)
     try:
         if path.suffix.lower() in (".tif", ".tiff"):
@@ -152,6 +160,8 @@ def read_pixels(path: Path) -> np.ndarray:
             pixels = read_file_pixels(path)  # Pillow would truncate 16-bit RGB to 8 bits
         else:
             with Image.open(path) as image:
+                if reduce > 1 and image.format == "JPEG":
+                    image.draft(image.mode, (image.width // reduce, image.height // reduce))
                 if image.mode in ("I;16", "I;16B", "I;16L"):
                     pixels = np.asarray(image).astype(np.uint16)
                 elif image.mode == "I":
@@ -284,7 +294,7 @@ class ArrayAcquisition(Acquisition):
     def image_bytes(self) -> int:
         return int(self.stack[0].nbytes) if len(self.stack) else 0
 
-    def iter_pixels(self, prefetch: int = PREFETCH, hold: int | None = None) -> Iterator[np.ndarray]:
+    def iter_pixels(self, prefetch: int = PREFETCH, hold: int | None = None, reduce: int = 1) -> Iterator[np.ndarray]:
         self.shape = self.stack.shape[1:]
         yield from self.stack
 

@@ -51,9 +51,9 @@ def _worker(requests, replies, slots: list, slot_bytes: int) -> None:
         request = requests.get()
         if request is None:
             return
-        index, path, slot = request
+        index, path, slot, reduce = request
         try:
-            pixels = read_pixels(Path(path))
+            pixels = read_pixels(Path(path), reduce)
         except AcquisitionError as error:
             replies.put((index, str(error), None, None))
             continue
@@ -64,7 +64,7 @@ def _worker(requests, replies, slots: list, slot_bytes: int) -> None:
         replies.put((index, None, pixels.shape, pixels.dtype.str))
 
 
-def iter_decoded(paths: list, slot_bytes: int, prefetch: int, hold: int) -> Iterator[np.ndarray]:
+def iter_decoded(paths: list, slot_bytes: int, prefetch: int, hold: int, reduce: int = 1) -> Iterator[np.ndarray]:
     """Yield the decoded texels of ``paths`` in order, each a view of a shared-memory slot.
 
     ``prefetch`` images are decoded ahead; a view stays valid while the caller
@@ -85,10 +85,10 @@ def iter_decoded(paths: list, slot_bytes: int, prefetch: int, hold: int) -> Iter
         # requested once image j − prefetch is being yielded, which keeps the caller's ``hold`` images intact.
         requested = min(hold + prefetch, len(paths))
         for index in range(requested):
-            requests.put((index, str(paths[index]), index % count))
+            requests.put((index, str(paths[index]), index % count, reduce))
         for index, path in enumerate(paths):
             while requested < min(index + prefetch + 1, len(paths)):
-                requests.put((requested, str(paths[requested]), requested % count))
+                requests.put((requested, str(paths[requested]), requested % count, reduce))
                 requested += 1
             while True:
                 try:
