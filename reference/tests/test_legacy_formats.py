@@ -460,6 +460,15 @@ def _mutated(data: bytes, cuts, flips) -> bytes:
     return bytes(data)
 
 
+def _mutated_copy(source: Path, target: Path, names: tuple, cuts, flips) -> Path:
+    """A fresh copy of folder ``source`` at ``target`` with the files ``names`` mutated."""
+    shutil.rmtree(target, ignore_errors=True)
+    shutil.copytree(source, target)
+    for name in names:
+        (target / name).write_bytes(_mutated((source / name).read_bytes(), cuts, flips))
+    return target
+
+
 FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 # Flips land anywhere, or in the first 80 bytes where headers and indexes live.
 MUTATIONS = (st.integers(0, 400), st.lists(st.tuples(st.integers(0, 80) | st.integers(0, 10 ** 6), st.integers(0, 255)),
@@ -487,11 +496,7 @@ def test_fuzzed_relight_indexes_never_crash_the_reader(tmp_path, cuts, flips):
     source = tmp_path / "web"
     if not source.exists():
         write_relight(source, "ycc", "tarzoom")
-    target = tmp_path / "fuzz"
-    shutil.rmtree(target, ignore_errors=True)
-    shutil.copytree(source, target)
-    for name in ("info.json", "plane_0.tzi", "plane_1.tzb"):
-        (target / name).write_bytes(_mutated((source / name).read_bytes(), cuts, flips))
+    target = _mutated_copy(source, tmp_path / "fuzz", ("info.json", "plane_0.tzi", "plane_1.tzb"), cuts, flips)
     from scml.legacy.importer import _relight
     try:
         _relight(target)
@@ -505,10 +510,7 @@ def test_fuzzed_webrti_folders_never_crash_the_reader(tmp_path, cuts, flips):
     source = tmp_path / "web"
     if not source.exists():
         write_webrti(source, "HSH_RTI")
-    target = tmp_path / "fuzz"
-    shutil.rmtree(target, ignore_errors=True)
-    shutil.copytree(source, target)
-    (target / "info.xml").write_bytes(_mutated((source / "info.xml").read_bytes(), cuts, flips))
+    target = _mutated_copy(source, tmp_path / "fuzz", ("info.xml",), cuts, flips)
     from scml.legacy.webrti import read_webrti
     try:
         read_webrti(target).imported()
