@@ -12,18 +12,29 @@ from scipy.fft import dctn, idctn
 from scipy.sparse.linalg import cg
 
 from .acquisition import Acquisition
+from .fit._streaming import LinearFold, run_pass
+
+
+def ambient_fold(acquisition: Acquisition) -> LinearFold:
+    """The ambient map as a consumer of the shared pass: Σ_i lz_i · image_i / Σ_i lz_i (see :func:`ambient_map`)."""
+    lz = np.asarray(acquisition.directions, np.float64)[:, 2]
+    return LinearFold((lz / lz.sum())[None, :], linear=False)
 
 
 def ambient_map(acquisition: Acquisition) -> np.ndarray:
     """Mean of the input images (H×W×C, the acquisition's signal space), weighted by each light's lz.
 
     Weighting by lz = cos θ makes a hemisphere of lights act like diffuse sky light.
+    One pass over the images (an encode adds :func:`ambient_fold` to its shared pass instead).
     """
-    total, weight = None, 0.0
-    for image, direction in zip(acquisition.iter_images(), acquisition.directions):
-        total = image * direction[2] if total is None else total + image * direction[2]
-        weight += direction[2]
-    return (total / weight).astype(np.float32)
+    fold = ambient_fold(acquisition)
+    run_pass(acquisition, [fold])
+    return ambient_values(fold)
+
+
+def ambient_values(fold: LinearFold) -> np.ndarray:
+    """The H×W×C float32 ambient map of a finished :func:`ambient_fold`."""
+    return fold.values()[..., 0]
 
 
 def depth_from_normals(normals: np.ndarray, mask: np.ndarray | None = None, pixel_size: float = 1.0) -> np.ndarray:

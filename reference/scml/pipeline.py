@@ -17,12 +17,16 @@ from .bases import linear_to_srgb
 from .dublin_core import DUBLIN_CORE, dublin_core_packet  # noqa: F401 - re-exported
 from .errors import ScmlError
 from .fit import fit_hsh, fit_lambertian, fit_ptm, fit_rbf
+from .fit._streaming import ImageSpool, run_pass
 from .fit.auto import choose_model
+from .fit.linear import hsh_plan, ptm_plan
+from .fit.rbf import rbf_plan
+from .fit_quality import fit_psnrs, psnr_lights
 from .gltf.encode import MapData, ViewContent, check_kept_sources, check_output_path, file_sha256, write_file
 from .horizon import fit_record, raise_to_horizon
-from .maps import ambient_map, depth_from_normals
-from .metrics import psnr
+from .maps import ambient_fold, ambient_values, depth_from_normals
 from .models import LambertianModel
+from .progress import progress_bar
 
 MODEL_FITTERS = {
     "ptm": ("ptm", lambda a: fit_ptm(a, "rgb")),
@@ -34,6 +38,17 @@ MODEL_FITTERS = {
     "rbf-ycc": ("rbf", lambda a: fit_rbf(a, 18, color_model="ycc", linear=True)),
     "ps": ("lambertian", lambda a: fit_lambertian(a, "robust")),
     "ps-ls": ("lambertian", lambda a: fit_lambertian(a, "ls")),
+}
+# Models whose fit is a consumer of the encode's one shared pass over the photos.  The others (photometric
+# stereo) run their own fitter afterwards on the photos the pass spooled: read back, never decoded again.
+MODEL_PLANS = {
+    "ptm": lambda a, bar: ptm_plan(a, "rgb"),
+    "ptm-lrgb": lambda a, bar: ptm_plan(a, "lrgb"),
+    "hsh1": lambda a, bar: hsh_plan(a, 1),
+    "hsh2": lambda a, bar: hsh_plan(a, 2),
+    "hsh3": lambda a, bar: hsh_plan(a, 3),
+    "rbf": lambda a, bar: rbf_plan(a, 18, linear=True, progress=bar),
+    "rbf-ycc": lambda a, bar: rbf_plan(a, 18, color_model="ycc", linear=True, progress=bar),
 }
 AUTO_NAMES = {"ps": "ps", "hsh1": "hsh1", "ptm": "ptm", "hsh2": "hsh2", "hsh3": "hsh3", "rbf": "rbf"}
 NORMAL_METHODS = {"ptm": "ptmMaximum", "hsh": "hshThreeLight", "rbf": "rbfPhotometricStereo"}
@@ -62,18 +77,67 @@ def parse_models(text: str) -> list[str]:
 
 
 def fit_psnr(model, acquisition: Acquisition, limit: int = 16) -> float:
-    """Mean PSNR (dB, display values) of the model on up to ``limit`` of its fitting lights."""
-    step = max(1, len(acquisition) // limit)
-    scores = []
-    directions = raise_to_horizon(acquisition.directions)  # models are evaluated above the horizon only
-    for index, image in enumerate(acquisition.iter_images()):
-        if index % step:
-            continue
-        relit = model.relight(directions[index])
-        if model.signal == "linear" and acquisition.signal == "srgb":
-            relit = linear_to_srgb(relit)
-        scores.append(psnr(relit, image))
-    return float(np.mean(scores))
+    """Mean PSNR (dB, display values) of the model on up to ``limit`` of its fitting lights, decoding them here.
+
+    An encode measures the same from its shared pass instead (see :func:`fit_models`).
+    """
+    spool = ImageSpool(psnr_lights(len(acquisition), limit))
+    try:
+        run_pass(acquisition, spool=spool)
+        return fit_psnrs([model], acquisition, spool)[0]
+    finally:
+        spool.close()
+
+
+def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False) -> tuple[dict, np.ndarray | None]:
+    """Fit every model of ``names`` with each photo decoded once; returns ({name: (model, seconds, fit PSNR,
+    warnings)}, the ambient map or None).
+
+    One pass over the photos feeds every consumer at once: the least-squares
+    folds (PTM, HSH), PCA-RBF's projection (its basis comes from a sampling
+    pass at reduced size before), the ambient map when ``ambient``, and a
+    spool of the photos that need a second look: the fit-PSNR lights, and
+    every photo when a photometric-stereo model is asked for (its fitter then
+    reads the spooled texels back; the robust one needs all lights of a
+    pixel at once).  ``seconds`` is the shared pass plus the model's own work.
+    """
+    caught, plans, others, seconds = {}, {}, [], {}
+    with progress_bar(len(acquisition), "read and fit") as bar:
+        for name in names:
+            start = time.perf_counter()
+            with warnings.catch_warnings(record=True) as recorded:
+                warnings.simplefilter("always")
+                if name in MODEL_PLANS:
+                    plans[name] = MODEL_PLANS[name](acquisition, bar)
+                else:
+                    others.append(name)
+            caught[name] = [str(w.message) for w in recorded]
+            seconds[name] = time.perf_counter() - start
+        lights = range(len(acquisition)) if others else psnr_lights(len(acquisition))
+        spool = ImageSpool(lights)
+        try:
+            folds = [f for p in plans.values() for f in p.folds]
+            ambient_consumer = ambient_fold(acquisition) if ambient else None
+            start = time.perf_counter()
+            run_pass(acquisition, folds + ([ambient_consumer] if ambient_consumer else []),
+                     [f for p in plans.values() for f in p.mixed], spool, bar)
+            shared = time.perf_counter() - start
+            models = {}
+            for name in names:
+                start = time.perf_counter()
+                with warnings.catch_warnings(record=True) as recorded:
+                    warnings.simplefilter("always")
+                    if name in plans:
+                        models[name] = plans[name].finish()
+                    else:
+                        models[name] = MODEL_FITTERS[name][1](spool.acquisition(acquisition))
+                caught[name] += [str(w.message) for w in recorded]
+                seconds[name] += time.perf_counter() - start + (shared if name in plans else 0.0)
+            scores = fit_psnrs([models[name] for name in names], acquisition, spool)
+        finally:
+            spool.close()
+    fitted = {name: (models[name], seconds[name], score, caught[name]) for name, score in zip(names, scores)}
+    return fitted, ambient_values(ambient_consumer) if ambient_consumer else None
 
 
 def load_annotations(path: Path) -> dict:
@@ -147,13 +211,9 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
     date = processing_date(acquisition) if earlier_processing is None else processing_date(None)
     processing, models, view_processing = [dict(step) for step in earlier_processing or []], {}, {}
     earlier = len(processing)
+    fitted, ambient = fit_models(acquisition, names, "ambient" in maps)
     for name in names:
-        start = time.perf_counter()
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            model = MODEL_FITTERS[name][1](acquisition)
-        seconds = time.perf_counter() - start
-        quality = fit_psnr(model, acquisition)
+        model, seconds, quality, caught = fitted[name]
         parameters = {"model": name, "lights": len(acquisition), "inputSignal": acquisition.signal}
         if np.isfinite(model.condition):
             parameters["conditionNumber"] = round(float(model.condition), 6)
@@ -161,7 +221,7 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
             parameters.update({"components": model.components, "sigma": round(model.sigma, 6)})
         parameters.update(fit_record(acquisition.directions, MODEL_FITTERS[name][0]))
         if caught:
-            parameters["warnings"] = [str(w.message) for w in caught]
+            parameters["warnings"] = caught
         if report.auto:
             parameters["autoScores"] = {k: round(v, 3) for k, v in report.auto["scores"].items()}
         if acquisition.skipped:
@@ -175,7 +235,7 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
         models[name] = model
         view_processing[name] = len(processing) - 1
         report.models[name] = {"seconds": seconds, "fitPsnr": quality}
-    map_data = [m for m in _maps(acquisition, models, processing, date, "depth" in maps) if m.semantic in maps]
+    map_data = [m for m in _maps(acquisition, models, processing, date, ambient, "depth" in maps) if m.semantic in maps]
     lights = [{"direction": [round(float(v), 6) for v in d]} for d in raise_to_horizon(acquisition.directions)]
     for light, (record, _) in zip(lights, image_records):
         light["image"] = record
@@ -236,7 +296,7 @@ def _earlier_step(steps: list, model_name: str) -> int | None:
     return len(steps) - 1 if steps else None
 
 
-def _maps(acquisition, models, processing, date, depth: bool) -> list[MapData]:
+def _maps(acquisition, models, processing, date, ambient, depth: bool) -> list[MapData]:
     """Albedo and normal (from photometric stereo when fitted, else the first model), ambient and depth."""
     maps = []
     lambertian = next((m for m in models.values() if hasattr(m, "albedo")), None)
@@ -253,12 +313,12 @@ def _maps(acquisition, models, processing, date, depth: bool) -> list[MapData]:
         normals = model.normals()
         kind = MODEL_FITTERS[name][0]
         maps.append(MapData("normal", NORMAL_METHODS[kind], normals))
-    maps.append(MapData("ambient", "lightAverage", ambient_map(acquisition) if acquisition.signal == "srgb"
-                        else linear_to_srgb(ambient_map(acquisition))))
+    if ambient is not None:
+        maps.append(MapData("ambient", "lightAverage", ambient if acquisition.signal == "srgb" else linear_to_srgb(ambient)))
     if not depth:
         return maps
     processing.append({"software": "scml", "version": __version__, "date": date, "operation": "integrate",
-                       "parameters": {"method": "DCT Poisson (Simchony)", "from": maps[-2].method if lambertian is not None else maps[0].method}})
+                       "parameters": {"method": "DCT Poisson (Simchony)", "from": next(m.method for m in maps if m.semantic == "normal")}})
     maps.append(MapData("depth", "normalIntegration", depth_from_normals(normals, acquisition.mask), unit="px",
                         processing=len(processing) - 1))
     return maps

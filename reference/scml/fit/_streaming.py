@@ -1,13 +1,26 @@
-"""One-pass least squares shared by every fitter whose design matrix is the same for all pixels."""
+"""The one pass over the photos that every encode consumer shares.
+
+:func:`run_pass` decodes each image once and hands it, in blocks, to every
+consumer: :class:`LinearFold` (least squares whose design matrix is the same
+for all pixels: PTM, HSH, least-squares photometric stereo, the ambient
+map's weighted mean), :class:`MixedFold` (PCA-RBF's projection) and
+:class:`ImageSpool` (the texels of chosen lights, kept in a temporary file
+for consumers that need a second look at them without a second decode: the
+fit PSNR, robust photometric stereo).
+"""
 from __future__ import annotations
 
+import os
+import tempfile
 import warnings
+from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 from scipy.linalg.blas import sgemm
 from threadpoolctl import threadpool_limits
 
-from ..acquisition import linear_lookup_table
+from ..acquisition import Acquisition, linear_lookup_table
 from ..bases import srgb_to_linear
 from ..errors import FitError, ScmlWarning
 from ..memory import populated_zeros
@@ -44,80 +57,243 @@ def block_images(block_bytes: int, image_bytes: int, lights: int) -> int:
     return max(1, min(lights, (block_bytes // max(image_bytes, 1) - 1) // 2))
 
 
-def accumulate(acquisition, operator: np.ndarray, linear: bool = False, progress=None,
-               block_bytes: int = DEFAULT_BLOCK_BYTES) -> np.ndarray:
-    """See :func:`_accumulate`; BLAS runs single-threaded meanwhile.
+class LinearFold:
+    """Consumer of :func:`run_pass`: Σ_i operator[:, i] ⊗ image_i, float32 P·C × M coefficients.
 
-    The decoder thread already keeps one core busy, and a multi-threaded BLAS
-    on the other core only contends with it: on 2 cores the first fold (which
-    also faults in the coefficient memory) took 1.46 s with two BLAS threads
-    and 0.30 s with one.
+    ``operator`` is M×N (M terms, N lights).  ``linear`` folds the linear
+    values of sRGB inputs (table look-up), else the texels / their maximum.
+    Per-light intensities are divided out.  After the pass, :meth:`values`
+    gives the H×W×C×M result.
     """
+
+    def __init__(self, operator: np.ndarray, linear: bool = False):
+        self.operator = np.asarray(operator, np.float64)
+        self.linear = linear
+        self.result: np.ndarray | None = None
+        self.shape: tuple | None = None
+        self.columns: list = []
+
+    def values(self) -> np.ndarray:
+        """The accumulated H×W×C×M float32 coefficients (a view of the accumulator)."""
+        if self.result is None:
+            raise FitError("the acquisition has no images")
+        return self.result.reshape(self.shape + (self.operator.shape[0],))
+
+
+class MixedFold:
+    """Consumer of :func:`run_pass`: Σ_i image_i (P×C) @ weights[i] (C×K), float32 P×K.
+
+    Unlike :class:`LinearFold` the channels mix (PCA coefficients of a pixel's
+    RGB responses).  Texel normalisation is applied here; per-light factors
+    belong in ``weights`` (N×C×K).
+    """
+
+    def __init__(self, weights: np.ndarray, linear: bool = False):
+        self.weights = np.asarray(weights, np.float32)
+        self.linear = linear
+        self.result: np.ndarray | None = None
+
+
+class ImageSpool:
+    """Consumer of :func:`run_pass`: the integer texels of the ``lights`` asked for, kept in a temporary file.
+
+    The file is unlinked from the start, so it disappears with the process
+    whatever happens; its pages live in the kernel's page cache, not in the
+    process's memory.  :meth:`band` reads rows of every spooled light back
+    without decoding; :meth:`acquisition` wraps the spool as an
+    :class:`~scml.acquisition.Acquisition` when every light was spooled.
+    """
+
+    def __init__(self, lights):
+        self.lights = sorted(set(int(light) for light in lights))
+        self._slot = {light: slot for slot, light in enumerate(self.lights)}
+        self._file = None
+        self._texels = None
+        self.shape: tuple | None = None
+        self.dtype = None
+
+    def __contains__(self, light: int) -> bool:
+        return light in self._slot
+
+    def add(self, light: int, pixels: np.ndarray) -> None:
+        """Keep ``pixels`` (H×W×C texels of ``light``) if that light is spooled."""
+        slot = self._slot.get(light)
+        if slot is None:
+            return
+        if self._file is None:
+            self._file = tempfile.TemporaryFile(prefix="scml-spool-")
+            self.shape, self.dtype = pixels.shape, pixels.dtype
+        data = np.ascontiguousarray(pixels)
+        os.pwrite(self._file.fileno(), memoryview(data.reshape(-1)).cast("B"), slot * data.nbytes)
+
+    def texels(self) -> np.ndarray:
+        """Read-only memory map L×H×W×C of the spooled lights, in light order."""
+        if self._texels is None:
+            if self._file is None:
+                raise FitError("the acquisition has no images")
+            self._texels = np.memmap(self._file, dtype=self.dtype, mode="r", shape=(len(self.lights),) + self.shape)
+        return self._texels
+
+    def acquisition(self, source: Acquisition) -> Acquisition:
+        """``source`` with its images read from this spool (every light must be spooled)."""
+        if self.lights != list(range(len(source))):
+            raise ValueError("only a spool of every light stands in for its acquisition")
+        return SpooledAcquisition(source, self)
+
+    def close(self) -> None:
+        """Drop the memory map and the temporary file."""
+        self._texels = None
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+
+class SpooledAcquisition(Acquisition):
+    """An acquisition whose images are read back from an :class:`ImageSpool` instead of being decoded again."""
+
+    def __init__(self, source: Acquisition, spool: ImageSpool):
+        super().__init__(source.directions, list(source.images), signal=source.signal, intensities=source.intensities,
+                         mask=source.mask, shape=spool.shape)
+        self.spool = spool
+
+    def image_bytes(self) -> int:
+        return int(np.prod(self.spool.shape)) * self.spool.dtype.itemsize
+
+    def iter_pixels(self, prefetch: int = 0, hold: int | None = None, reduce: int = 1):
+        texels = self.spool.texels()
+        for index in range(len(texels)):
+            yield np.asarray(texels[index])
+
+
+@dataclass
+class FitPlan:
+    """A fit split around the shared pass: the consumers it adds to :func:`run_pass`, and ``finish``,
+    which makes the model from their results once the pass is over."""
+
+    label: str
+    finish: Callable[[], object]
+    folds: list = field(default_factory=list)
+    mixed: list = field(default_factory=list)
+
+
+def run_plans(acquisition, plans: list, spool: ImageSpool | None = None, progress=None,
+              block_bytes: int = DEFAULT_BLOCK_BYTES) -> list:
+    """One shared pass for every plan (and the ``spool``); returns the plans' models in order."""
+    run_pass(acquisition, [f for p in plans for f in p.folds], [f for p in plans for f in p.mixed], spool, progress,
+             block_bytes)
+    return [plan.finish() for plan in plans]
+
+
+def block_images_for(acquisition, block_bytes: int) -> int:
+    """Images per folded block of :func:`run_pass` (see :func:`block_images`)."""
+    return block_images(block_bytes, acquisition.image_bytes(), len(acquisition))
+
+
+def run_pass(acquisition, folds=(), mixed=(), spool: ImageSpool | None = None, progress=None,
+             block_bytes: int = DEFAULT_BLOCK_BYTES) -> None:
+    """Decode every image of ``acquisition`` once and feed it to every consumer; BLAS runs single-threaded meanwhile.
+
+    Each image's texels are kept, as integers, in a block; the block and the
+    next one, decoded meanwhile, take at most ``block_bytes`` (and at least
+    three images, see :func:`block_images`).  A full block is folded into
+    every :class:`LinearFold` tile by tile: a tile of texels is turned into
+    floats once per conversion (cast, or for linear folds of sRGB inputs
+    looked up in the sRGB table) and added to each fold by one in-place BLAS
+    product, so the coefficients are read and written once per block rather
+    than once per image.  :class:`MixedFold` consumers fold the same block;
+    the :class:`ImageSpool` keeps the images it was asked for.  Memory holds
+    the consumers' results plus one block, whatever the number of lights.
+
+    The decoder already keeps one core busy, and a multi-threaded BLAS on the
+    other core only contends with it: on 2 cores the first fold (which also
+    faults in the coefficient memory) took 1.46 s with two BLAS threads and
+    0.30 s with one.
+    """
+    folds, mixed = list(folds), list(mixed)
     with threadpool_limits(limits=1, user_api="blas"):
-        return _accumulate(acquisition, operator, linear, progress, block_bytes)
+        _run_pass(acquisition, folds, mixed, spool, progress, block_bytes)
 
 
-def _accumulate(acquisition, operator: np.ndarray, linear: bool, progress, block_bytes: int) -> np.ndarray:
-    """Σ_i operator[:, i] ⊗ image_i in one pass over the images: float32 H×W×C×M coefficients.
-
-    Each image is decoded once and its texels are kept, as integers, in a
-    block; the block and the next one, decoded meanwhile, take at most
-    ``block_bytes`` (and at least three images, see :func:`block_images`).  A full block is folded into the
-    coefficients tile by tile: a tile of texels is turned into floats (cast,
-    or for ``linear`` on sRGB inputs looked up in the sRGB table) and added
-    by one in-place BLAS product, so the coefficients are read and written
-    once per block rather than once per image.  Texel normalisation and
-    per-light intensities are folded into the operator.  Memory holds the M
-    coefficient planes plus one block, whatever the number of lights.
-    """
-    result = block = None
-    filled, columns = 0, []
-    convert_linear = linear and acquisition.signal == "srgb"
-    shape = None
-    # The decoder works ahead while a block is folded in; the block's images stay in the decoder's memory.
-    image_bytes = acquisition.image_bytes()
-    hold = block_images(block_bytes, image_bytes, operator.shape[1])
+def _run_pass(acquisition, folds: list, mixed: list, spool, progress, block_bytes: int) -> None:
+    lights = len(acquisition)
+    hold = block_images_for(acquisition, block_bytes)
+    block, shape, dtype, first, filled = [], None, None, 0, 0
+    channel_scale = None
     images = acquisition.iter_pixels(prefetch=hold, hold=hold)
     for index, pixels in enumerate(images):
-        if block is None:
-            shape = pixels.shape
+        if shape is None:
+            shape, dtype = pixels.shape, pixels.dtype
             values = int(np.prod(shape))
-            result = populated_zeros((values, operator.shape[0]), np.float32)
-            capacity = hold
-            block, dtype = [], pixels.dtype
-            channel_scale = np.ones((capacity, shape[-1]), np.float32)
+            for fold in folds:
+                fold.shape = shape
+                fold.result = populated_zeros((values, fold.operator.shape[0]), np.float32)
+            for fold in mixed:
+                fold.result = populated_zeros((values // shape[-1], fold.weights.shape[2]), np.float32)
+            channel_scale = np.ones((hold, shape[-1]), np.float32)
         if pixels.dtype != dtype or pixels.shape != shape:
             raise FitError("all images of an acquisition must have the same size and bit depth")
-        block.append(pixels.reshape(-1))  # the decoded array itself: no copy
-        factor = 1.0 if pixels.dtype == np.float32 or convert_linear else 1.0 / np.iinfo(pixels.dtype).max
+        if spool is not None:
+            spool.add(index, pixels)
+        if folds or mixed:
+            block.append(pixels.reshape(-1))  # the decoded array itself: no copy
         channel_scale[filled] = 1.0
+        divisor = None
         if acquisition.intensities is not None:
             intensity = np.atleast_1d(np.asarray(acquisition.intensities[index], np.float32))
             if intensity.size == shape[-1]:
                 channel_scale[filled] = 1.0 / intensity
             else:
-                factor /= float(intensity.mean())
-        columns.append(operator[:, index] * factor)
+                divisor = float(intensity.mean())
+        for fold in folds:
+            converts = fold.linear and acquisition.signal == "srgb"
+            factor = 1.0 if dtype == np.float32 or converts else 1.0 / np.iinfo(dtype).max
+            if divisor is not None:
+                factor /= divisor
+            fold.columns.append(fold.operator[:, index] * factor)
         filled += 1
-        if filled == capacity:
-            _fold(result, block, columns, channel_scale[:filled], convert_linear)
-            filled, columns, block = 0, [], []
+        if filled == hold or index == lights - 1:
+            _fold_block(folds, mixed, block, first, channel_scale[:filled], acquisition.signal == "srgb")
+            first += filled
+            filled, block = 0, []
         if progress is not None:
             progress.update(1)
-    if result is None:
+    if shape is None:
         raise FitError("the acquisition has no images")
     if filled:
-        _fold(result, block, columns, channel_scale[:filled], convert_linear)
-    return result.reshape(shape + (operator.shape[0],))
+        _fold_block(folds, mixed, block, first, channel_scale[:filled], acquisition.signal == "srgb")
+
+
+def _fold_block(folds: list, mixed: list, block: list, first: int, channel_scale: np.ndarray, srgb: bool) -> None:
+    groups = {}
+    for fold in folds:
+        groups.setdefault(fold.linear and srgb, []).append(fold)
+    for linear, members in groups.items():
+        _fold(members, block, channel_scale, linear)
+    for fold in folds:
+        fold.columns = []
+    if mixed:
+        flat = [image.reshape(-1, channel_scale.shape[1]) for image in block]
+        for fold in mixed:
+            _fold_mixed(fold.result, flat, fold.weights[first:first + len(block)], fold.linear)
+
+
+def accumulate(acquisition, operator: np.ndarray, linear: bool = False, progress=None,
+               block_bytes: int = DEFAULT_BLOCK_BYTES) -> np.ndarray:
+    """Σ_i operator[:, i] ⊗ image_i in one pass over the images: float32 H×W×C×M (see :func:`run_pass`)."""
+    fold = LinearFold(operator, linear)
+    run_pass(acquisition, [fold], progress=progress, block_bytes=block_bytes)
+    return fold.values()
 
 
 TILE_VALUES = 64 * 1024
 
 
+def _fold(folds: list, block: list, channel_scale: np.ndarray, linear: bool) -> None:
+    """fold.result (P×M, C order) += float(block)ᵀ (P×b) @ weights (b×M) for every fold, in place, a tile at a time.
 
-def _fold(result: np.ndarray, block: list, columns: list, channel_scale: np.ndarray, linear: bool) -> None:
-    """result (P×M, C order) += float(block)ᵀ (P×b) @ weights (b×M), in place, one tile of P at a time."""
-    weights = np.asfortranarray(np.stack(columns, axis=1).astype(np.float32))  # M×b
+    The tile's texels are converted to floats once for all ``folds``.
+    """
+    weights = [np.asfortranarray(np.stack(fold.columns, axis=1).astype(np.float32)) for fold in folds]  # M×b
     channels = channel_scale.shape[1]
     scaled = not np.all(channel_scale == 1.0)
     dtype = block[0].dtype
@@ -137,41 +313,16 @@ def _fold(result: np.ndarray, block: list, columns: list, channel_scale: np.ndar
                 np.copyto(row, part, casting="unsafe")
         if scaled:
             out.reshape(len(block), -1, channels)[:] *= channel_scale[:, None, :]
-        sgemm(1.0, weights, out.T, beta=1.0, c=result[start:start + width].T, trans_b=1, overwrite_c=1)
+        for fold, weight in zip(folds, weights):
+            sgemm(1.0, weight, out.T, beta=1.0, c=fold.result[start:start + width].T, trans_b=1, overwrite_c=1)
 
 
 def accumulate_mixed(acquisition, weights: np.ndarray, linear: bool = False, progress=None,
                      block_bytes: int = DEFAULT_BLOCK_BYTES) -> np.ndarray:
-    """Σ_i image_i (P×C) @ weights[i] (C×K) in one pass over the images: float32 P×K.
-
-    Unlike :func:`accumulate` the channels mix (PCA coefficients of a pixel's
-    RGB responses).  Images are gathered in blocks of up to ``block_bytes``
-    of decoded texels; each block is folded tile by tile with one BLAS
-    product of (tile × b·C) by (b·C × K).  Texel normalisation is applied
-    here; per-light factors belong in ``weights``.
-    """
-    with threadpool_limits(limits=1, user_api="blas"):
-        image_bytes = acquisition.image_bytes()
-        lights = weights.shape[0]
-        hold = block_images(block_bytes, image_bytes, lights)
-        result, block, first = None, [], 0
-        for index, pixels in enumerate(acquisition.iter_pixels(prefetch=hold, hold=hold)):
-            flat = pixels.reshape(-1, pixels.shape[-1])
-            if result is None:
-                result = populated_zeros((len(flat), weights.shape[2]), np.float32)
-                shape = pixels.shape
-            elif pixels.shape != shape:
-                raise FitError("all images of an acquisition must have the same size and bit depth")
-            block.append(flat)
-            if len(block) == hold or index == lights - 1:
-                _fold_mixed(result, block, weights[first:first + len(block)], linear)
-                first += len(block)
-                block = []
-            if progress is not None:
-                progress.update(1)
-        if result is None:
-            raise FitError("the acquisition has no images")
-        return result
+    """Σ_i image_i (P×C) @ weights[i] (C×K) in one pass over the images: float32 P×K (see :class:`MixedFold`)."""
+    fold = MixedFold(weights, linear)
+    run_pass(acquisition, mixed=[fold], progress=progress, block_bytes=block_bytes)
+    return fold.result
 
 
 MIXED_TILE_PIXELS = 1 << 14

@@ -7,7 +7,7 @@ from ..acquisition import Acquisition
 from ..bases import hsh_basis, hsh_terms, ptm_basis
 from ..models import HSHModel, PTMModel
 from ..progress import progress_bar
-from ._streaming import DEFAULT_BLOCK_BYTES, accumulate, solve_operator
+from ._streaming import DEFAULT_BLOCK_BYTES, FitPlan, LinearFold, run_plans, solve_operator
 
 
 def _signal(acquisition: Acquisition, linear: bool) -> str:
@@ -24,15 +24,26 @@ def fit_ptm(acquisition: Acquisition, color_model: str = "rgb", linear: bool = F
     ``budget_bytes`` bounds the decoded images held besides the coefficients
     (see :func:`~scml.fit._streaming.accumulate`).
     """
+    plan = ptm_plan(acquisition, color_model, linear)
+    with progress_bar(len(acquisition), "fit PTM") as bar:
+        return run_plans(acquisition, [plan], progress=bar, block_bytes=budget_bytes)[0]
+
+
+def ptm_plan(acquisition: Acquisition, color_model: str = "rgb", linear: bool = False) -> FitPlan:
+    """The PTM fit as a consumer of the shared pass (see :func:`fit_ptm`)."""
     if color_model not in ("rgb", "lrgb"):
         raise ValueError(f"PTM colour model must be 'rgb' or 'lrgb', not {color_model!r}")
-    operator, condition = solve_operator(ptm_basis(acquisition.directions), "PTM")
-    with progress_bar(len(acquisition), "fit PTM") as bar:
-        coefficients = accumulate(acquisition, operator, linear, bar, budget_bytes)
+    design = ptm_basis(acquisition.directions)
+    operator, condition = solve_operator(design, "PTM")
+    fold = LinearFold(operator, linear)
     signal = _signal(acquisition, linear)
-    if color_model == "rgb":
-        return PTMModel(coefficients, "rgb", signal, condition)
-    return PTMModel(lrgb_from_rgb(coefficients, ptm_basis(acquisition.directions)), "lrgb", signal, condition)
+
+    def finish() -> PTMModel:
+        coefficients = fold.values()
+        if color_model == "rgb":
+            return PTMModel(coefficients, "rgb", signal, condition)
+        return PTMModel(lrgb_from_rgb(coefficients, design), "lrgb", signal, condition)
+    return FitPlan(f"PTM {color_model}", finish, folds=[fold])
 
 
 def lrgb_from_rgb(coefficients: np.ndarray, design: np.ndarray) -> np.ndarray:
@@ -57,8 +68,15 @@ def fit_hsh(acquisition: Acquisition, order: int = 2, linear: bool = False,
 
     ``budget_bytes`` bounds the decoded images held besides the coefficients.
     """
+    plan = hsh_plan(acquisition, order, linear)
+    with progress_bar(len(acquisition), f"fit HSH{hsh_terms(order)}") as bar:
+        return run_plans(acquisition, [plan], progress=bar, block_bytes=budget_bytes)[0]
+
+
+def hsh_plan(acquisition: Acquisition, order: int = 2, linear: bool = False) -> FitPlan:
+    """The HSH fit as a consumer of the shared pass (see :func:`fit_hsh`)."""
     terms = hsh_terms(order)
     operator, condition = solve_operator(hsh_basis(acquisition.directions, order), f"HSH order {order} ({terms} terms)")
-    with progress_bar(len(acquisition), f"fit HSH{terms}") as bar:
-        coefficients = accumulate(acquisition, operator, linear, bar, budget_bytes)
-    return HSHModel(coefficients, order, _signal(acquisition, linear), condition)
+    fold = LinearFold(operator, linear)
+    signal = _signal(acquisition, linear)
+    return FitPlan(f"HSH{terms}", lambda: HSHModel(fold.values(), order, signal, condition), folds=[fold])

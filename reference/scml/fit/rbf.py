@@ -14,13 +14,13 @@ from ..bases import YCC_FROM_RGB, median_nearest_chord, rbf_weights
 from ..horizon import raise_to_horizon
 from ..models import RBFModel
 from ..progress import progress_bar
-from ._streaming import DEFAULT_BLOCK_BYTES, accumulate_mixed
+from ._streaming import DEFAULT_BLOCK_BYTES, FitPlan, MixedFold, run_plans
 
 PCA_SAMPLE_PIXELS = 200_000
 COVARIANCE_BATCH = 8
-SIGMA_FACTOR = 0.6
 # σ candidates of the per-scene choice, as factors of the median nearest-light chord.
 SIGMA_FACTORS = (0.35, 0.45, 0.6, 0.75, 0.9, 1.1, 1.4, 1.8, 2.4)
+SIGMA_FACTOR = 0.6
 
 
 def default_sigma(directions: np.ndarray) -> float:
@@ -81,6 +81,18 @@ def fit_rbf(acquisition: Acquisition, components: int = 18, color_model: str = "
     responses (Σ_i x_i W_i minus the mean's projection).  ``budget_bytes``
     bounds the decoded images held in the second pass.
     """
+    with progress_bar(2 * len(acquisition), "fit PCA-RBF") as bar:
+        plan = rbf_plan(acquisition, components, color_model, sigma, linear, seed, bar)
+        return run_plans(acquisition, [plan], progress=bar, block_bytes=budget_bytes)[0]
+
+
+def rbf_plan(acquisition: Acquisition, components: int = 18, color_model: str = "rgb", sigma: float | None = None,
+             linear: bool = False, seed: int = 0, progress=None) -> FitPlan:
+    """The PCA-RBF fit as a consumer of the shared pass (see :func:`fit_rbf`).
+
+    The sampling pass (reduced-size decodes, the PCA) runs here, before the
+    shared pass; the projection is the plan's :class:`MixedFold`.
+    """
     if color_model not in ("rgb", "ycc"):
         raise ValueError(f"RBF colour model must be 'rgb' or 'ycc', not {color_model!r}")
     if components < 1:
@@ -90,29 +102,33 @@ def fit_rbf(acquisition: Acquisition, components: int = 18, color_model: str = "
     n = len(directions)
     convert = linear and acquisition.signal == "srgb"
     scale = _intensity_scale(acquisition, n)
-    with progress_bar(2 * n, "fit PCA-RBF") as bar:
-        light_means, covariance = _sample_moments(acquisition, convert, seed, bar)
-        light_means *= scale
-        covariance *= np.outer(scale.reshape(-1), scale.reshape(-1))
-        if sigma is None:
-            sigma, _ = cross_validated_sigma(directions, light_means, covariance)
-        sigma = float(sigma)
-        groups = _groups(color_model, components)
-        means, bases = [], []
-        for (k, _), (mean, group_covariance) in zip(groups, _group_moments(light_means, covariance, color_model)):
-            values, eigenvectors = np.linalg.eigh(group_covariance)
-            order = np.argsort(values)[::-1][:min(k, len(values))]
-            means.append(mean)
-            bases.append(eigenvectors[:, order].T)
-        weights, offset = _projection(means, bases, n, color_model)
-        weights *= scale[:, :, None]
-        coefficients = accumulate_mixed(acquisition, weights, convert, bar, budget_bytes)
-        coefficients -= offset.astype(np.float32)
-    height, width = acquisition.shape[:2]
+    light_means, covariance = _sample_moments(acquisition, convert, seed, progress)
+    light_means *= scale
+    covariance *= np.outer(scale.reshape(-1), scale.reshape(-1))
+    if sigma is None:
+        sigma, _ = cross_validated_sigma(directions, light_means, covariance)
+    sigma = float(sigma)
+    groups = _groups(color_model, components)
+    means, bases = [], []
+    for (k, _), (mean, group_covariance) in zip(groups, _group_moments(light_means, covariance, color_model)):
+        values, eigenvectors = np.linalg.eigh(group_covariance)
+        order = np.argsort(values)[::-1][:min(k, len(values))]
+        means.append(mean)
+        bases.append(eigenvectors[:, order].T)
+    weights, offset = _projection(means, bases, n, color_model)
+    weights *= scale[:, :, None]
+    fold = MixedFold(weights, convert)
     basis = _layout(means, bases, n, color_model)
     counts = [b.shape[0] for b in bases]
-    return RBFModel(coefficients.reshape(height, width, -1), basis, counts, directions, sigma, color_model=color_model,
-                    signal="linear" if linear or acquisition.signal == "linear" else "srgb")
+    signal = "linear" if linear or acquisition.signal == "linear" else "srgb"
+
+    def finish() -> RBFModel:
+        coefficients = fold.result
+        coefficients -= offset.astype(np.float32)
+        height, width = acquisition.shape[:2]
+        return RBFModel(coefficients.reshape(height, width, -1), basis, counts, directions, sigma,
+                        color_model=color_model, signal=signal)
+    return FitPlan(f"PCA-RBF {components}", finish, mixed=[fold])
 
 
 def _intensity_scale(acquisition: Acquisition, n: int) -> np.ndarray:
@@ -151,7 +167,8 @@ def _sample_moments(acquisition: Acquisition, convert: bool, seed: int, bar) -> 
             block = (centred[:rows.stop] @ centred[rows].T).astype(np.float64) / centred.shape[1]
             covariance[:rows.stop, rows] = block
             covariance[rows, :rows.stop] = block.T
-        bar.update(1)
+        if bar is not None:
+            bar.update(1)
     if centred is None:
         raise ValueError("the acquisition has no images")
     return means, covariance
