@@ -15,6 +15,7 @@ import shutil
 import struct
 import tempfile
 import urllib.parse
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -196,19 +197,41 @@ def channel_groups(count: int, terms_per_channel: int | None) -> list[list[int]]
            [[i] for i in range(count - count % 3, count)]
 
 
-def _planes(writer: _Writer, coefficients: np.ndarray, bits: int, jpeg_quality: int | None,
-            terms_per_channel: int | None = None) -> tuple[list, float]:
-    """Quantise and write an H×W×K coefficient array as textures grouped by :func:`channel_groups`."""
+def _plane_image(values: np.ndarray, bits: int, jpeg_quality: int | None) -> tuple[bytes, str, list, list, float]:
+    """(encoded bytes, MIME type, offsets, scales, clipped fraction) of one quantised plane of H×W×k ``values``."""
+    texels, offset, scale, fraction = quantize(values, 8 if jpeg_quality else bits)
+    if jpeg_quality:
+        return encode_jpeg(texels, jpeg_quality), "image/jpeg", offset, scale, fraction
+    return encode_png(texels), "image/png", offset, scale, fraction
+
+
+def _submit_planes(pool, coefficients: np.ndarray, bits: int, jpeg_quality: int | None,
+                   terms_per_channel: int | None = None) -> list:
+    """Start quantising and encoding an H×W×K coefficient array's planes (grouped by :func:`channel_groups`).
+
+    Each group is a strided view of the coefficients (no copy); quantisation
+    works on it a band at a time and the compressors release the GIL, so the
+    planes of every model and the maps encode on all cores at once.
+    """
     groups = channel_groups(coefficients.shape[-1], terms_per_channel)
+    return [(group, pool.submit(_plane_image, _channels(coefficients, group), bits, jpeg_quality)) for group in groups]
+
+
+def _channels(array: np.ndarray, group: list) -> np.ndarray:
+    """``array[..., group]``, as a strided view (no copy) when the channels are evenly spaced."""
+    step = group[1] - group[0] if len(group) > 1 else 1
+    if step > 0 and group == list(range(group[0], group[-1] + 1, step)):
+        return array[..., group[0]:group[-1] + 1:step]
+    return array[..., group]
+
+
+def _add_planes(writer: _Writer, submitted: list, bits: int, jpeg_quality: int | None) -> tuple[list, float]:
+    """Plane entries of :func:`_submit_planes`' work, textures added in group order."""
     planes, clipped = [], 0.0
-    for group in groups:
-        texels, offset, scale, fraction = quantize(coefficients[..., group], 8 if jpeg_quality else bits)
+    for group, future in submitted:
+        data, mime, offset, scale, fraction = future.result()
         clipped = max(clipped, fraction)
-        if jpeg_quality:
-            texture = writer.texture(encode_jpeg(texels, jpeg_quality), "image/jpeg")
-        else:
-            texture = writer.texture(encode_png(texels), "image/png")
-        plane = {"texture": {"index": texture}, "coefficients": group, "offset": offset, "scale": scale}
+        plane = {"texture": {"index": writer.texture(data, mime)}, "coefficients": group, "offset": offset, "scale": scale}
         if bits == 16 and not jpeg_quality:
             plane["bitDepth"] = 16
         planes.append(plane)
@@ -220,7 +243,6 @@ def _exact_planes(writer: _Writer, texels: np.ndarray, offsets: list, scales: li
 
     The PNGs are compressed on all cores (zlib releases the GIL); textures are added in a fixed order.
     """
-    from concurrent.futures import ThreadPoolExecutor
     groups = channel_groups(texels.shape[-1], terms)
     with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
         encoded = list(pool.map(lambda g: encode_png(np.ascontiguousarray(texels[..., g] if len(g) == 3 else texels[..., g[0]])), groups))
@@ -304,13 +326,11 @@ def _map_image(data: MapData) -> tuple[bytes, dict]:
     raise ScmlError(f"unknown map semantic {data.semantic!r}")
 
 
-def _map_entries(writer: _Writer, maps: list) -> list:
-    """Map entries with their textures; the images are encoded on all cores, textures added in order."""
-    from concurrent.futures import ThreadPoolExecutor
-    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-        encoded = list(pool.map(_map_image, maps))
+def _add_maps(writer: _Writer, submitted: list) -> list:
+    """Map entries of the submitted :func:`_map_image` work, textures added in order."""
     entries = []
-    for data, entry in encoded:
+    for future in submitted:
+        data, entry = future.result()
         entry["texture"] = {"index": writer.texture(data, "image/png")}
         entries.append(entry)
     return entries
@@ -338,27 +358,34 @@ def build(views: list[ViewContent], *, stem: str, binary: bool, bits: int = 8, j
         if side in sides:
             raise ScmlError(f"two views on side {side!r}")
         sides.add(side)
-        maps = _map_entries(writer, view.maps)
-        if explicit_bands:
-            for entry in maps:
-                entry.setdefault("band", 0)
-        models = []
-        for model_id, model in view.models.items():
-            properties, vector = model_vector(model)
-            band = view.model_bands.get(model_id, 0)
-            entry = {"id": model_id, **({"band": band} if band or explicit_bands else {}), **properties}
-            if model_id in view.processing:
-                entry["processing"] = view.processing[model_id]
-            if model_id in view.stored:
-                entry["planes"] = [_stored_plane(writer, plane) for plane in view.stored[model_id]]
-            elif model_id in view.exact:
-                entry["planes"] = _exact_planes(writer, *view.exact[model_id], terms_per_channel(model))
-            elif vector is not None:
-                entry["planes"], _ = _planes(writer, vector, bits, jpeg_quality, terms_per_channel(model))
-            else:
-                entry["normalMap"] = next(i for i, m in enumerate(maps) if m["semantic"] == "normal" and m.get("band", 0) == band)
-                entry["albedoMap"] = next(i for i, m in enumerate(maps) if m["semantic"] == "albedo" and m.get("band", 0) == band)
-            models.append(entry)
+        # Every map and plane of the view is encoded at once on all cores; textures are added in a fixed order.
+        with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+            map_work = [pool.submit(_map_image, data) for data in view.maps]
+            vectors = {model_id: model_vector(model) for model_id, model in view.models.items()}
+            plane_work = {model_id: _submit_planes(pool, vector, bits, jpeg_quality, terms_per_channel(view.models[model_id]))
+                          for model_id, (_, vector) in vectors.items()
+                          if vector is not None and model_id not in view.stored and model_id not in view.exact}
+            maps = _add_maps(writer, map_work)
+            if explicit_bands:
+                for entry in maps:
+                    entry.setdefault("band", 0)
+            models = []
+            for model_id, model in view.models.items():
+                properties, vector = vectors[model_id]
+                band = view.model_bands.get(model_id, 0)
+                entry = {"id": model_id, **({"band": band} if band or explicit_bands else {}), **properties}
+                if model_id in view.processing:
+                    entry["processing"] = view.processing[model_id]
+                if model_id in view.stored:
+                    entry["planes"] = [_stored_plane(writer, plane) for plane in view.stored[model_id]]
+                elif model_id in view.exact:
+                    entry["planes"] = _exact_planes(writer, *view.exact[model_id], terms_per_channel(model))
+                elif vector is not None:
+                    entry["planes"], _ = _add_planes(writer, plane_work[model_id], bits, jpeg_quality)
+                else:
+                    entry["normalMap"] = next(i for i, m in enumerate(maps) if m["semantic"] == "normal" and m.get("band", 0) == band)
+                    entry["albedoMap"] = next(i for i, m in enumerate(maps) if m["semantic"] == "albedo" and m.get("band", 0) == band)
+                models.append(entry)
         extension = {"view": index}
         if models:
             extension["models"] = models

@@ -8,31 +8,67 @@ from __future__ import annotations
 import numpy as np
 
 
+BAND_VALUES = 1 << 17  # values converted per step: the band's temporaries stay in the caches
+
+
 def quantize(values: np.ndarray, bits: int, clip_fraction: float = 0.0) -> tuple[np.ndarray, list, list, float]:
     """Quantise H×W×K float ``values`` per channel to ``bits`` (8 or 16) bits.
 
     Returns (texels uint8/uint16 H×W×K, offsets [K], scales [K], clipped
     fraction).  With ``clip_fraction`` > 0 each channel's range is the
     [f/2, 1 − f/2] quantile range and values outside it are clipped.
+
+    ``values`` of any strides (e.g. a few channels of a larger array) are
+    converted a band of rows at a time in a small float64 buffer, with no
+    full-size temporary: float32 arithmetic would be faster still, but moves
+    a texel by one level wherever (v − offset) / scale · (2^b − 1) lies
+    within float32 rounding of a half level (139 of 24 million texels of an
+    8-megapixel plane), and the texels are kept exactly as before.
     """
     if bits not in (8, 16):
         raise ValueError(f"bit depth must be 8 or 16, not {bits}")
     levels = (1 << bits) - 1
-    flat = values.reshape(-1, values.shape[-1]).astype(np.float64)
+    channels = values.shape[-1]
     if clip_fraction > 0:
+        flat = values.reshape(-1, channels).astype(np.float64)
         low = np.quantile(flat, clip_fraction / 2, axis=0)
         high = np.quantile(flat, 1 - clip_fraction / 2, axis=0)
     else:
-        low, high = flat.min(axis=0), flat.max(axis=0)
+        low, high = _channel_range(values)
     scale = np.where(high > low, high - low, 1.0)
     # offsets and scales are stored as JSON numbers: round them to float32 first so that
     # encoder and decoder use exactly the same values.
-    low32, scale32 = low.astype(np.float32).astype(np.float64), scale.astype(np.float32).astype(np.float64)
-    normalised = (values - low32) / scale32
-    clipped = float(np.mean((normalised < 0) | (normalised > 1))) if clip_fraction > 0 else 0.0
-    texels = np.rint(np.clip(normalised, 0, 1) * levels)
+    low32, scale32 = low.astype(np.float32), scale.astype(np.float32)
     dtype = np.uint16 if bits == 16 else np.uint8
-    return texels.astype(dtype), [short_float(v) for v in low32], [short_float(v) for v in scale32], clipped
+    texels = np.empty(values.shape, dtype)
+    clipped = 0
+    offset64, scale64 = low32.astype(np.float64), scale32.astype(np.float64)
+    bands = values if values.ndim >= 2 else values.reshape(1, -1)
+    out_bands = texels if values.ndim >= 2 else texels.reshape(1, -1)
+    rows = max(1, BAND_VALUES // max(1, int(np.prod(bands.shape[1:]))))
+    work = np.empty((min(rows, len(bands)),) + bands.shape[1:], np.float64)
+    for top in range(0, len(bands), rows):
+        band = bands[top:top + rows]
+        out = work[:len(band)]
+        np.subtract(band, offset64, out=out)
+        np.divide(out, scale64, out=out)
+        if clip_fraction > 0:
+            clipped += int(np.count_nonzero((out < 0) | (out > 1)))
+        np.clip(out, 0, 1, out=out)
+        np.multiply(out, levels, out=out)
+        np.rint(out, out=out)
+        out_bands[top:top + rows] = out
+    fraction = clipped / max(1, values.size) if clip_fraction > 0 else 0.0
+    return texels, [short_float(v) for v in low32], [short_float(v) for v in scale32], fraction
+
+
+def _channel_range(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-channel (min, max) as float64, reducing the leading axis first: whole rows at once are an
+    element-wise minimum of long vectors, six times faster than numpy's reduction over all pixel axes."""
+    low, high = values, values
+    while low.ndim > 1:
+        low, high = np.min(low, axis=0), np.max(high, axis=0)
+    return low.astype(np.float64), high.astype(np.float64)
 
 
 def short_float(value) -> float:
