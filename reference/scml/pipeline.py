@@ -20,7 +20,7 @@ from .fit import fit_hsh, fit_lambertian, fit_ptm, fit_rbf
 from .fit._streaming import ImageSpool, run_pass
 from .fit.auto import choose_model
 from .fit.linear import hsh_plan, ptm_plan
-from .fit.rbf import rbf_plan
+from .fit.rbf import rbf_plan, sample_reduction
 from .fit_quality import fit_psnrs, psnr_lights
 from .gltf.encode import MapData, ViewContent, check_kept_sources, check_output_path, file_sha256, write_file
 from .horizon import fit_record, raise_to_horizon
@@ -99,7 +99,11 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
     spool of the photos that need a second look: the fit-PSNR lights, and
     every photo when a photometric-stereo model is asked for (its fitter then
     reads the spooled texels back; the robust one needs all lights of a
-    pixel at once).  ``seconds`` is the shared pass plus the model's own work.
+    pixel at once).  PCA-RBF's sampling pass decodes large JPEGs at a
+    quarter or half of their size (a seventh of a full decode, see
+    :func:`~scml.fit.rbf.sample_reduction`); on photos too small for that
+    both its passes read the spool instead.  ``seconds`` is the shared pass
+    plus the model's own work.
     """
     caught, plans, others, seconds = {}, {}, [], {}
     with progress_bar(len(acquisition), "read and fit") as bar:
@@ -107,7 +111,7 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
             start = time.perf_counter()
             with warnings.catch_warnings(record=True) as recorded:
                 warnings.simplefilter("always")
-                if name in MODEL_PLANS:
+                if name in MODEL_PLANS and not (name.startswith("rbf") and sample_reduction(acquisition) == 1):
                     plans[name] = MODEL_PLANS[name](acquisition, bar)
                 else:
                     others.append(name)

@@ -1,0 +1,138 @@
+"""Benchmark: the whole ``scml encode`` command against the floor of merely decoding its photos.
+
+Each job is a fresh process timed from outside (interpreter start, reading,
+fitting, maps, writing the file): the floor is a fresh process that only
+decodes every photo once, the way the encoder reads them.  Rounds run every
+job once in turn, so a busy machine slows all jobs of a round alike; the
+fastest of ``--repeats`` rounds counts, every run is recorded.  Peak memory
+is the largest resident set of the job's processes (``wait4``).  Writes
+``bench/results/encode_speed.json``.
+
+Usage: ``python bench/encode_speed.py [--stack FOLDER] [--repeats 2]``; without
+``--stack`` the 8-megapixel × 60 stack of ``bench/fit_speed.py`` is rendered
+into a temporary folder.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+RESULTS = Path(__file__).resolve().parent / "results"
+FLOOR = "decode"
+JOBS = {
+    FLOOR: None,
+    "ptm": ["--models", "ptm"],
+    "hsh2": ["--models", "hsh2"],
+    "rbf": ["--models", "rbf"],
+    "hsh2,ps": ["--models", "hsh2,ps"],
+    "ptm --maps none --jpeg 90": ["--models", "ptm", "--maps", "none", "--jpeg", "90"],
+}
+DECODE = ("import sys; from pathlib import Path; from scml.acquisition import open_acquisition\n"
+          "for _ in open_acquisition(Path(sys.argv[1])).iter_pixels(): pass\n")
+
+
+def timed(command: list[str]) -> dict:
+    """Wall seconds and peak resident bytes of ``command`` run as a fresh process; raises on failure."""
+    start = time.perf_counter()
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(process.pid, 0)
+    seconds = time.perf_counter() - start
+    stdout, stderr = process.stdout.read(), process.stderr.read()
+    process.stdout.close()
+    process.stderr.close()
+    process.returncode = os.waitstatus_to_exitcode(status)
+    if process.returncode:
+        raise SystemExit(f"{' '.join(command)} failed: {stderr.decode(errors='replace').strip()[-400:]}")
+    return {"seconds": seconds, "peak_rss_bytes": usage.ru_maxrss * 1024, "output": stdout.decode(errors="replace")}
+
+
+def command(job: str, lp: Path, output: Path) -> list[str]:
+    if JOBS[job] is None:
+        return [sys.executable, "-c", DECODE, str(lp)]
+    scml = Path(sys.executable).with_name("scml")
+    return [str(scml), "encode", str(lp), "-o", str(output), *JOBS[job]]
+
+
+def run(lp: Path, jobs: list[str], repeats: int, folder: Path) -> list[dict]:
+    runs = {job: [] for job in jobs}
+    sizes = {}
+    for round_index in range(repeats):
+        for job in jobs:
+            output = folder / f"{job.split()[0].replace(',', '_')}.glb"
+            result = timed(command(job, lp, output))
+            runs[job].append(result)
+            if output.exists():
+                sizes[job] = output.stat().st_size
+                output.unlink()
+            print(f"round {round_index + 1}: {job:<28} {result['seconds']:7.2f} s  "
+                  f"peak {result['peak_rss_bytes'] / 2**20:6.0f} MiB", flush=True)
+    floor = min(run["seconds"] for run in runs[FLOOR])
+    results = []
+    for job in jobs:
+        best = min(runs[job], key=lambda run: run["seconds"])
+        row = {"job": job, "seconds": best["seconds"], "ratio_to_decode": best["seconds"] / floor,
+               "peak_rss_bytes": max(run["peak_rss_bytes"] for run in runs[job]),
+               "all_seconds": [round(run["seconds"], 3) for run in runs[job]],
+               "all_ratios": [round(run["seconds"] / floor_run["seconds"], 3)
+                              for run, floor_run in zip(runs[job], runs[FLOOR])]}
+        if job in sizes:
+            row["file_bytes"] = sizes[job]
+        results.append(row)
+    return results
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--stack", type=Path, help="an existing acquisition (.lp or folder); default: render one")
+    parser.add_argument("--width", type=int, default=3264)
+    parser.add_argument("--height", type=int, default=2448)
+    parser.add_argument("--lights", type=int, default=60)
+    parser.add_argument("--repeats", type=int, default=2, help="rounds of fresh processes; the fastest counts (default 2)")
+    parser.add_argument("--jobs", default=";".join(JOBS), help="jobs to run, separated by ';' (the floor always runs)")
+    parser.add_argument("--output", type=Path, default=RESULTS / "encode_speed.json")
+    args = parser.parse_args(argv)
+    unknown = [job for job in args.jobs.split(";") if job not in JOBS]
+    if unknown:
+        parser.error(f"unknown job {unknown[0]!r}; choose from {'; '.join(JOBS)}")
+    jobs = [FLOOR] + [job for job in args.jobs.split(";") if job != FLOOR]
+    with tempfile.TemporaryDirectory(prefix="scml-encode-bench-") as folder:
+        folder = Path(folder)
+        if args.stack:
+            lp = args.stack
+            photos = [p for p in (lp if lp.is_dir() else lp.parent).iterdir() if p.suffix.lower() in (".jpg", ".jpeg", ".png")]
+            from scml.acquisition import open_acquisition
+            stack = {"source": str(lp), "lights": len(open_acquisition(lp)),
+                     "input_bytes": sum(p.stat().st_size for p in photos)}
+        else:
+            sys.path.insert(0, str(Path(__file__).resolve().parent))
+            from fit_speed import make_stack
+            (folder / "stack").mkdir()
+            lp = make_stack(folder / "stack", args.width, args.height, args.lights)
+            stack = {"width": args.width, "height": args.height, "lights": args.lights,
+                     "megapixels": args.width * args.height / 1e6,
+                     "input_bytes": sum(p.stat().st_size for p in (folder / "stack").glob("*.jpg"))}
+        results = run(lp, jobs, args.repeats, folder)
+    import numpy
+    report = {"benchmark": "encode_speed", "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+              "machine": {"platform": platform.platform(), "python": platform.python_version(),
+                          "numpy": numpy.__version__, "cpus": os.cpu_count(),
+                          "load_average_at_end": list(os.getloadavg())},
+              "stack": stack, "results": results}
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(json.dumps(report, indent=2) + "\n")
+    for row in results:
+        print(f"{row['job']:<28} {row['seconds']:7.2f} s  {row['ratio_to_decode']:5.2f}x decode  "
+              f"peak {row['peak_rss_bytes'] / 2**20:6.0f} MiB")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,132 @@
+"""An encode decodes each photo once, and its one shared pass gives the same models, maps and fit PSNR."""
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import scml.acquisition
+from scml.acquisition import ArrayAcquisition, open_lp
+from scml.bases import linear_to_srgb
+from scml.fit import fit_hsh, fit_lambertian, fit_ptm, fit_rbf
+from scml.fit._streaming import ImageSpool, LinearFold, run_pass
+from scml.fit_quality import fit_psnrs, psnr_lights
+from scml.gltf import read_file
+from scml.maps import ambient_map
+from scml.metrics import psnr
+from scml.pipeline import encode_acquisition, fit_psnr
+from scml.scenes import sphere, synthrti_dome, write_acquisition
+
+
+@pytest.fixture(scope="module")
+def photos(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("photos")
+    write_acquisition(sphere(size=40, seed=3, specular=0.3), synthrti_dome(), folder, fmt="jpg")
+    return folder / "dirs.lp"
+
+
+@pytest.fixture
+def decodes(monkeypatch):
+    """Counts full-size decodes per photo (the thread decoder of small stacks calls read_pixels here)."""
+    counts = Counter()
+    original = scml.acquisition.read_pixels
+
+    def counting(path, reduce=1):
+        if reduce == 1:
+            counts[Path(path).name] += 1
+        return original(path, reduce)
+    monkeypatch.setattr(scml.acquisition, "read_pixels", counting)
+    monkeypatch.setattr(scml.acquisition, "PROCESS_DECODE_BYTES", 1 << 62)
+    return counts
+
+
+def test_an_encode_of_every_model_and_map_decodes_each_photo_once(photos, tmp_path, decodes):
+    acquisition = open_lp(photos)
+    encode_acquisition(acquisition, tmp_path / "all.glb", ["ptm", "ptm-lrgb", "hsh2", "rbf", "ps", "ps-ls"],
+                       maps=("normal", "albedo", "ambient", "depth"))
+    assert set(decodes) == {p.name for p in acquisition.images}
+    assert set(decodes.values()) == {1}, decodes
+
+
+def test_the_counter_sees_a_second_decode(photos, decodes):
+    """The counting itself can fail: a fit followed by the stand-alone fit PSNR (its own pass) reads every photo twice."""
+    acquisition = open_lp(photos)
+    model = fit_ptm(acquisition)
+    fit_psnr(model, acquisition)
+    assert set(decodes.values()) == {2} and len(decodes) == len(acquisition)
+
+
+def reference_psnr(model, acquisition, lights) -> float:
+    """The fit PSNR as defined, written out directly: relight, encode to sRGB when linear, PSNR, mean."""
+    scores = []
+    for index, image in enumerate(acquisition.iter_images()):
+        if index in lights:
+            relit = model.relight(acquisition.directions[index])
+            if model.signal == "linear" and acquisition.signal == "srgb":
+                relit = linear_to_srgb(relit)
+            scores.append(psnr(relit, image))
+    return float(np.mean(scores))
+
+
+def test_fit_psnr_from_the_spool_equals_the_direct_definition(photos):
+    acquisition = open_lp(photos)
+    models = [fit_ptm(acquisition), fit_ptm(acquisition, "lrgb"), fit_hsh(acquisition, 3),
+              fit_rbf(acquisition, 8, linear=True), fit_lambertian(acquisition, "ls")]
+    lights = psnr_lights(len(acquisition))
+    spool = ImageSpool(lights)
+    run_pass(acquisition, spool=spool)
+    try:
+        scores = fit_psnrs(models, acquisition, spool)
+    finally:
+        spool.close()
+    for model, score in zip(models, scores):
+        assert abs(score - reference_psnr(model, acquisition, lights)) < 0.01, type(model).__name__
+    # A wrong model scores differently: the comparison can fail.
+    worse = fit_hsh(acquisition, 1)
+    assert abs(fit_psnrs([worse], acquisition, _spooled(acquisition, lights))[0] - scores[2]) > 0.5
+
+
+def _spooled(acquisition, lights):
+    spool = ImageSpool(lights)
+    run_pass(acquisition, spool=spool)
+    return spool
+
+
+def test_shared_pass_folds_equal_separate_fits_and_the_spool_stands_in_for_the_photos(photos):
+    acquisition = open_lp(photos)
+    alone = fit_hsh(acquisition, 2).coefficients
+    spool = ImageSpool(range(len(acquisition)))
+    from scml.fit.linear import hsh_plan, ptm_plan
+    hsh, ptm = hsh_plan(acquisition, 2), ptm_plan(acquisition)
+    ambient = LinearFold(np.full((1, len(acquisition)), 1.0 / len(acquisition)))
+    run_pass(acquisition, hsh.folds + ptm.folds + [ambient], spool=spool)
+    try:
+        np.testing.assert_array_equal(hsh.finish().coefficients, alone)
+        np.testing.assert_array_equal(ptm.finish().coefficients, fit_ptm(acquisition).coefficients)
+        mean = np.mean([image for image in acquisition.iter_images()], axis=0)
+        np.testing.assert_allclose(ambient.values()[..., 0], mean, atol=2e-6)
+        spooled = spool.acquisition(acquisition)
+        for a, b in zip(spooled.iter_pixels(), acquisition.iter_pixels()):
+            np.testing.assert_array_equal(a, b)
+        np.testing.assert_allclose(fit_lambertian(spooled, "robust").normal, fit_lambertian(acquisition, "robust").normal)
+    finally:
+        spool.close()
+
+
+def test_ambient_map_with_per_channel_intensities_matches_the_weighted_mean():
+    directions = synthrti_dome()
+    stack = np.random.default_rng(4).uniform(size=(len(directions), 4, 5, 3)).astype(np.float32)
+    acquisition = ArrayAcquisition(directions, stack)
+    acquisition.intensities = np.random.default_rng(5).uniform(0.5, 2.0, size=(len(directions), 3))
+    expected = np.einsum("nhwc,n->hwc", stack / acquisition.intensities[:, None, None, :], directions[:, 2])
+    np.testing.assert_allclose(ambient_map(acquisition), expected / directions[:, 2].sum(), rtol=1e-5)
+
+
+def test_encoded_file_keeps_the_fit_psnr_it_reports(photos, tmp_path):
+    acquisition = open_lp(photos)
+    report = encode_acquisition(acquisition, tmp_path / "h.glb", ["hsh2", "ps"])
+    model = read_file(tmp_path / "h.glb").views[0].models["hsh2"]
+    decoded = reference_psnr(model, acquisition, psnr_lights(len(acquisition)))
+    # 8-bit planes cost a little accuracy, never much: the reported number describes the fit.
+    assert abs(report.models["hsh2"]["fitPsnr"] - decoded) < 0.5
+    assert report.models["ps"]["fitPsnr"] > 20
