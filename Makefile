@@ -12,7 +12,7 @@ VIEWER_STAMP := viewer/node_modules/.installed
 BROWSER := /usr/bin/chromium
 PYTEST_ARGS ?=
 
-.PHONY: setup demo test docs examples generated evidence evidence-quick bench-viewer clean
+.PHONY: setup demo test docs examples generated evidence evidence-quick evidence-encode bench-viewer clean
 
 $(PY_STAMP): constraints.txt requirements-dev.txt reference/pyproject.toml validator/pyproject.toml conformance/pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -69,6 +69,11 @@ evidence-quick: $(PY_STAMP)
 # Open the benchmark files in headless Chromium: bench/results/viewer_load.json (first frame, relight speed).
 bench-viewer: setup
 	$(BIN)/python bench/viewer_load.py
+
+# Time the whole scml encode against the decode floor on the 8 MP x 60 stack (several minutes), then the pages.
+evidence-encode: $(PY_STAMP)
+	$(BIN)/python bench/encode_speed.py --output docs/evidence/encode_speed.json
+	$(BIN)/python tools/evidence_pages.py
 
 clean:
 	rm -rf build .pytest_cache

@@ -5,7 +5,9 @@ fitting, maps, writing the file): the floor is a fresh process that only
 decodes every photo once, the way the encoder reads them.  Rounds run every
 job once in turn, so a busy machine slows all jobs of a round alike; the
 fastest of ``--repeats`` rounds counts, every run is recorded.  Peak memory
-is the largest resident set of the job's processes (``wait4``).  Writes
+is the largest resident set of the job's processes, CPU seconds their user
+plus system time (both from ``wait4``): on a machine shared with other work
+CPU time varies less than wall time.  Writes
 ``bench/results/encode_speed.json``.
 
 Usage: ``python bench/encode_speed.py [--stack FOLDER] [--repeats 2]``; without
@@ -51,7 +53,8 @@ def timed(command: list[str]) -> dict:
     process.returncode = os.waitstatus_to_exitcode(status)
     if process.returncode:
         raise SystemExit(f"{' '.join(command)} failed: {stderr.decode(errors='replace').strip()[-400:]}")
-    return {"seconds": seconds, "peak_rss_bytes": usage.ru_maxrss * 1024, "output": stdout.decode(errors="replace")}
+    return {"seconds": seconds, "cpu_seconds": usage.ru_utime + usage.ru_stime, "peak_rss_bytes": usage.ru_maxrss * 1024,
+            "output": stdout.decode(errors="replace")}
 
 
 def command(job: str, lp: Path, output: Path) -> list[str]:
@@ -75,10 +78,13 @@ def run(lp: Path, jobs: list[str], repeats: int, folder: Path) -> list[dict]:
             print(f"round {round_index + 1}: {job:<28} {result['seconds']:7.2f} s  "
                   f"peak {result['peak_rss_bytes'] / 2**20:6.0f} MiB", flush=True)
     floor = min(run["seconds"] for run in runs[FLOOR])
+    floor_cpu = min(run["cpu_seconds"] for run in runs[FLOOR])
     results = []
     for job in jobs:
         best = min(runs[job], key=lambda run: run["seconds"])
         row = {"job": job, "seconds": best["seconds"], "ratio_to_decode": best["seconds"] / floor,
+               "cpu_seconds": min(run["cpu_seconds"] for run in runs[job]),
+               "cpu_ratio_to_decode": min(run["cpu_seconds"] for run in runs[job]) / floor_cpu,
                "peak_rss_bytes": max(run["peak_rss_bytes"] for run in runs[job]),
                "all_seconds": [round(run["seconds"], 3) for run in runs[job]],
                "all_ratios": [round(run["seconds"] / floor_run["seconds"], 3)
@@ -109,8 +115,12 @@ def main(argv=None) -> int:
             lp = args.stack
             photos = [p for p in (lp if lp.is_dir() else lp.parent).iterdir() if p.suffix.lower() in (".jpg", ".jpeg", ".png")]
             from scml.acquisition import open_acquisition
-            stack = {"source": str(lp), "lights": len(open_acquisition(lp)),
-                     "input_bytes": sum(p.stat().st_size for p in photos)}
+            from PIL import Image
+            acquisition = open_acquisition(lp)
+            with Image.open(acquisition.images[0]) as first:
+                width, height = first.size
+            stack = {"source": str(lp), "width": width, "height": height, "lights": len(acquisition),
+                     "megapixels": width * height / 1e6, "input_bytes": sum(p.stat().st_size for p in photos)}
         else:
             sys.path.insert(0, str(Path(__file__).resolve().parent))
             from fit_speed import make_stack

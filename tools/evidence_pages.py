@@ -163,10 +163,49 @@ def performance(results: dict) -> str:
                 return None if value is None else r["psnr"] - value
             cells += [option_median(loss)(method), option_median(lambda r, label=label: r.get(f"bytes_per_pixel_{label}"))(method)]
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    lines += encode_section()
     lines += ["", "Large-stack figures (8 megapixels × 60 lights, `bench/fit_speed.py`), legacy import speed "
               "(`bench/import_speed.py`) and validator speed against the Khronos glTF-Validator (`bench/validate_speed.py`) "
               "are produced by those scripts.", ""]
     return "\n".join(lines)
+
+
+def encode_section() -> list[str]:
+    """Rows of the whole ``scml encode`` against the decode floor, from ``docs/evidence/encode_speed.json`` when present."""
+    path = EVIDENCE / "encode_speed.json"
+    if not path.exists():
+        return []
+    bench = json.loads(path.read_text())
+    stack = bench["stack"]
+    size = (f"{stack['width']}×{stack['height']} × {stack['lights']} JPEG" if "width" in stack
+            else f"{stack['lights']} photos")
+    load = ", ".join(f"{v:.1f}" for v in bench["machine"].get("load_average_at_end", []))
+    lines = ["", "## Encode end to end", "",
+             f"`bench/encode_speed.py` ({bench['date']}, {size}, {bench['machine']['cpus']} cores shared with other "
+             f"work, load average at the end {load}): the whole `scml encode` command as a fresh process, best of "
+             f"{len(bench['results'][0]['all_seconds'])} rounds, against the floor of a fresh process that only decodes "
+             "the photos, measured in the same rounds.  Default maps (normal, albedo, ambient) unless the job says otherwise.", "",
+             "| job | seconds | × decode floor | ratio in each round | CPU s | CPU × floor | peak MiB | file MiB |",
+             "|---|---|---|---|---|---|---|---|"]
+    lines += _encode_rows(bench)
+    lines += ["", "Each photo is decoded once per encode: one shared pass feeds every fit, the ambient map and a spool "
+              "of the photos the fit PSNR (and photometric stereo) read back; only PCA-RBF adds a sampling pass at a "
+              "quarter of the photos' size.  PNG planes are deflated by libdeflate at level 6, on every core: on the "
+              "eight 8-megapixel images of a PTM encode it wrote 0.8 % fewer bytes than zlib's level 6 in a third of "
+              "the time (3.3 s against 10.7 s on one core); its level 5 was faster still (2.0 s) but 0.8 % larger "
+              "than zlib, level 7 2.6 % smaller but twice as slow, so level 6 is the default."]
+    return lines
+
+
+def _encode_rows(bench: dict) -> list[str]:
+    lines = []
+    for row in bench["results"]:
+        rounds = ", ".join(f"{r:.2f}" for r in row["all_ratios"])
+        file_size = f"{row['file_bytes'] / 2**20:.1f}" if "file_bytes" in row else "-"
+        cpu = (f"{row['cpu_seconds']:.1f} | {row['cpu_ratio_to_decode']:.2f}" if "cpu_seconds" in row else "- | -")
+        lines.append(f"| {row['job']} | {row['seconds']:.2f} | {row['ratio_to_decode']:.2f} | {rounds} | {cpu} | "
+                     f"{row['peak_rss_bytes'] / 2**20:.0f} | {file_size} |")
+    return lines
 
 
 def render(results: dict) -> dict:

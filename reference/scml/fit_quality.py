@@ -14,7 +14,7 @@ from dataclasses import replace
 import numpy as np
 
 from .acquisition import Acquisition, to_float
-from .bases import linear_to_srgb
+from .bases import hsh_basis, linear_to_srgb, ptm_basis, unit
 from .horizon import raise_to_horizon
 from .models import BilinearModel, HSHModel, LambertianModel, PTMModel, RBFModel
 
@@ -52,7 +52,7 @@ def fit_psnrs(models: list, acquisition: Acquisition, spool, workers: int | None
         for column, (light, slot) in enumerate(zip(lights, slots)):
             photo = _photo(acquisition, light, np.asarray(texels[slot, top:bottom]))
             for row, model in enumerate(models):
-                relit = _rows(model, top, bottom).relight(directions[light])
+                relit = _relight(_rows(model, top, bottom), directions[light])
                 if model.signal == "linear" and acquisition.signal == "srgb":
                     relit = linear_to_srgb(relit).astype(np.float32)
                 difference = np.subtract(relit, photo, dtype=np.float32)
@@ -79,6 +79,18 @@ def _photo(acquisition: Acquisition, light: int, texels: np.ndarray) -> np.ndarr
         intensity = np.atleast_1d(acquisition.intensities[light]).astype(np.float32)
         image = image / (intensity.mean() if image.shape[-1] != intensity.size else intensity)
     return image
+
+
+def _relight(model, direction) -> np.ndarray:
+    """``model.relight(direction)``; for per-channel polynomial models one BLAS matrix-vector product instead of
+    numpy's stacked matmul of many small vectors (the same sums, several times faster)."""
+    if isinstance(model, HSHModel) or (isinstance(model, PTMModel) and model.color_model == "rgb"):
+        light = unit(np.asarray(direction, np.float64).reshape(3))
+        basis = (hsh_basis(light, model.order) if isinstance(model, HSHModel) else ptm_basis(light)).astype(np.float32)
+        terms = model.coefficients.shape[-1]
+        values = np.dot(model.coefficients.reshape(-1, terms), basis.reshape(terms))
+        return np.clip(values, 0, 1, out=values).reshape(model.coefficients.shape[:-1])
+    return model.relight(direction)
 
 
 def _rows(model, top: int, bottom: int):
