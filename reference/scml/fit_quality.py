@@ -12,6 +12,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from .acquisition import Acquisition, to_float
 from .bases import hsh_basis, linear_to_srgb, ptm_basis, unit
@@ -60,7 +61,8 @@ def fit_psnrs(models: list, acquisition: Acquisition, spool, workers: int | None
         return errors
 
     workers = workers or os.cpu_count() or 1
-    with ThreadPoolExecutor(max_workers=workers) as pool:
+    # Each band's BLAS products are small: a multi-threaded BLAS inside every worker only oversubscribes the cores.
+    with threadpool_limits(limits=1, user_api="blas"), ThreadPoolExecutor(max_workers=workers) as pool:
         total = sum(pool.map(band_errors, bands))
     count = height * width * channels
     scores = []
