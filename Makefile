@@ -73,7 +73,8 @@ bench-viewer: setup
 # Time the whole scml encode against the decode floor on the 8 MP x 60 stack (several minutes), then the pages.
 evidence-encode: $(PY_STAMP)
 	$(BIN)/python bench/encode_speed.py --output docs/evidence/encode_speed.json
-	$(BIN)/python tools/evidence_pages.py
+	$(BIN)/python bench/encode_speed.py --relight --output docs/evidence/encode_vs_relight.json
+	$(BIN)/python tools/evidence_pages.py --encode-charts
 
 clean:
 	rm -rf build .pytest_cache

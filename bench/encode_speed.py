@@ -36,9 +36,42 @@ JOBS = {
     "rbf": ["--models", "rbf"],
     "hsh2,ps": ["--models", "hsh2,ps"],
     "ptm --maps none --jpeg 90": ["--models", "ptm", "--maps", "none", "--jpeg", "90"],
+    "hsh2 --maps none --jpeg 90": ["--models", "hsh2", "--maps", "none", "--jpeg", "90"],
+    "rbf --maps none --jpeg 90": ["--models", "rbf", "--maps", "none", "--jpeg", "90"],
 }
+# The side-by-side measurement of issue 15 on this machine type (2 vCPUs), on RealRTI item1 upscaled 6x
+# (2922x2634 x 60 JPEG): Relight's CLI built from source (C++, `-I srgb`, writing its web folder with JPEG planes)
+# against the decode floor of that run (4.6-4.8 s).  Relight cannot be built here (no network for its sources), so
+# its figures stay constants and are compared as ratios to their own floor.
+RELIGHT_REFERENCE = {
+    "stack": "RealRTI item1 upscaled 6x (2922x2634 x 60 JPEG)",
+    "floor_seconds": 4.7,
+    "jobs": {"ptm --maps none --jpeg 90": 27.4, "hsh2 --maps none --jpeg 90": 34.0, "rbf --maps none --jpeg 90": 43.0},
+    "relight_models": {"ptm --maps none --jpeg 90": "ptm", "hsh2 --maps none --jpeg 90": "hsh (9 terms)",
+                       "rbf --maps none --jpeg 90": "rbf 18"},
+}
+RELIGHT_JOBS = list(RELIGHT_REFERENCE["jobs"])
+REALRTI = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "realrti" / "item1"
 DECODE = ("import sys; from pathlib import Path; from scml.acquisition import open_acquisition\n"
           "for _ in open_acquisition(Path(sys.argv[1])).iter_pixels(): pass\n")
+
+
+def upscaled_item1(folder: Path, factor: int = 6) -> Path:
+    """RealRTI item1 with every photo upscaled ``factor`` times (bicubic, JPEG quality 95): the stack Relight was timed on."""
+    from PIL import Image
+
+    if not (REALRTI / "dirs.lp").is_file():
+        raise SystemExit(f"--relight needs {REALRTI} (see ../shared/data/MANIFEST.md)")
+    lines = (REALRTI / "dirs.lp").read_text().splitlines()
+    for line in lines[1:]:
+        name = line.split()[0] if line.strip() else ""
+        if not name:
+            continue
+        with Image.open(REALRTI / name) as photo:
+            photo.convert("RGB").resize((photo.width * factor, photo.height * factor), Image.BICUBIC).save(
+                folder / Path(name).name, quality=95)
+    (folder / "dirs.lp").write_text("\n".join(lines) + "\n")
+    return folder / "dirs.lp"
 
 
 def timed(command: list[str]) -> dict:
@@ -104,13 +137,23 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=2, help="rounds of fresh processes; the fastest counts (default 2)")
     parser.add_argument("--jobs", default=";".join(JOBS), help="jobs to run, separated by ';' (the floor always runs)")
     parser.add_argument("--output", type=Path, default=RESULTS / "encode_speed.json")
+    parser.add_argument("--relight", action="store_true",
+                        help="the comparison with Relight: RealRTI item1 upscaled 6x, JPEG planes, no maps "
+                             "(writes the reference figures beside ours; default output encode_vs_relight.json)")
     args = parser.parse_args(argv)
+    if args.relight:
+        args.jobs = ";".join(RELIGHT_JOBS)
+        if args.output == RESULTS / "encode_speed.json":
+            args.output = RESULTS / "encode_vs_relight.json"
     unknown = [job for job in args.jobs.split(";") if job not in JOBS]
     if unknown:
         parser.error(f"unknown job {unknown[0]!r}; choose from {'; '.join(JOBS)}")
     jobs = [FLOOR] + [job for job in args.jobs.split(";") if job != FLOOR]
     with tempfile.TemporaryDirectory(prefix="scml-encode-bench-") as folder:
         folder = Path(folder)
+        if args.relight and not args.stack:
+            (folder / "stack").mkdir()
+            args.stack = upscaled_item1(folder / "stack")
         if args.stack:
             lp = args.stack
             photos = [p for p in (lp if lp.is_dir() else lp.parent).iterdir() if p.suffix.lower() in (".jpg", ".jpeg", ".png")]
@@ -136,6 +179,8 @@ def main(argv=None) -> int:
                           "numpy": numpy.__version__, "cpus": os.cpu_count(),
                           "load_average_at_end": list(os.getloadavg())},
               "stack": stack, "results": results}
+    if args.relight:
+        report["relight_reference"] = RELIGHT_REFERENCE
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(report, indent=2) + "\n")
     for row in results:

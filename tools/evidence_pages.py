@@ -164,6 +164,7 @@ def performance(results: dict) -> str:
             cells += [option_median(loss)(method), option_median(lambda r, label=label: r.get(f"bytes_per_pixel_{label}"))(method)]
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
     lines += encode_section()
+    lines += relight_section()
     lines += ["", "Large-stack figures (8 megapixels × 60 lights, `bench/fit_speed.py`), legacy import speed "
               "(`bench/import_speed.py`) and validator speed against the Khronos glTF-Validator (`bench/validate_speed.py`) "
               "are produced by those scripts.", ""]
@@ -197,6 +198,59 @@ def encode_section() -> list[str]:
     return lines
 
 
+def relight_section() -> list[str]:
+    """Our encode against Relight's on the stack Relight was timed on, from ``docs/evidence/encode_vs_relight.json``."""
+    path = EVIDENCE / "encode_vs_relight.json"
+    if not path.exists():
+        return []
+    bench = json.loads(path.read_text())
+    reference = bench["relight_reference"]
+    floor = next(r for r in bench["results"] if r["job"] == "decode")["seconds"]
+    lines = ["", "## Encode against Relight", "",
+             f"The same job in both tools on {reference['stack']}, JPEG planes, no derived maps: Relight's CLI (C++, "
+             f"`-I srgb`, writing its web folder) as measured side by side on this machine type for issue 15 "
+             f"(decode floor of that run {reference['floor_seconds']} s; Relight cannot be rebuilt offline, so its "
+             f"figures are kept as constants), ours re-measured by `bench/encode_speed.py --relight` "
+             f"({bench['date']}, load average at the end "
+             f"{', '.join(f'{v:.1f}' for v in bench['machine'].get('load_average_at_end', []))}, decode floor "
+             f"{floor:.2f} s). Each tool is compared with the decode floor of its own run.", "",
+             figure("encode-vs-relight", "Encode time over the decode floor: scml encode and Relight, PTM, HSH, RBF"), "",
+             "| job | Relight model | Relight s | Relight × its floor | scml s | scml × its floor |",
+             "|---|---|---|---|---|---|"]
+    for row in bench["results"]:
+        if row["job"] not in reference["jobs"]:
+            continue
+        theirs = reference["jobs"][row["job"]]
+        lines.append(f"| `scml encode --models {row['job']}` | {reference['relight_models'][row['job']]} | {theirs:.1f} | "
+                     f"{theirs / reference['floor_seconds']:.2f} | {row['seconds']:.2f} | {row['ratio_to_decode']:.2f} |")
+    return lines
+
+
+def encode_charts(folder: Path) -> list:
+    """The encode charts of the Performance page, from the committed encode benchmarks (those that exist)."""
+    from scml.benchmark import _grid, _save
+    paths = []
+    path = folder / "encode_vs_relight.json"
+    if path.exists():
+        bench = json.loads(path.read_text())
+        reference = bench["relight_reference"]
+        rows = [r for r in bench["results"] if r["job"] in reference["jobs"]]
+        figure, (axis,) = _grid(1, 1, 3.0)
+        names = [reference["relight_models"][r["job"]] for r in rows]
+        positions = list(range(len(rows)))
+        axis.barh([p + 0.2 for p in positions], [reference["jobs"][r["job"]] / reference["floor_seconds"] for r in rows],
+                  height=0.4, color="C1", label="Relight CLI (reference run)")
+        axis.barh([p - 0.2 for p in positions], [r["ratio_to_decode"] for r in rows], height=0.4, color="C0",
+                  label="scml encode (this run)")
+        axis.set_yticks(positions, names)
+        axis.axvline(1.0, color="black", linewidth=0.8)
+        axis.set_xlabel("encode time / time to decode the photos (×)")
+        axis.legend(loc="lower right", frameon=False)
+        axis.grid(axis="x", alpha=0.3)
+        paths += _save(figure, folder, "encode-vs-relight")
+    return paths
+
+
 def _encode_rows(bench: dict) -> list[str]:
     lines = []
     for row in bench["results"]:
@@ -216,11 +270,15 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="exit 1 when a page is stale, writing nothing")
     parser.add_argument("--charts", action="store_true", help="also redraw the charts from results.json")
+    parser.add_argument("--encode-charts", action="store_true", help="also redraw the encode charts only")
     args = parser.parse_args(argv)
     results = json.loads((EVIDENCE / "results.json").read_text())
     if args.charts:
         from scml.benchmark import charts
         charts(results, EVIDENCE)
+        encode_charts(EVIDENCE)
+    elif args.encode_charts:
+        encode_charts(EVIDENCE)
     stale = []
     for path, text in render(results).items():
         if not path.exists() or path.read_text() != text:

@@ -2,8 +2,11 @@
 
 The photos' texels come from the shared pass's :class:`~scml.fit._streaming.ImageSpool`,
 so no photo is decoded a second time.  Work goes a band of rows at a time
-(the models are sliced, never copied) on every core: each band's photos are
-converted to floats once for all models.
+(the models are sliced, never copied) on every core.  Models linear in
+their coefficients (PTM ``rgb``, HSH, RBF, bilinear) are relit at every
+scored light by one matrix product per band and compared with the texels
+in a compiled loop (:mod:`scml._fit_quality_kernel`); others are relit
+light by light.
 """
 from __future__ import annotations
 
@@ -15,12 +18,13 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from .acquisition import Acquisition, to_float
-from .bases import hsh_basis, linear_to_srgb, ptm_basis, unit
+from ._fit_quality_kernel import add_squared_errors, oetf_table
+from .bases import RGB_FROM_YCC, RGB_FROM_YCOCG, hsh_basis, linear_to_srgb, ptm_basis, unit
 from .horizon import raise_to_horizon
 from .models import BilinearModel, HSHModel, LambertianModel, PTMModel, RBFModel
 
 PSNR_LIGHTS = 16
-BAND_VALUES = 1 << 19  # texel values per band and light: a band's floats stay in the caches
+BAND_VALUES = 1 << 16  # texel values per band and light: a band's relit values stay in the caches
 
 
 def psnr_lights(lights: int, limit: int = PSNR_LIGHTS) -> list[int]:
@@ -47,14 +51,30 @@ def fit_psnrs(models: list, acquisition: Acquisition, spool, workers: int | None
     rows = max(1, BAND_VALUES // max(1, width * channels))
     bands = [(top, min(height, top + rows)) for top in range(0, height, rows)]
 
+    forms = [linear_form(model, directions[lights]) for model in models]
+    encode = [model.signal == "linear" and acquisition.signal == "srgb" for model in models]
+    scale = np.stack([_texel_scale(acquisition, light, texels.dtype, channels) for light in lights]) if lights else None
+    slot_array = np.asarray(slots, np.int64)
+    oetf = oetf_table()
+
     def band_errors(band) -> np.ndarray:
         top, bottom = band
         errors = np.zeros((len(models), len(lights)))
+        for row, (model, form) in enumerate(zip(models, forms)):
+            if form is None:
+                continue
+            # One GEMM relights the band at every scored light; the compiled loop compares with the texels.
+            relit = _relit_band(form, _rows(model, top, bottom).coefficients, len(lights), channels)
+            band_texels = np.asarray(texels[:, top:bottom]).reshape(len(texels), -1, channels)
+            add_squared_errors(relit, band_texels, slot_array, scale, encode[row], oetf, errors[row])
+        generic = [row for row, form in enumerate(forms) if form is None]
         for column, (light, slot) in enumerate(zip(lights, slots)):
+            if not generic:
+                break
             photo = _photo(acquisition, light, np.asarray(texels[slot, top:bottom]))
-            for row, model in enumerate(models):
-                relit = _relight(_rows(model, top, bottom), directions[light])
-                if model.signal == "linear" and acquisition.signal == "srgb":
+            for row in generic:
+                relit = _rows(models[row], top, bottom).relight(directions[light])
+                if encode[row]:
                     relit = linear_to_srgb(relit).astype(np.float32)
                 difference = np.subtract(relit, photo, dtype=np.float32)
                 errors[row, column] = float(np.dot(difference.reshape(-1), difference.reshape(-1)))
@@ -83,16 +103,56 @@ def _photo(acquisition: Acquisition, light: int, texels: np.ndarray) -> np.ndarr
     return image
 
 
-def _relight(model, direction) -> np.ndarray:
-    """``model.relight(direction)``; for per-channel polynomial models one BLAS matrix-vector product instead of
-    numpy's stacked matmul of many small vectors (the same sums, several times faster)."""
+def linear_form(model, directions: np.ndarray) -> tuple[str, np.ndarray, np.ndarray] | None:
+    """How the model's unclamped output at the J unit ``directions`` follows from its coefficients by one matrix
+    product; None for a model that is not linear in them (PTM ``lrgb``, Lambertian).
+
+    ``("channels", basis n × J, zeros)`` for per-channel terms (PTM ``rgb``,
+    HSH: output[p, j, c] = coefficients[p, c, :] @ basis[:, j]);
+    ``("mixed", weights K × (J·C), bias (J·C,))`` for PCA models (RBF,
+    bilinear: output[p, j·C + c] = coefficients[p, :] @ weights[:, j·C + c]
+    + bias[j·C + c]), whose YCbCr / YCoCg output is a linear transform of
+    the blended basis.  Arrays are float32.
+    """
+    directions = np.asarray(directions, np.float64).reshape(-1, 3)
     if isinstance(model, HSHModel) or (isinstance(model, PTMModel) and model.color_model == "rgb"):
-        light = unit(np.asarray(direction, np.float64).reshape(3))
-        basis = (hsh_basis(light, model.order) if isinstance(model, HSHModel) else ptm_basis(light)).astype(np.float32)
-        terms = model.coefficients.shape[-1]
-        values = np.dot(model.coefficients.reshape(-1, terms), basis.reshape(terms))
-        return np.clip(values, 0, 1, out=values).reshape(model.coefficients.shape[:-1])
-    return model.relight(direction)
+        basis = hsh_basis(unit(directions), model.order) if isinstance(model, HSHModel) else ptm_basis(unit(directions))
+        return "channels", np.ascontiguousarray(basis.T, np.float32), np.zeros(0, np.float32)
+    if isinstance(model, (RBFModel, BilinearModel)):
+        blocks, biases = [], []
+        for direction in directions:
+            mean, components = model.blended_basis(direction)
+            if model.color_model != "rgb":
+                transform = RGB_FROM_YCOCG if model.color_model == "ycocg" else RGB_FROM_YCC
+                mean, components = mean @ transform.T, components @ transform.T
+            blocks.append(components)
+            biases.append(mean)
+        return "mixed", np.concatenate(blocks, axis=1).astype(np.float32), np.concatenate(biases).astype(np.float32)
+    return None
+
+
+def _relit_band(form, coefficients: np.ndarray, lights: int, channels: int) -> np.ndarray:
+    """The band's unclamped outputs P × J × C (a strided view for per-channel models) by :func:`linear_form`."""
+    kind, weights, bias = form
+    if kind == "channels":
+        terms = weights.shape[0]
+        flat = coefficients.reshape(-1, channels, terms)
+        relit = np.empty((channels, len(flat), lights), np.float32)
+        for c in range(channels):
+            np.dot(flat[:, c, :], weights, out=relit[c])
+        return relit.transpose(1, 2, 0)
+    relit = np.dot(coefficients.reshape(-1, weights.shape[0]), weights)
+    relit += bias
+    return relit.reshape(len(relit), lights, channels)
+
+
+def _texel_scale(acquisition: Acquisition, light: int, dtype, channels: int) -> np.ndarray:
+    """Per channel, the factor from a texel of ``light``'s photo to its value in [0, 1] divided by its intensity."""
+    scale = np.full(channels, 1.0 if dtype == np.float32 else 1.0 / np.iinfo(dtype).max)
+    if acquisition.intensities is not None:
+        intensity = np.atleast_1d(np.asarray(acquisition.intensities[light], np.float64))
+        scale = scale / (intensity.mean() if intensity.size != channels else intensity)
+    return scale.astype(np.float32)
 
 
 def _rows(model, top: int, bottom: int):

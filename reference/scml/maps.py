@@ -7,9 +7,6 @@ survey recommends over Frankot-Chellappa's periodic FFT.
 from __future__ import annotations
 
 import numpy as np
-from scipy import sparse
-from scipy.fft import dctn, idctn
-from scipy.sparse.linalg import cg
 
 from .acquisition import Acquisition
 from .fit._streaming import LinearFold, run_pass
@@ -48,6 +45,7 @@ def depth_from_normals(normals: np.ndarray, mask: np.ndarray | None = None, pixe
     the DCT solution; outside the mask the height is 0.  The mean height
     inside the mask is 0.
     """
+    from scipy.fft import dctn, idctn  # only integration needs scipy.fft: every other command skips its import
     nz = np.clip(normals[..., 2], 0.05, None)
     p = -normals[..., 0] / nz
     q = -normals[..., 1] / nz
@@ -79,6 +77,8 @@ def depth_from_normals(normals: np.ndarray, mask: np.ndarray | None = None, pixe
 
 def _masked_poisson(gx: np.ndarray, gy: np.ndarray, mask: np.ndarray, start: np.ndarray) -> np.ndarray:
     """Least-squares integration over the mask only (sparse normal equations, conjugate gradients)."""
+    from scipy import sparse
+    from scipy.sparse.linalg import cg
     h, w = mask.shape
     count = int(mask.sum())
     index = -np.ones((h, w), np.int64)

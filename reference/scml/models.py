@@ -43,11 +43,24 @@ class PTMModel:
 
     def luminance_coefficients(self) -> np.ndarray:
         """H×W×6 coefficients of the luminance polynomial."""
-        return self.coefficients[..., :6] if self.color_model == "lrgb" else self.coefficients.mean(axis=2)
+        return self.coefficients[..., :6] if self.color_model == "lrgb" else channel_mean(self.coefficients)
 
     def normals(self) -> np.ndarray:
         """Unit normals H×W×3: direction of the luminance maximum (closed form, rim fallback)."""
         return ptm_normals(self.luminance_coefficients())
+
+
+def channel_mean(coefficients: np.ndarray) -> np.ndarray:
+    """The mean over the channel axis of H×W×C×n per-channel coefficients: H×W×n (float32 in, float32 out).
+
+    The same sums as ``coefficients.mean(axis=2)``, a channel at a time: the
+    strided reduction over a middle axis was ten times slower on 8 MP.
+    """
+    total = coefficients[..., 0, :].copy()
+    for channel in range(1, coefficients.shape[2]):
+        total += coefficients[..., channel, :]
+    total /= coefficients.shape[2]
+    return total
 
 
 def ptm_normals(a: np.ndarray) -> np.ndarray:
@@ -122,7 +135,7 @@ class HSHModel:
         theta = math.pi / 4
         lights = np.array([[math.sin(theta) * math.cos(p), math.sin(theta) * math.sin(p), math.cos(theta)]
                            for p in (math.pi / 6, 5 * math.pi / 6, 3 * math.pi / 2)])
-        luminance = self.coefficients.mean(axis=2) @ hsh_basis(lights, self.order).T.astype(np.float32)
+        luminance = channel_mean(self.coefficients) @ hsh_basis(lights, self.order).T.astype(np.float32)
         normals = luminance @ np.linalg.inv(lights).T.astype(np.float32)
         return _normalise_field(normals)
 
@@ -202,25 +215,44 @@ class _PCAModel(ABC):
         """Normals by least-squares photometric stereo on the model's own responses at its sample directions.
 
         The responses are linearised first when the model's signal is sRGB.
+        A chunk of pixels is relit at every direction by one matrix product
+        (the YCbCr / YCoCg transform folded into it), then clamped,
+        linearised, averaged over the channels and projected in one compiled
+        loop (:mod:`scml._normals_kernel`); chunks run on every core.
         """
-        from .bases import chroma_to_rgb, srgb_to_linear_table
+        from concurrent.futures import ThreadPoolExecutor
+        import os
+
+        from threadpoolctl import threadpool_limits
+
+        from ._normals_kernel import project_responses
+        from .bases import RGB_FROM_YCC, RGB_FROM_YCOCG, srgb_to_linear_table
+        srgb_to_linear_table(np.zeros(1, np.float32))  # builds the table
+        from . import bases
         directions = self.sample_directions
-        operator = np.linalg.pinv(directions).astype(np.float32)  # 3×N
+        operator = np.ascontiguousarray(np.linalg.pinv(directions), np.float32)  # 3×N
         h, w, k = self.coefficients.shape
         flat = self.coefficients.reshape(-1, k)
         out = np.empty((len(flat), 3), np.float32)
         responses_basis = [self.blended_basis(light) for light in directions]
-        means = np.stack([m for m, _ in responses_basis]).astype(np.float32)  # N×3
+        means = np.stack([m for m, _ in responses_basis])  # N×3
+        components = np.stack([c for _, c in responses_basis], axis=1)  # K×N×3
+        if self.color_model != "rgb":
+            transform = RGB_FROM_YCOCG if self.color_model == "ycocg" else RGB_FROM_YCC
+            means, components = means @ transform.T, components @ transform.T
         n = len(means)
-        # One GEMM per chunk: the responses at all directions are coefficients × (K, N·3).
-        weights = np.stack([c for _, c in responses_basis], axis=1).reshape(k, n * 3).astype(np.float32)
-        chunk_size = max(1, PIXEL_CHUNK * 16 // max(n, 16))
-        for start in range(0, len(flat), chunk_size):
-            values = (flat[start:start + chunk_size].astype(np.float32) @ weights).reshape(-1, n, 3) + means
-            if self.color_model != "rgb":
-                values = chroma_to_rgb(values, self.color_model)
-            values = srgb_to_linear_table(values) if self.signal == "srgb" else np.clip(values, 0, 1)
-            out[start:start + chunk_size] = values.mean(axis=-1) @ operator.T
+        weights = components.reshape(k, n * 3).astype(np.float32)
+        means = means.reshape(n * 3).astype(np.float32)
+        chunk_size = max(1, PIXEL_CHUNK * 4 // max(n, 16))
+
+        def chunk(start: int) -> None:
+            values = flat[start:start + chunk_size].astype(np.float32) @ weights
+            values += means
+            project_responses(values.reshape(-1, n, 3), self.signal == "srgb", bases._EOTF_TABLE, operator,
+                              out[start:start + chunk_size])
+
+        with threadpool_limits(limits=1, user_api="blas"), ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+            list(pool.map(chunk, range(0, len(flat), chunk_size)))
         return _normalise_field(out.reshape(h, w, 3))
 
 

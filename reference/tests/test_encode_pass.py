@@ -71,7 +71,8 @@ def reference_psnr(model, acquisition, lights) -> float:
 def test_fit_psnr_from_the_spool_equals_the_direct_definition(photos):
     acquisition = open_lp(photos)
     models = [fit_ptm(acquisition), fit_ptm(acquisition, "lrgb"), fit_hsh(acquisition, 3),
-              fit_rbf(acquisition, 8, linear=True), fit_lambertian(acquisition, "ls")]
+              fit_rbf(acquisition, 8, linear=True), fit_rbf(acquisition, 6, color_model="ycc"),
+              fit_lambertian(acquisition, "ls")]
     lights = psnr_lights(len(acquisition))
     spool = ImageSpool(lights)
     run_pass(acquisition, spool=spool)

@@ -21,6 +21,7 @@ from scipy.linalg.blas import sgemm
 from threadpoolctl import threadpool_limits
 
 from ..acquisition import Acquisition, linear_lookup_table
+from ._convert_kernel import convert, gather_converted
 from ..bases import srgb_to_linear
 from ..errors import FitError, ScmlWarning
 from ..memory import populated_zeros
@@ -306,7 +307,7 @@ def _fold(folds: list, block: list, channel_scale: np.ndarray, linear: bool) -> 
         for row, image in zip(out, block):
             part = image[start:start + width]
             if table is not None:
-                np.take(table, part, out=row)
+                convert(part, table, row)
             elif linear:
                 row[:] = srgb_to_linear(part)
             else:
@@ -334,20 +335,20 @@ def _fold_mixed(result: np.ndarray, block: list, weights: np.ndarray, linear: bo
     dtype = block[0].dtype
     factor = 1.0 if dtype == np.float32 or linear else 1.0 / np.iinfo(dtype).max
     stacked = np.asfortranarray((weights * np.float32(factor)).reshape(b * channels, k))
-    table = linear_lookup_table(dtype) if linear and dtype != np.float32 else None
+    if dtype == np.float32:
+        table = None
+    else:
+        table = linear_lookup_table(dtype) if linear else np.arange(np.iinfo(dtype).max + 1, dtype=np.float32)
     floats = np.empty((MIXED_TILE_PIXELS, b, channels), np.float32)
-    texels = np.empty((MIXED_TILE_PIXELS, b, channels), dtype)
     for start in range(0, len(block[0]), MIXED_TILE_PIXELS):
         width = min(MIXED_TILE_PIXELS, len(block[0]) - start)
         out = floats[:width]
-        # Gather the tile of every image pixel-major in one call, then convert it in one call.
-        np.stack([image[start:start + width] for image in block], axis=1, out=texels[:width])
-        if table is not None:
-            np.take(table, texels[:width], out=out)
-        elif linear:
-            out[:] = srgb_to_linear(texels[:width])
-        else:
-            np.copyto(out, texels[:width], casting="unsafe")
+        # Gather the tile of every image pixel-major, converting as it goes (one compiled loop per image).
+        for index, image in enumerate(block):
+            if table is not None:
+                gather_converted(image[start:start + width], table, out, index)
+            else:
+                out[:, index, :] = srgb_to_linear(image[start:start + width]) if linear else image[start:start + width]
         # result rows (C order) are the columns of a Fortran K×tile matrix: Cᵀ += Wᵀ Xᵀ updates them in place.
         sgemm(1.0, stacked, out.reshape(width, b * channels).T, beta=1.0, c=result[start:start + width].T,
               trans_a=1, overwrite_c=1)

@@ -19,11 +19,12 @@ def quantize(values: np.ndarray, bits: int, clip_fraction: float = 0.0) -> tuple
     [f/2, 1 − f/2] quantile range and values outside it are clipped.
 
     ``values`` of any strides (e.g. a few channels of a larger array) are
-    converted a band of rows at a time in a small float64 buffer, with no
-    full-size temporary: float32 arithmetic would be faster still, but moves
-    a texel by one level wherever (v − offset) / scale · (2^b − 1) lies
-    within float32 rounding of a half level (139 of 24 million texels of an
-    8-megapixel plane), and the texels are kept exactly as before.
+    converted value by value in float64 by a compiled loop (float32 H×W×K)
+    or a band of rows at a time in a small float64 buffer (other shapes),
+    with no full-size temporary: float32 arithmetic would be faster still,
+    but moves a texel by one level wherever (v − offset) / scale · (2^b − 1)
+    lies within float32 rounding of a half level (139 of 24 million texels
+    of an 8-megapixel plane), and the texels are kept exactly as before.
     """
     if bits not in (8, 16):
         raise ValueError(f"bit depth must be 8 or 16, not {bits}")
@@ -41,8 +42,21 @@ def quantize(values: np.ndarray, bits: int, clip_fraction: float = 0.0) -> tuple
     low32, scale32 = low.astype(np.float32), scale.astype(np.float32)
     dtype = np.uint16 if bits == 16 else np.uint8
     texels = np.empty(values.shape, dtype)
-    clipped = 0
     offset64, scale64 = low32.astype(np.float64), scale32.astype(np.float64)
+    if values.dtype == np.float32 and values.ndim == 3:
+        from ._quantize_kernel import quantize_texels
+        clipped = quantize_texels(values, offset64, scale64, float(levels), texels)
+    else:
+        clipped = _quantize_bands(values, offset64, scale64, levels, texels, clip_fraction > 0)
+    fraction = clipped / max(1, values.size) if clip_fraction > 0 else 0.0
+    return texels, [short_float(v) for v in low32], [short_float(v) for v in scale32], fraction
+
+
+def _quantize_bands(values: np.ndarray, offset64: np.ndarray, scale64: np.ndarray, levels: int, texels: np.ndarray,
+                    count: bool) -> int:
+    """The quantisation of :func:`quantize` in numpy, a band of rows at a time (any shape and float dtype);
+    returns the number of values clipped (0 unless ``count``)."""
+    clipped = 0
     bands = values if values.ndim >= 2 else values.reshape(1, -1)
     out_bands = texels if values.ndim >= 2 else texels.reshape(1, -1)
     rows = max(1, BAND_VALUES // max(1, int(np.prod(bands.shape[1:]))))
@@ -52,19 +66,21 @@ def quantize(values: np.ndarray, bits: int, clip_fraction: float = 0.0) -> tuple
         out = work[:len(band)]
         np.subtract(band, offset64, out=out)
         np.divide(out, scale64, out=out)
-        if clip_fraction > 0:
+        if count:
             clipped += int(np.count_nonzero((out < 0) | (out > 1)))
         np.clip(out, 0, 1, out=out)
         np.multiply(out, levels, out=out)
         np.rint(out, out=out)
         out_bands[top:top + rows] = out
-    fraction = clipped / max(1, values.size) if clip_fraction > 0 else 0.0
-    return texels, [short_float(v) for v in low32], [short_float(v) for v in scale32], fraction
+    return clipped
 
 
 def _channel_range(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per-channel (min, max) as float64, reducing the leading axis first: whole rows at once are an
     element-wise minimum of long vectors, six times faster than numpy's reduction over all pixel axes."""
+    if values.dtype == np.float32 and values.ndim == 3 and values.size:
+        from ._quantize_kernel import channel_range
+        return channel_range(values)
     low, high = values, values
     while low.ndim > 1:
         low, high = np.min(low, axis=0), np.max(high, axis=0)
