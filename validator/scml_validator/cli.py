@@ -7,9 +7,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 from . import __version__
@@ -21,6 +23,7 @@ SEVERITY_NAMES = {0: "error", 1: "warning", 2: "info", 3: "hint"}
 COLOURS = {0: "\033[31m", 1: "\033[33m", 2: "\033[36m", 3: "\033[37m"}
 SUFFIXES = (".gltf", ".glb")
 EXIT_OK, EXIT_ERRORS, EXIT_USAGE = 0, 1, 2
+DEFAULT_TIMEOUT = 600.0  # seconds per file, far above any measured valid file (the 250 MB benchmark file: 0.14 s)
 
 
 class UsageError(Exception):
@@ -165,16 +168,54 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--deep", action="store_true", help="also decode every image fully (normal lengths and signs, corruption)")
     parser.add_argument("--khronos", action="store_true",
                         help="also run the Khronos glTF-Validator (Node + npm gltf-validator) for the core glTF rules and merge its messages")
+    parser.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, metavar="SECONDS",
+                        help=f"give up on a file after this many seconds, reporting VALIDATION_TIMEOUT "
+                             f"(default {DEFAULT_TIMEOUT:g}; 0: no limit)")
     parser.add_argument("--version", action="version", version=f"scml-validate {__version__}")
     return parser
 
 
 def _fault_report(path: Path, error: BaseException) -> dict:
     message = BY_CODE["VALIDATOR_FAULT"].message.format(area="the whole file", error=f"{type(error).__name__}: {str(error)[:160]}")
+    return _one_error_report(path, "VALIDATOR_FAULT", message)
+
+
+def _one_error_report(path: Path, code: str, message: str) -> dict:
     return {"uri": path.name, "mimeType": "model/gltf+json", "validatorVersion": __version__,
             "issues": {"numErrors": 1, "numWarnings": 0, "numInfos": 0, "numHints": 0, "truncated": False,
-                       "messages": [{"code": "VALIDATOR_FAULT", "message": message, "severity": 0, "pointer": ""}]},
+                       "messages": [{"code": code, "message": message, "severity": 0, "pointer": ""}]},
             "info": {}}
+
+
+class _TimedOut(Exception):
+    """Validation of one file ran past ``--timeout``; its worker thread is abandoned."""
+
+
+def _validate_within(path: Path, options, khronos: bool, seconds: float) -> dict:
+    """The report of one file, computed in a worker thread that is given up after ``seconds`` (0: never).
+
+    Why a thread: a read from a stalled network file system blocks in the
+    kernel and no check inside the validator could interrupt it; the report
+    of a file that times out says so, and the run goes on with the others.
+    """
+    outcome = {}
+
+    def work() -> None:
+        try:
+            report = validate_file(path, options)
+            if khronos:
+                from .khronos import merge_khronos
+                merge_khronos(report, path, options=options)
+            outcome["report"] = report
+        except Exception as error:  # noqa: BLE001 - one file's fault must not end the run over the others
+            outcome["report"] = _fault_report(path, error)
+
+    worker = threading.Thread(target=work, name=f"validate {path.name}", daemon=True)
+    worker.start()
+    worker.join(seconds if seconds > 0 else None)
+    if worker.is_alive():
+        raise _TimedOut()
+    return outcome["report"]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -184,6 +225,8 @@ def main(argv: list[str] | None = None) -> int:
             stream.reconfigure(errors="backslashreplace")  # a file name that is not valid text still prints
     try:
         args = _parser().parse_args(argv)
+        if not math.isfinite(args.timeout) or args.timeout < 0:
+            raise UsageError(f"the timeout must be 0 (no limit) or a positive number of seconds, not {args.timeout:g}")
         options = _options(args)
     except UsageError as error:
         print(f"scml-validate: error: {error}", file=sys.stderr)
@@ -203,17 +246,16 @@ def main(argv: list[str] | None = None) -> int:
         except OSError as error:
             print(f"scml-validate: error: cannot create {args.output}: {error.strerror}", file=sys.stderr)
             return EXIT_USAGE
-    reports = []
+    reports, abandoned = [], False
     for (path, _), name in zip(files, _report_names(files)):
         try:
-            report = validate_file(path, options)
-            if args.khronos:
-                from .khronos import merge_khronos
-                merge_khronos(report, path, options=options)
-        except Exception as error:  # noqa: BLE001 - one file's fault must not end the run over the others
-            report = _fault_report(path, error)
+            report = _validate_within(path, options, args.khronos, args.timeout)
+        except _TimedOut:
+            abandoned = True
+            report = _one_error_report(path, "VALIDATION_TIMEOUT",
+                                       BY_CODE["VALIDATION_TIMEOUT"].message.format(seconds=f"{args.timeout:g}"))
         codes = {m["code"] for m in report["issues"]["messages"]}
-        if "IO_ERROR" in codes:
+        if codes & {"IO_ERROR", "VALIDATION_TIMEOUT"}:
             status = EXIT_USAGE
         elif report["issues"]["numErrors"] and status == EXIT_OK:
             status = EXIT_ERRORS
@@ -229,6 +271,11 @@ def main(argv: list[str] | None = None) -> int:
             reports.append(report)
     if args.format == "json" and not args.output:
         print(json.dumps(reports[0] if len(reports) == 1 else reports, indent=2))
+    if abandoned:
+        # A worker stuck in a read would keep the interpreter from exiting: leave at once, output flushed.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
     return status
 
 

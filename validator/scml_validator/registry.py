@@ -37,6 +37,8 @@ ISSUES = [
           ("SCML-CONF-1",), "IO"),
     Issue("VALIDATOR_FAULT", ERROR, "The validator failed in {area} on this input ({error}); those checks are incomplete. "
           "Please report this defect of the validator.", ("SCML-CONF-8",), "IO"),
+    Issue("VALIDATION_TIMEOUT", ERROR, "Validation did not finish within {seconds} s (a read from a stalled file system "
+          "blocks, or the input is too costly); the file was not fully checked.", ("SCML-CONF-8",), "IO"),
     Issue("INPUT_TOO_LARGE", ERROR, "{what} exceeds the validator's limit ({limit}); it was not processed.",
           ("SCML-CONF-8",), "IO"),
     # Schema

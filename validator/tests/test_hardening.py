@@ -475,3 +475,49 @@ def test_human_output_of_a_name_that_is_not_text(tmp_path):
     os.rename(folder / "lambertian.gltf", os.fsencode(folder) + b"/\xff\xfe.gltf")
     status, output, usage = run(folder)
     assert status == 0 and "0 errors" in output
+
+
+# --- a read that never returns (a stalled network file system) ---------------------------------------------------
+
+STALLING_VALIDATOR = """
+import sys, threading
+import scml_validator.resources as resources
+def stalled(path):
+    threading.Event().wait()  # the read of a file on a file system that stopped answering
+resources._open_regular = stalled
+from scml_validator.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.parametrize("timeout", ["1", "0.5"])
+def test_a_stalled_read_ends_in_a_timeout_report_and_the_run_goes_on(tmp_path, timeout):
+    stalled = example_folder(tmp_path, "ptm_rgb")
+    readable = tmp_path / "inline.gltf"
+    readable.write_text(json.dumps({"asset": {"version": "2.0"}}))
+    assert any(not b.get("uri", "data:").startswith("data:") for b in json.loads(stalled.read_text()).get("buffers", [])), \
+        "the example must read an external file for the read to stall"
+    started = __import__("time").monotonic()
+    result = subprocess.run([sys.executable, "-c", STALLING_VALIDATOR, str(stalled), str(readable), "--format", "json",
+                             "--timeout", timeout], capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL)
+    elapsed = __import__("time").monotonic() - started
+    assert "Traceback" not in result.stderr, result.stderr[-2000:]
+    assert result.returncode == 2, (result.returncode, result.stderr)
+    first, second = json.loads(result.stdout)
+    assert codes(first) == ["VALIDATION_TIMEOUT"], first
+    assert "VALIDATION_TIMEOUT" not in codes(second)
+    assert elapsed < 30, elapsed
+
+
+def test_without_a_timeout_the_stalled_read_would_block(tmp_path):
+    """The stall is real: with no limit the same run is still waiting when the test gives up on it."""
+    stalled = example_folder(tmp_path, "ptm_rgb")
+    with pytest.raises(subprocess.TimeoutExpired):
+        subprocess.run([sys.executable, "-c", STALLING_VALIDATOR, str(stalled), "--timeout", "0"],
+                       capture_output=True, timeout=8, stdin=subprocess.DEVNULL)
+
+
+@pytest.mark.parametrize("value", ["-1", "nan", "inf", "soon"])
+def test_a_wrong_timeout_is_a_usage_error(tmp_path, value):
+    status, output, _ = run(example_folder(tmp_path, "ptm_rgb"), "--timeout", value)
+    assert status == 2 and not output, output  # one line on stderr, no report
