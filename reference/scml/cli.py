@@ -128,14 +128,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     importer = sub.add_parser("import", help="convert a legacy PTM, RTI, Relight, WebRTIViewer or PLD file to EXT_scml without refitting",
                               epilog="examples:\n  scml import tablet.ptm -o tablet.glb\n  scml import coin.rti -o coin.glb\n"
-                                     "  scml import tablet.zun -o tablet.glb\n"
+                                     "  scml import tablet.zun -o tablet.glb\n  scml import object.scml -o object.glb\n"
                                      "  scml import relight_output/ -o coin.glb\n  scml import webrti/info.xml -o tablet.glb",
                               formatter_class=formatter)
     importer.add_argument("source", type=Path,
                           help="a .ptm (PTM 1.1/1.2: RGB, LUM, LRGB, JPEG_RGB, JPEG_LRGB), an .rti (HSH 4/9/16 terms, PTM), "
                                "a Relight web folder or its info.json (ptm, lptm, hsh, rbf, ycc; plain, DeepZoom or "
                                "tarzoom planes), a WebRTIViewer folder or its info.xml, a PLD .cun/.zun "
-                               "(up to six sides, one or five spectral bands) or a pixel+ glTF-like .gltf JSON")
+                               "(up to six sides, one or five spectral bands), a pixel+ glTF-like .gltf JSON or a pixel+ "
+                               "single-file .scml zip")
     importer.add_argument("-o", "--output", type=Path, required=True, help="output .gltf or .glb")
     importer.add_argument("--no-maps", action="store_true",
                           help="do not derive normal, albedo and ambient maps (faster; generic viewers then show grey); "

@@ -2,8 +2,9 @@
 
 Sources: PTM (.ptm), RTI (.rti), Relight web folders (info.json),
 WebRTIViewer multiresolution folders (info.xml), PLD files (.cun, .zun:
-see :mod:`scml.legacy.pld_convert`, which writes several views) and the
-pixel+ viewer's glTF-like JSON (:mod:`scml.legacy.pixelplus`).  Each reader yields an
+see :mod:`scml.legacy.pld_convert`, which writes several views), the
+pixel+ viewer's glTF-like JSON (:mod:`scml.legacy.pixelplus`) and its
+single-file ``.scml`` zip (:mod:`scml.legacy.pixelplus_zip`).  Each reader yields an
 :class:`Imported`: the model in the spec's conventions plus the planes that
 hold its bytes unchanged, with offsets and scales converted exactly.
 """
@@ -53,7 +54,7 @@ class Imported:
 
 
 def detect(source: Path) -> str:
-    """'ptm', 'rti', 'relight', 'webrti', 'pld' or 'pixelplus' from the path; a one-line error for anything else."""
+    """'ptm', 'rti', 'relight', 'webrti', 'pld', 'pixelplus' or 'pixelplus-zip' from the path; a one-line error otherwise."""
     source = Path(source)
     if not source.exists():
         raise ScmlError(f"{source}: no such file or folder")
@@ -70,6 +71,12 @@ def detect(source: Path) -> str:
         return "rti"
     if name.endswith(".cun") or name.endswith(".zun"):
         return "pld"
+    if name.endswith(".scml"):
+        from .pixelplus_zip import is_pixelplus_zip
+        if is_pixelplus_zip(source):
+            return "pixelplus-zip"
+        raise ScmlError(f"{source}: a .scml that is not a zip archive (pixel+'s single-file .scml is one); "
+                        f"pixel+'s multi-file info.scml folders are not read")
     if name.endswith(".gltf"):
         from .pixelplus import is_pixelplus
         if is_pixelplus(source):
@@ -79,7 +86,7 @@ def detect(source: Path) -> str:
         return "relight"
     if name == "info.xml":
         return "webrti"
-    raise ScmlError(f"{source}: unknown legacy format (import .ptm, .rti, .cun, .zun, a pixel+ .gltf, a Relight folder or info.json, "
+    raise ScmlError(f"{source}: unknown legacy format (import .ptm, .rti, .cun, .zun, a pixel+ .gltf or .scml, a Relight folder or info.json, "
                     f"or a WebRTIViewer folder or info.xml)")
 
 
@@ -246,6 +253,9 @@ def import_file(source: Path, output: Path, maps: bool = True) -> list[Path]:
     if kind == "pixelplus":
         from .pixelplus import import_pixelplus
         return import_pixelplus(source, output)
+    if kind == "pixelplus-zip":
+        from .pixelplus_zip import import_pixelplus_zip
+        return import_pixelplus_zip(source, output)
     imported = READERS[kind](source)
     model = imported.model
     processing = [{"software": "scml", "version": __version__, "operation": "import",
