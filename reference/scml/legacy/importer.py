@@ -15,14 +15,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from PIL import Image
 
 from .. import __version__
 from ..errors import ScmlError
-from ..gltf.encode import MapData, StoredPlane, ViewContent, write_file
-from ..imageio import encode_png
-from ..models import BilinearModel, HSHModel, PTMModel, RBFModel
-from .derive import derivation_step, derived_maps
+
+# The writer, the models and the image codecs are imported where they are used: a PLD import starts reading and
+# inflating its file while they load on another thread (scml.legacy.pld_convert).
 
 # Relight's PTM term j is 1, lx, ly, lx², lx·ly, ly²; the spec's order is lu², lv², lu·lv, lu, lv, 1.
 RELIGHT_PTM_TO_SPEC = (5, 3, 4, 0, 2, 1)
@@ -90,7 +88,9 @@ def detect(source: Path) -> str:
                     f"or a WebRTIViewer folder or info.xml)")
 
 
-def _texels_plane(texels: np.ndarray, coefficients: list, offsets: list, scales: list) -> StoredPlane:
+def _texels_plane(texels: np.ndarray, coefficients: list, offsets: list, scales: list):
+    from ..gltf.encode import StoredPlane
+    from ..imageio import encode_png
     return StoredPlane(encode_png(np.ascontiguousarray(texels)), "image/png", coefficients, offsets, scales)
 
 
@@ -98,6 +98,7 @@ def _jpeg_keepable(data: bytes | None) -> bool:
     """True for 3-component 4:4:4 JPEG bytes without an ICC profile (SCML-QUANT-4, -6, -9)."""
     if not data or data[:2] != b"\xff\xd8":
         return False
+    from PIL import Image
     with Image.open(io.BytesIO(data)) as image:
         layers = getattr(image, "layer", [])
         return (image.mode == "RGB" and "icc_profile" not in image.info and len(layers) == 3
@@ -112,6 +113,7 @@ def planes_from_textures(textures: list, sources: list, mapping: list, offsets, 
     a texture is a usable JPEG with all three channels in use; otherwise its
     texels go into a lossless PNG.  Returns (planes, number kept as JPEG).
     """
+    from ..gltf.encode import StoredPlane
     planes, kept = [], 0
     count = len(mapping)
     for j, texels in enumerate(textures):
@@ -141,6 +143,7 @@ def vector_from_planes(width: int, height: int, count: int, textures: list, mapp
 
 
 def _relight_dem(source: Path) -> Imported:
+    from ..gltf.encode import MapData
     from .relight import read_dem
     dem = read_dem(source)
     # Elevation and cell size share Relight's (unstated) length unit, so depth in view pixels needs no unit.
@@ -150,6 +153,7 @@ def _relight_dem(source: Path) -> Imported:
 
 
 def _relight(source: Path) -> Imported:
+    from ..models import BilinearModel, HSHModel, PTMModel, RBFModel
     from .relight import is_dem, read_relight
     if is_dem(source):
         return _relight_dem(source)
@@ -256,6 +260,8 @@ def import_file(source: Path, output: Path, maps: bool = True) -> list[Path]:
     if kind == "pixelplus-zip":
         from .pixelplus_zip import import_pixelplus_zip
         return import_pixelplus_zip(source, output)
+    from ..gltf.encode import ViewContent, write_file
+    from .derive import derivation_step, derived_maps
     imported = READERS[kind](source)
     model = imported.model
     processing = [{"software": "scml", "version": __version__, "operation": "import",

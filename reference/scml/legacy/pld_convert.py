@@ -9,6 +9,7 @@ header value, so that an export writes the same file again.
 """
 from __future__ import annotations
 
+import threading
 import warnings
 from pathlib import Path
 
@@ -18,8 +19,6 @@ from .. import __version__
 from ..bases import linear_to_srgb
 from ..dublin_core import dublin_core_packet
 from ..errors import ScmlError, ScmlWarning
-from ..gltf.encode import MapData, ViewContent, write_file
-from ..models import LambertianModel
 from .pld import (COLOUR_TAGS, NORMAL_TAGS, SIDE_NAMES, ColourBlock, PLDFile, Side, decode_normals, encode_normals,
                   read_pld, write_pld)
 
@@ -107,10 +106,27 @@ def _metadata(fields: dict) -> dict | None:
     return dublin_core_packet(dc) if dc else None
 
 
+def _load_writer() -> None:
+    try:
+        from ..gltf import encode  # noqa: F401 - imported for import_pld, see there
+        from .. import models  # noqa: F401
+    except Exception:  # noqa: BLE001 - the main thread imports them again and reports any failure itself
+        pass
+
+
 def import_pld(source: Path, output: Path) -> list[Path]:
     """Convert a CUN or ZUN file to ``output`` (.gltf or .glb); returns the files written."""
     source = Path(source)
-    pld = read_pld(source)
+    # The writer's modules (pygltflib, PIL, the models) take about as long to import as the streams take to inflate,
+    # and inflating releases the GIL: importing them on a second thread meanwhile shortens the wall time.
+    loader = threading.Thread(target=_load_writer, daemon=True)
+    loader.start()
+    try:
+        pld = read_pld(source)
+    finally:
+        loader.join()
+    from ..gltf.encode import MapData, ViewContent, write_file
+    from ..models import LambertianModel
     multispectral = _is_multispectral(pld)
     compressions = set()
     views = []
