@@ -6,11 +6,22 @@ tiled to 2310×2310, which behaves like a real capture, and Gaussian noise,
 a worst case (hardly compressible, and nearly every pixel takes the rim branch
 of the normal derivation).  Each is imported in a fresh process with the
 default derived maps and with ``--no-maps`` (the coefficient transfer alone);
-the floor is reading the file.  Writes ``bench/results/import_speed.json``.
+the floor is reading the file.
+
+Then the PLD case of issue 17: a generated 24 MB ZUN (six sides, normals,
+albedo, ambient; the generator of ``bench/pld_import_speed.py``; pixel+
+parses a ZUN of that size in 1.2 s) imported with ``--no-maps``, best of 5
+fresh processes, wall and CPU seconds (user + system of the child) against
+the floor measured in the same run: a fresh process that reads the file and
+inflates every stream with the importer's zlib-ng.  The load average is
+recorded, since the machine may be shared.  Writes
+``bench/results/import_speed.json``.
 """
 from __future__ import annotations
 
 import json
+import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -58,6 +69,48 @@ def timed_import(source: Path, output: Path, *options: str) -> float:
     return time.perf_counter() - start
 
 
+ZUN_RUNS = 5
+
+
+def fresh(*command: str) -> tuple[float, float]:
+    """(wall seconds, CPU seconds of the child: user + system) of one fresh process."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    subprocess.run(command, check=True, capture_output=True)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def zun_run(folder: Path) -> dict:
+    """The 24 MB ZUN imported with --no-maps: best of ZUN_RUNS against the inflate floor, interleaved."""
+    sys.path.insert(0, str(ROOT / "bench"))
+    from pld_import_speed import FLOOR_ZLIB_NG, TARGET_BYTES, generate
+    source = folder / "tablet.zun"
+    edge = 1000
+    generate(source, edge)
+    edge = int(edge * (TARGET_BYTES / source.stat().st_size) ** 0.5)  # compressed size grows with the pixel count
+    generate(source, edge)
+    output = folder / "tablet-zun.glb"
+    imports, floors = [], []
+    for _ in range(ZUN_RUNS):
+        floors.append(fresh(sys.executable, "-c", FLOOR_ZLIB_NG, str(source)))
+        imports.append(fresh(sys.executable, "-m", "scml.cli", "import", str(source), "-o", str(output), "--no-maps"))
+    best = {"import_wall": min(t[0] for t in imports), "import_cpu": min(t[1] for t in imports),
+            "floor_wall": min(t[0] for t in floors), "floor_cpu": min(t[1] for t in floors)}
+    result = {"source": "generated ZUN, 6 sides of %dx%d, NORZ + ALBZ + AMBZ" % (edge, edge * 3 // 4),
+              "options": "--no-maps", "source_bytes": source.stat().st_size, "output_bytes": output.stat().st_size,
+              "runs": ZUN_RUNS, "load_average_1_5_15_min": [round(v, 1) for v in os.getloadavg()],
+              **{f"{k}_seconds": round(v, 3) for k, v in best.items()},
+              "ratio_to_floor_wall": round(best["import_wall"] / best["floor_wall"], 2),
+              "ratio_to_floor_cpu": round(best["import_cpu"] / best["floor_cpu"], 2),
+              "target": "under 1 s (pixel+ parses a ZUN of this size in 1.2 s)"}
+    print(f"zun           --no-maps (best of {ZUN_RUNS})                  {best['import_wall']:6.2f} s wall "
+          f"{best['import_cpu']:5.2f} s CPU; floor {best['floor_wall']:.2f} s wall {best['floor_cpu']:.2f} s CPU; "
+          f"load {result['load_average_1_5_15_min']}")
+    return result
+
+
 def main() -> int:
     runs = []
     with tempfile.TemporaryDirectory(prefix="scml-import-bench-") as folder:
@@ -79,8 +132,9 @@ def main() -> int:
                              "output_bytes": output.stat().st_size, "seconds": round(seconds, 3),
                              "read_only_seconds": round(floor, 4), "ratio_to_read": round(seconds / floor, 1)})
                 print(f"{name:13s} {label:40s} {seconds:6.2f} s  {output.stat().st_size / 1e6:6.1f} MB")
+        zun = zun_run(folder)
     report = {"benchmark": "import_speed", "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-              "runs": runs}
+              "runs": runs, "zun": zun}
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "import_speed.json").write_text(json.dumps(report, indent=2) + "\n")
     return 0
