@@ -207,6 +207,7 @@ class Builder:
             self.gltf.pop("samplers", None)
         (folder / bin_name).write_bytes(bytes(self.blob))
         for uri, data in self.files.items():
+            (folder / uri).parent.mkdir(parents=True, exist_ok=True)
             (folder / uri).write_bytes(data)
         path = folder / f"{self.name}.gltf"
         path.write_text(json.dumps(self.gltf, indent=2) + "\n", encoding="utf-8")

@@ -16,6 +16,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from gltf_builder import Builder, quantize  # noqa: E402
+import pyramid_example  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "spec" / "EXT_scml" / "examples"
@@ -357,11 +358,16 @@ def example_tiles() -> Builder:
     return builder
 
 
+def example_pyramid() -> Builder:
+    return pyramid_example.example_pyramid(scene, samples, fit, ptm_basis, srgb_encode, base_builder)
+
+
 def all_examples() -> list[Builder]:
     """Every example, in a fixed order."""
     return [example_ptm("rgb"), example_ptm("lrgb"), example_hsh(1, 8), example_hsh(2, 16), example_hsh(3, 8),
             example_rbf("rgb"), example_rbf("ycc"), example_lambertian(), example_metadata(),
-            example_annotations(), example_multispectral(), example_six_views(), example_tiles(), example_bilinear()]
+            example_annotations(), example_multispectral(), example_six_views(), example_tiles(), example_bilinear(),
+            example_pyramid()]
 
 
 def write_all(folder: Path = EXAMPLES) -> list[Path]:

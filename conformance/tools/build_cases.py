@@ -26,6 +26,8 @@ HERE = Path(__file__).resolve().parent
 SUITE = HERE.parent
 ROOT = SUITE.parent
 EXAMPLES = ROOT / "spec" / "EXT_scml" / "examples"
+# A case file is one self-contained .gltf; a pyramid's tiles are files beside it, so its cases have folders of their own.
+EXAMPLES_WITH_TILE_FOLDERS = {"pyramid"}
 sys.path.insert(0, str(ROOT / "tools"))
 sys.path.insert(0, str(SUITE))
 from gltf_builder import Builder, png_bytes  # noqa: E402
@@ -433,6 +435,8 @@ def build(out: Path = SUITE) -> dict:
     cases = []
     for path in sorted(EXAMPLES.glob("*/*.gltf")):
         name = path.stem
+        if name in EXAMPLES_WITH_TILE_FOLDERS:
+            continue
         target = out / "files" / "valid" / f"{name}.gltf"
         _write(target, example_document(name))
         cases.append({"id": f"valid-{name}", "kind": "file", "path": str(target.relative_to(out)), "valid": True,

@@ -13,7 +13,8 @@ ROOT = Path(__file__).resolve().parents[2]
 
 EXAMPLES = ROOT / "spec" / "EXT_scml" / "examples"
 GLTF_FILES = sorted(EXAMPLES.glob("*/*.gltf"))
-ALLOWED_INFOS = {"UNSUPPORTED_EXTENSION"}
+# Views of any size have textures of any size: glTF allows them, the Khronos validator only informs.
+ALLOWED_INFOS = {"UNSUPPORTED_EXTENSION", "IMAGE_NPOT_DIMENSIONS"}
 
 
 def khronos_reports(paths):

@@ -13,7 +13,7 @@ import os
 import stat
 from pathlib import Path
 
-from . import acquisition, annotations, deep, jsonio, materials, scene, schema, viewer
+from . import acquisition, annotations, deep, jsonio, materials, pyramid, scene, schema, viewer
 from .asset import Asset, as_dict, as_list
 from .report import Options, Report
 from .resources import MAX_FILE_BYTES
@@ -157,7 +157,7 @@ def _materials(asset: Asset, root: dict, material_extensions: dict, valid_materi
         view_index, tile_index = owner[0]
         view = root["views"][view_index]
         shown = view["tiles"][tile_index] if tile_index is not None else view
-        size = (shown["width"], shown["height"])
+        size = pyramid.material_size(shown) if tile_index is None else (shown["width"], shown["height"])
         materials.check_material(asset, root, view, material_index, extension, size)
         annotations.check_layers(asset, extension, f"/materials/{material_index}/extensions/EXT_scml", size)
 
