@@ -42,6 +42,8 @@ def check_views(asset: Asset, root: dict) -> dict:
         if "tiles" in view:
             _tile_coverage(asset, view, at)
             _tile_models(asset, view, at)
+        elif "pyramid" in view:
+            pass  # a pyramid view may be of any size: its material holds the base level (SCML-VIEW-2, -PYR-3)
         elif max(view["width"], view["height"]) > 16384:
             report.add("VIEW_TOO_LARGE", at, width=view["width"], height=view["height"])
         elif max(view["width"], view["height"]) > 8192:

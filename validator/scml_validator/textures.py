@@ -19,7 +19,11 @@ def check_image(asset: Asset, texture_info, at: str, size: tuple[int, int], role
     if header is None:
         return None
     if (header["width"], header["height"]) != tuple(size):
-        report.add("IMAGE_SIZE_MISMATCH", at, found=f"{header['width']}x{header['height']}", expected=f"{size[0]}x{size[1]}")
+        found, expected = f"{header['width']}x{header['height']}", f"{size[0]}x{size[1]}"
+        if hasattr(size, "level"):  # a pyramid view's material holds its base level (SCML-PYR-2)
+            report.add("PYRAMID_BASE_SIZE", at, where="The texture", reason=f"it is {found}; base level {size.level} is {expected}")
+        else:
+            report.add("IMAGE_SIZE_MISMATCH", at, found=found, expected=expected)
     if role == CORE:
         return header
     jpeg = header["mimeType"] == "image/jpeg"

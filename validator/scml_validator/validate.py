@@ -159,6 +159,9 @@ def _materials(asset: Asset, root: dict, material_extensions: dict, valid_materi
         shown = view["tiles"][tile_index] if tile_index is not None else view
         size = pyramid.material_size(shown) if tile_index is None else (shown["width"], shown["height"])
         materials.check_material(asset, root, view, material_index, extension, size)
+        if tile_index is None:
+            _guarded(asset, "the pyramid checks", pyramid.check_pyramid, asset, view,
+                     f"/extensions/EXT_scml/views/{view_index}", material_index, extension)
         annotations.check_layers(asset, extension, f"/materials/{material_index}/extensions/EXT_scml", size)
 
 
