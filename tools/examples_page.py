@@ -29,6 +29,7 @@ WHAT = {
     "rbf_ycc": "a PCA-RBF model in YCbCr with fewer chroma components",
     "six_views": "six sides of an object on a cube net",
     "tiles": "one view split into tiles",
+    "pyramid": "a 600 x 400 PTM view with DeepZoom levels (tiles of 254 + 1 overlap)",
 }
 
 

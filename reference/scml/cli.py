@@ -106,6 +106,12 @@ def build_parser() -> argparse.ArgumentParser:
     relight.add_argument("--light", type=_light, required=True, metavar="X,Y,Z", help="light direction, Z > 0")
     relight.add_argument("--model", help="model id (default: the viewer's model, else the first supported)")
     relight.add_argument("--view", type=int, default=0, help="view index (default 0)")
+    relight.add_argument("--level", type=int, metavar="L",
+                         help="pyramid views only: the level to evaluate, 0 (1 x 1 pixel) to maxLevel = ceil(log2(max(width, "
+                              "height))) (default maxLevel, the full view assembled from its tiles)")
+    relight.add_argument("--region", type=_region, metavar="X,Y,W,H",
+                         help="pyramid views only: the rectangle of the level to output, in level pixels, row 0 at the top "
+                              "(default the whole level); only the tiles it meets are read")
     relight.add_argument("--bits", type=int, choices=(8, 16), default=8, help="bits per channel of the PNG (default 8)")
     relight.add_argument("--raw", action="store_true",
                          help="write the model output in its own signal space (no sRGB encoding of linear models)")
@@ -354,11 +360,19 @@ def display(model, light) -> np.ndarray:
     return linear_to_srgb(values) if model.signal == "linear" else values
 
 
+def _region(text: str) -> tuple[int, int, int, int]:
+    from .gltf.pyramid import parse_region
+    try:
+        return parse_region(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
 def cmd_relight(args) -> int:
-    from .gltf import read_file
+    from .gltf.decode import read_view
 
     _check_png_output(args.output)
-    decoded = read_file(args.file)
+    decoded = read_view(args.file, args.view, args.level, args.region)
     model_id, model = _choose(decoded, args.view, args.model)
     values = np.clip(model.relight(args.light), 0, 1) if args.raw else display(model, args.light)
     levels = 65535 if args.bits == 16 else 255
@@ -416,7 +430,7 @@ def cmd_info(args) -> int:
         print(f"acquisition {index}: {len(acquisition.get('lights', []))} lights")
     print(f"{'view':<6}{'side':<8}{'size':<12}{'model':<12}{'type':<12}{'detail':<28}")
     for index, (view, raw) in enumerate(zip(decoded.views, root.get("views", []))):
-        size_text = f"{view.width}x{view.height}"
+        size_text = f"{raw.get('width')}x{raw.get('height')}"
         materials = [t["material"] for t in raw.get("tiles", [])] or [raw.get("material")]
         entries = decoded.gltf["materials"][materials[0]].get("extensions", {}).get("EXT_scml", {}).get("models", [])
         for entry in entries:
@@ -432,6 +446,12 @@ def cmd_info(args) -> int:
             print(f"{index:<6}{view.side:<8}{size_text:<12}{'(map)':<12}{entry.semantic:<12}{entry.method:<28}")
         if len(raw.get("tiles", [])) > 1:
             print(f"{index:<6}{'':<8}{'':<12}{'(tiles)':<12}{len(raw['tiles'])}")
+        pyramid = raw.get("pyramid")
+        if isinstance(pyramid, dict):
+            from .gltf.pyramid import max_level
+            print(f"{index:<6}{'':<8}{'':<12}{'(pyramid)':<12}{'levels':<12}0..{max_level(raw['width'], raw['height'])}, "
+                  f"tiles {pyramid.get('tileSize')} + overlap {pyramid.get('overlap')}, base level {pyramid.get('baseLevel')} "
+                  f"({view.width}x{view.height}, what the material holds)")
     packets = decoded.gltf.get("extensions", {}).get("KHR_xmp_json_ld", {}).get("packets", [])
     for packet in packets[:1]:
         title = packet.get("dc:title", {}).get("rdf:_1", {}).get("@value")

@@ -171,7 +171,9 @@ def read_file(path: Path, allow_outside: bool = False) -> DecodedFile:
     """Decode ``path`` (.gltf or .glb); raises :class:`ScmlError` with a one-line reason when it cannot."""
     decoded = open_document(path, allow_outside)
     try:
-        decoded.views = [_view(decoded.gltf, decoded.root, view, decoded.resources) for view in decoded.root.get("views", [])]
+        from .pyramid import as_base_level
+        decoded.views = [_view(decoded.gltf, decoded.root, as_base_level(view), decoded.resources)
+                         for view in decoded.root.get("views", [])]
     except (KeyError, IndexError, TypeError, ValueError) as error:
         raise ScmlError(f"{path}: malformed EXT_scml data ({type(error).__name__}: {error})") from None
     return decoded
@@ -378,3 +380,33 @@ def model_planes(path: Path, kinds: tuple, model_id: str | None = None) -> tuple
         planes.append(PlaneData(resources.image_bytes(index), texels, list(plane["coefficients"]), list(plane["offset"]),
                                 list(plane["scale"]), plane.get("bitDepth", 8)))
     return decoded, entry, view, planes
+
+
+def read_view(path: Path, view_index: int, level: int | None = None, region: tuple | None = None) -> DecodedFile:
+    """Decode ``path`` with view ``view_index`` only; a pyramid view at ``level`` (default: the full view) and
+    ``region`` (x, y, w, h in level pixels; default: the whole level), read from the tiles the region needs.
+
+    The other entries of ``views`` are None. A view without a pyramid accepts neither ``level`` nor ``region``.
+    """
+    from .pyramid import LevelResources
+
+    decoded = open_document(path)
+    views = decoded.root.get("views", [])
+    if not isinstance(views, list) or not 0 <= view_index < len(views):
+        raise ScmlError(f"view {view_index} does not exist (the file has {len(views) if isinstance(views, list) else 0})")
+    view = views[view_index]
+    try:
+        if "pyramid" not in view:
+            if level is not None or region is not None:
+                raise ScmlError(f"view {view_index} has no pyramid: --level and --region need one")
+            shown, resources = view, decoded.resources
+        else:
+            resources = LevelResources(decoded.resources, decoded.gltf, view, level, region)
+            _, _, width, height = resources.region
+            shown = {key: value for key, value in view.items() if key != "pyramid"} | {"width": width, "height": height}
+        decoded.views = [None] * len(views)
+        decoded.views[view_index] = _view(decoded.gltf, decoded.root, shown, resources)
+        decoded.level_resources = resources
+    except (KeyError, IndexError, TypeError, ValueError) as error:
+        raise ScmlError(f"{path}: malformed EXT_scml data ({type(error).__name__}: {error})") from None
+    return decoded
