@@ -44,6 +44,8 @@ nav:
       - Material (material.EXT_scml): reference/material.EXT_scml.md
       - View: reference/view.md
       - Tile: reference/tile.md
+      - Pyramid: reference/pyramid.md
+      - Pyramid image: reference/pyramidImage.md
       - Band: reference/band.md
       - Model: reference/model.md
       - PTM model: reference/model.ptm.md
