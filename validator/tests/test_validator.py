@@ -234,7 +234,11 @@ def test_every_semantic_issue_code_has_a_golden_case():
     # Codes that need inputs a self-contained golden file cannot hold (deep-mode pixels, an external annotation file)
     # are proved by the unit tests of test_validator.py and test_hardening.py.
     exempt = {"NORMAL_NOT_UNIT", "NORMAL_BELOW_HORIZON", "ANNOTATION_PAGE_EXTERNAL",
-              "SOURCE_HASH_MISMATCH"}  # SOURCE_HASH_MISMATCH: test_source_records.py
+              "SOURCE_HASH_MISMATCH",  # SOURCE_HASH_MISMATCH: test_source_records.py
+              # a pyramid's tiles are files beside the .gltf, which a self-contained golden file cannot hold:
+              # validator/tests/test_pyramid.py provokes each of these codes on copies of the pyramid example
+              "PYRAMID_BASE_SIZE", "PYRAMID_URI", "PYRAMID_TILE_MISSING", "PYRAMID_TILE_SIZE", "PYRAMID_TILE_FORMAT",
+              "PYRAMID_LEVEL_MISMATCH", "PYRAMID_OVERLAP_MISMATCH"}
     assert semantic - exempt <= reported, sorted(semantic - exempt - reported)
 
 
