@@ -99,6 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
                          help="record nothing about the source files (not even names and SHA-256)")
     encode.add_argument("--style", help="viewer style: color, shaded, shadedExaggerated, sketch, specularEnhancement, normals, albedo, ambient, depth")
     encode.add_argument("--view-light", type=_light, metavar="X,Y,Z", help="initial viewer light direction")
+    _pyramid_arguments(encode)
 
     relight = sub.add_parser("relight", help="render a model of a file at a light direction",
                              epilog=EXAMPLES["relight"], formatter_class=formatter)
@@ -253,6 +254,20 @@ def _read_json(path: Path, what: str):
         raise ScmlError(f"{path}: cannot read {what} ({error})") from None
 
 
+def _pyramid_arguments(parser) -> None:
+    from .pyramid.geometry import AUTO_THRESHOLD, DEFAULT_BUDGET_MIB, DEFAULT_OVERLAP, DEFAULT_TILE_SIZE
+
+    parser.add_argument("--pyramid", choices=("auto", "always", "never"), default="auto",
+                        help=f"write the view as a streamed DeepZoom pyramid: auto (default) when its larger side "
+                             f"exceeds {AUTO_THRESHOLD} px, always, or never")
+    parser.add_argument("--tile-size", type=int, default=DEFAULT_TILE_SIZE, metavar="PX",
+                        help=f"pyramid tile size without overlap (default {DEFAULT_TILE_SIZE})")
+    parser.add_argument("--overlap", type=int, default=DEFAULT_OVERLAP, metavar="PX",
+                        help=f"pyramid tile overlap on each side (default {DEFAULT_OVERLAP})")
+    parser.add_argument("--memory-budget", type=int, default=DEFAULT_BUDGET_MIB, metavar="MIB",
+                        help=f"working memory of a pyramid encode in MiB (default {DEFAULT_BUDGET_MIB})")
+
+
 def cmd_encode(args) -> int:
     from .acquisition import open_acquisition
     from .gltf.encode import check_output_path
@@ -271,9 +286,11 @@ def cmd_encode(args) -> int:
         viewer["lights"] = [[round(float(v), 6) for v in args.view_light]]
     acquisition = open_acquisition(args.acquisition, signal=args.signal)
     maps = () if args.maps.strip() == "none" else tuple(m.strip() for m in args.maps.split(",") if m.strip())
+    from .pyramid import PyramidOptions
+    pyramid = PyramidOptions(args.pyramid, args.tile_size, args.overlap, args.memory_budget)
     report = encode_acquisition(acquisition, args.output, names, bits=args.bits, jpeg_quality=args.jpeg,
                                 metadata=metadata, annotations=annotations, viewer=viewer or None, maps=maps,
-                                record_sources=not args.no_sources, keep_sources=args.keep_sources)
+                                record_sources=not args.no_sources, keep_sources=args.keep_sources, pyramid=pyramid)
     if report.auto:
         scores = ", ".join(f"{k} {v:.2f}" for k, v in report.auto["scores"].items())
         print(f"auto: chose {report.auto['chosen']} (cross-validated PSNR dB: {scores})")
@@ -281,6 +298,9 @@ def cmd_encode(args) -> int:
         print(f"{name:<10} fit {row['seconds']:6.2f} s   PSNR on fitting lights {row['fitPsnr']:6.2f} dB")
     size = sum(path.stat().st_size for path in report.files)
     print(f"wrote {args.output} ({len(report.files)} file{'s' if len(report.files) > 1 else ''}, {size / 1024:.1f} KiB)")
+    if report.pyramid:
+        print(f"wrote {report.pyramid['folder']}/ ({report.pyramid['files']} tile and descriptor files, "
+              f"{report.pyramid['bytes'] / 1024:.1f} KiB of tiles)")
     return 0
 
 

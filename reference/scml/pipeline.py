@@ -27,6 +27,8 @@ from .horizon import fit_record, raise_to_horizon
 from .maps import ambient_fold, ambient_values, depth_from_normals
 from .models import LambertianModel
 from .progress import progress_bar
+from .pyramid.layout import view_size, wants_pyramid
+from .pyramid.stream import stream_encode
 
 MODEL_FITTERS = {
     "ptm": ("ptm", lambda a: fit_ptm(a, "rgb")),
@@ -63,6 +65,7 @@ class EncodeReport:
     files: list = field(default_factory=list)
     models: dict = field(default_factory=dict)
     auto: dict | None = None
+    pyramid: dict | None = None  # tile files, bytes, folder of a pyramid encode
 
 
 def parse_models(text: str) -> list[str]:
@@ -183,7 +186,7 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
                        annotations: dict | None = None, viewer: dict | None = None,
                        maps: tuple = DEFAULT_MAPS, record_sources: bool = True, keep_sources: bool = False,
                        earlier_processing: list | None = None,
-                       acquisition_properties: dict | None = None) -> EncodeReport:
+                       acquisition_properties: dict | None = None, pyramid=None) -> EncodeReport:
     """Fit ``model_names`` to ``acquisition`` and write ``output`` with ``maps``, provenance and metadata.
 
     ``maps`` is a subset of ("normal", "albedo", "ambient", "depth"); albedo
@@ -193,7 +196,9 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
     the asset (SCML-ACQ-5).  ``earlier_processing`` (a refit) are the steps
     of the file refitted: they are kept, and each new fit step names the
     earlier step of its model in ``previous``; ``acquisition_properties``
-    (dome, camera, name) are written with the lights.
+    (dome, camera, name) are written with the lights.  ``pyramid`` (a
+    :class:`~scml.pyramid.PyramidOptions`) streams the encode into a pyramid
+    view when it applies to the view's size (see :mod:`scml.pyramid.stream`).
     """
     unknown = [m for m in maps if m not in MAP_NAMES]
     if unknown:
@@ -215,7 +220,25 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
     date = processing_date(acquisition) if earlier_processing is None else processing_date(None)
     processing, models, view_processing = [dict(step) for step in earlier_processing or []], {}, {}
     earlier = len(processing)
-    fitted, ambient = fit_models(acquisition, names, "ambient" in maps)
+    streamed = None
+    if wants_pyramid(acquisition, pyramid):
+        if jpeg_quality:
+            raise ScmlError("pyramid tiles are PNG: leave out --jpeg, or encode without a pyramid (--pyramid never)")
+        streamed = stream_encode(acquisition, names, maps, output, pyramid, bits)
+    try:
+        return _encode_fitted(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata, annotations,
+                              viewer, maps, image_records, file_records, kept, date, processing, models,
+                              view_processing, earlier, acquisition_properties)
+    finally:
+        if streamed is not None:
+            streamed.cleanup()
+
+
+def _encode_fitted(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata, annotations, viewer,
+                   maps, image_records, file_records, kept, date, processing, models, view_processing, earlier,
+                   acquisition_properties) -> EncodeReport:
+    """The rest of :func:`encode_acquisition`: fit (unless ``streamed`` did), record the steps, write the file."""
+    fitted, ambient = (streamed.fitted, None) if streamed else fit_models(acquisition, names, "ambient" in maps)
     for name in names:
         model, seconds, quality, caught = fitted[name]
         parameters = {"model": name, "lights": len(acquisition), "inputSignal": acquisition.signal}
@@ -232,6 +255,8 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
             parameters["skippedLightEntries"] = list(acquisition.skipped)
         step = {"software": "scml", "version": __version__, "date": date, "operation": "fit",
                 "parameters": parameters, "residuals": {"psnr": round(quality, 3)}}
+        if streamed is not None and name in streamed.clipped:
+            step["residuals"]["clippedFraction"] = float(f"{streamed.clipped[name]:.3g}")
         previous = _earlier_step(processing[:earlier], name)
         if previous is not None:
             step["previous"] = previous
@@ -239,7 +264,13 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
         models[name] = model
         view_processing[name] = len(processing) - 1
         report.models[name] = {"seconds": seconds, "fitPsnr": quality}
-    map_data = [m for m in _maps(acquisition, models, processing, date, ambient, "depth" in maps) if m.semantic in maps]
+    if streamed is not None:
+        map_data = streamed.maps
+        for data in map_data:
+            if data.method in ("robustPhotometricStereo", "photometricStereo"):
+                data.processing = next(view_processing[n] for n, m in models.items() if isinstance(m, LambertianModel))
+    else:
+        map_data = [m for m in _maps(acquisition, models, processing, date, ambient, "depth" in maps) if m.semantic in maps]
     lights = [{"direction": [round(float(v), 6) for v in d]} for d in raise_to_horizon(acquisition.directions)]
     for light, (record, _) in zip(lights, image_records):
         light["image"] = record
@@ -251,8 +282,13 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
         for needed in ("normal", "albedo"):
             if needed not in maps:
                 raise ScmlError(f"a photometric-stereo model needs the {needed} map; add it to --maps")
-    view = ViewContent(width, height, models=models, maps=map_data, acquisition=0, processing=view_processing)
-    report.files = write_file(Path(output), [view], bits=bits, jpeg_quality=jpeg_quality,
+    if streamed is not None:
+        width, height = view_size(acquisition)
+        report.pyramid = {"files": streamed.files, "bytes": streamed.bytes, "folder": streamed.final_name,
+                          "bandRows": streamed.band_rows}
+    view = ViewContent(width, height, models=models, maps=map_data, acquisition=0, processing=view_processing,
+                       stored=streamed.stored if streamed else {})
+    report.files = write_file(Path(output), [view], pyramid=streamed, bits=bits, jpeg_quality=jpeg_quality,
                               acquisitions=[acquisition_entry], processing=processing,
                               metadata=metadata, annotations=annotations, viewer=viewer, kept_sources=kept)
     return report

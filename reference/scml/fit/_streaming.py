@@ -174,6 +174,9 @@ class FitPlan:
     finish: Callable[[], object]
     folds: list = field(default_factory=list)
     mixed: list = field(default_factory=list)
+    # For fits whose basis comes from a pass of their own (PCA-RBF): the same fit, basis kept, for another
+    # acquisition of the same lights, e.g. a band of rows of a streamed encode.
+    rows: Callable[[object], "FitPlan"] | None = None
 
 
 def run_plans(acquisition, plans: list, spool: ImageSpool | None = None, progress=None,

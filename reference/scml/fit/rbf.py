@@ -122,13 +122,19 @@ def rbf_plan(acquisition: Acquisition, components: int = 18, color_model: str = 
     counts = [b.shape[0] for b in bases]
     signal = "linear" if linear or acquisition.signal == "linear" else "srgb"
 
-    def finish() -> RBFModel:
-        coefficients = fold.result
-        coefficients -= offset.astype(np.float32)
-        height, width = acquisition.shape[:2]
-        return RBFModel(coefficients.reshape(height, width, -1), basis, counts, directions, sigma,
-                        color_model=color_model, signal=signal)
-    return FitPlan(f"PCA-RBF {components}", finish, mixed=[fold])
+    def finish_for(source: Acquisition, projection: MixedFold) -> Callable[[], RBFModel]:
+        def finish() -> RBFModel:
+            coefficients = projection.result
+            coefficients -= offset.astype(np.float32)
+            height, width = source.shape[:2]
+            return RBFModel(coefficients.reshape(height, width, -1), basis, counts, directions, sigma,
+                            color_model=color_model, signal=signal)
+        return finish
+
+    def rows(other: Acquisition) -> FitPlan:
+        projection = MixedFold(weights, convert)
+        return FitPlan(f"PCA-RBF {components}", finish_for(other, projection), mixed=[projection])
+    return FitPlan(f"PCA-RBF {components}", finish_for(acquisition, fold), mixed=[fold], rows=rows)
 
 
 def _intensity_scale(acquisition: Acquisition, n: int) -> np.ndarray:

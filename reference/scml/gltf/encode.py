@@ -548,18 +548,23 @@ def check_kept_sources(output: Path, records: list) -> None:
                             f"write the output to another folder")
 
 
-def write_file(path: Path, views: list[ViewContent], **options) -> list[Path]:
+def write_file(path: Path, views: list[ViewContent], pyramid=None, **options) -> list[Path]:
     """Write ``views`` to ``path`` (.gltf with its .bin and images beside it, or .glb); returns the files written.
 
     Every file is first written under a temporary name in the target folder
     and renamed into place at the end, so a failure leaves no partial output.
     Kept source files go to ``sources/`` beside a .gltf (unchanged bytes; a
-    file already there with the same bytes is left as it is).
+    file already there with the same bytes is left as it is).  ``pyramid``
+    (a :class:`~scml.pyramid.stream.StreamedView`) adds view 0's pyramid
+    objects, and its tile folder is renamed into place with the files.
     """
     path = check_output_path(path)
     folder = path.parent if str(path.parent) else Path(".")
     binary = path.suffix.lower() == ".glb"
     writer = build(views, stem=path.stem, binary=binary, **options)
+    if pyramid is not None:
+        from ..pyramid.layout import annotate, move_into_place
+        annotate(writer.doc, pyramid)
     outputs = {path.name: _glb(_json_bytes(writer, True), writer.blob)} if binary else {
         path.name: _json_bytes(writer, False), f"{path.stem}.bin": bytes(writer.blob), **writer.files}
     temporaries, created = [], None
@@ -582,6 +587,8 @@ def write_file(path: Path, views: list[ViewContent], **options) -> list[Path]:
             with os.fdopen(handle, "wb") as stream:
                 stream.write(data)
             os.chmod(temporary, 0o666 & ~current_umask())
+        if pyramid is not None:
+            move_into_place(pyramid, folder)
         for temporary, final in temporaries:
             os.replace(temporary, final)
     except OSError as error:
