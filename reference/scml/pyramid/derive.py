@@ -11,9 +11,10 @@ wide.
 """
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
-from ..bases import linear_to_srgb
 
 
 def _sums(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -30,32 +31,59 @@ def _sums(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return sums, counts
 
 
+def _pairs(texels: np.ndarray, wide) -> tuple[np.ndarray, int]:
+    """Vertical sums of row pairs (or the single last row) in ``wide`` integers, and how many rows each sums."""
+    if len(texels) == 1:
+        return texels.astype(wide), 1
+    return texels[0::2].astype(wide) + texels[1::2], 2
+
+
 def halve_texels(texels: np.ndarray) -> np.ndarray:
-    """Coefficient planes, depth and other linear maps: floor(mean texel + 1/2), exactly, in integers."""
-    sums, counts = _sums(texels.astype(np.int64))
-    return ((2 * sums + counts) // (2 * counts)).astype(texels.dtype)
+    """Coefficient planes, depth and other linear maps: floor(mean texel + 1/2), exactly, in integers.
+
+    With n of the finer texels summing to s, floor(s / n + 1/2) = (s + n / 2) // n for n = 1, 2, 4.
+    """
+    wide = np.uint16 if texels.dtype == np.uint8 else np.uint32
+    vertical, count = _pairs(texels, wide)
+    width = vertical.shape[1]
+    out = np.empty((len(vertical), -(-width // 2)) + texels.shape[2:], texels.dtype)
+    even = width - width % 2
+    total = vertical[:, 0:even:2] + vertical[:, 1:even:2]
+    out[:, :even // 2] = (total + count) // (2 * count)
+    if width % 2:
+        out[:, -1] = (vertical[:, -1] + count // 2) // count
+    return out
 
 
 def halve_normals(texels: np.ndarray) -> np.ndarray:
     """Normal maps (offset -1, scale 2): the renormalised mean unit normal; a zero mean becomes (0, 0, 1)."""
     levels = float(np.iinfo(texels.dtype).max)
-    normals = texels.astype(np.float64) * (2.0 / levels) - 1.0
-    normals /= np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-300)
+    normals = texels.astype(np.float32) * np.float32(2.0 / levels) - np.float32(1.0)
+    normals /= np.maximum(np.sqrt(np.einsum("...k,...k->...", normals, normals))[..., None], np.float32(1e-30))
     sums, _ = _sums(normals)
-    length = np.linalg.norm(sums, axis=-1, keepdims=True)
-    mean = np.where(length > 0, sums / np.where(length > 0, length, 1.0), np.array([0.0, 0.0, 1.0]))
-    return np.clip(np.floor((mean + 1.0) / 2.0 * levels + 0.5), 0, levels).astype(texels.dtype)
+    length = np.sqrt(np.einsum("...k,...k->...", sums, sums))[..., None]
+    mean = np.where(length > 0, sums / np.where(length > 0, length, 1.0), np.float32([0.0, 0.0, 1.0]))
+    return np.clip(np.floor((mean + 1.0) * np.float32(levels / 2) + 0.5), 0, levels).astype(texels.dtype)
 
 
-def _srgb_table(dtype) -> np.ndarray:
+@lru_cache(maxsize=4)
+def _srgb_tables(dtype) -> tuple[np.ndarray, np.ndarray]:
+    """(linear value of each texel, the linear values half-way between neighbouring texels' display values)."""
     levels = np.iinfo(dtype).max
-    v = np.arange(levels + 1, dtype=np.float64) / levels
-    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+
+    def decode(v):
+        return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+    texels = np.arange(levels + 1, dtype=np.float64) / levels
+    midpoints = (np.arange(1, levels + 1, dtype=np.float64) - 0.5) / levels
+    return decode(texels).astype(np.float32), decode(midpoints).astype(np.float32)
 
 
 def halve_srgb(texels: np.ndarray) -> np.ndarray:
-    """sRGB albedo and ambient maps (offset 0, scale 1): the mean linear value, sRGB-encoded again."""
-    levels = float(np.iinfo(texels.dtype).max)
-    sums, counts = _sums(np.take(_srgb_table(texels.dtype), texels))
-    display = linear_to_srgb(np.clip(sums / counts, 0.0, 1.0))
-    return np.clip(np.floor(np.asarray(display, np.float64) * levels + 0.5), 0, levels).astype(texels.dtype)
+    """sRGB albedo and ambient maps (offset 0, scale 1): the mean linear value, sRGB-encoded again.
+
+    The nearest display texel of a linear mean is the number of half-way points at or below it, since
+    the sRGB transfer is increasing: a table search instead of a power per value.
+    """
+    values, midpoints = _srgb_tables(np.dtype(texels.dtype))
+    sums, counts = _sums(np.take(values, texels))
+    return np.searchsorted(midpoints, sums / counts.astype(np.float32), side="right").astype(texels.dtype)

@@ -41,11 +41,11 @@ from ..fit.linear import hsh_plan, ptm_plan
 from ..fit.photometric_stereo import _from_scaled_normals, _light_scale, _texel_table
 from ..fit.rbf import rbf_plan
 from ..fit_quality import _photo, _relight, psnr_lights
-from ..gltf.encode import MapData, StoredPlane, channel_groups, model_vector, terms_per_channel
+from ..gltf.encode import MapData, StoredPlane, _channels, channel_groups, model_vector, terms_per_channel
 from ..horizon import raise_to_horizon
 from ..imageio import encode_png
 from ..maps import ambient_fold, ambient_values
-from ..models import LambertianModel
+from ..models import LambertianModel, PTMModel, ptm_normals
 from ..progress import progress_bar
 from .bands import BandReader, reduced_stack
 from .derive import halve_normals, halve_srgb, halve_texels
@@ -56,6 +56,7 @@ MiB = 1 << 20
 RANGE_QUANTILE = 1e-4  # per channel: the [q, 1 - q] quantile range of the reduced-size coefficients ...
 RANGE_MARGIN = 0.1  # ... widened by this fraction of its width on each side (full-size values spread wider)
 PREPASS_SHARE = 0.5  # of the working budget, for the reduced stack and its fit
+PSNR_PIXELS = 4_000_000  # the fit PSNR relights every k-th row, k chosen to evaluate about this many pixels
 
 PLAN_FACTORIES = {
     "ptm": lambda a: ptm_plan(a, "rgb"),
@@ -176,6 +177,7 @@ def stream_encode(acquisition: Acquisition, names: list[str], maps: tuple, outpu
                                  halve_normals if m == "normal" else halve_srgb, srgb=m != "normal")
                        for m in map_kinds}
         errors = {name: np.zeros(len(prepass.psnr_lights)) for name in names}
+        stride = max(1, -(-height * width // PSNR_PIXELS))
         clipped = {name: 0 for name in prepass.ranges}
         directions = raise_to_horizon(acquisition.directions)
         fit_seconds = 0.0
@@ -190,15 +192,16 @@ def stream_encode(acquisition: Acquisition, names: list[str], maps: tuple, outpu
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")  # the pre-pass reported the fits' warnings once
                     models, ambient = _fit_band(band_acquisition, names, prepass, "ambient" in map_kinds)
+                sampled = np.arange(-top % stride, len(band[0]), stride)
                 for name, model in models.items():
-                    _add_errors(errors[name], model, band_acquisition, prepass.psnr_lights, directions)
+                    _add_errors(errors[name], model, band_acquisition, prepass.psnr_lights, directions, sampled)
                     if name in plane_writers:
                         groups, ranges = prepass.ranges[name]
                         _, vector = model_vector(model)
-                        for plane, group, (offset, scale) in zip(plane_writers[name], groups, ranges):
-                            texels, count = quantize_fixed(_select(vector, group), offset, scale, bits)
-                            clipped[name] += count
-                            plane.add_rows(texels)
+                        texels, count = quantize_fixed(vector, *prepass.vector_ranges[name], bits)
+                        clipped[name] += count
+                        for plane, group in zip(plane_writers[name], groups):
+                            plane.add_rows(np.ascontiguousarray(texels[..., group]))
                 for semantic, made in map_writers.items():
                     made.add_rows(_map_texels(semantic, models, names, lambertian, ambient, acquisition.signal))
                 fit_seconds += time.perf_counter() - start
@@ -210,7 +213,7 @@ def stream_encode(acquisition: Acquisition, names: list[str], maps: tuple, outpu
         for name, (groups, ranges) in prepass.ranges.items():
             stored[name] = [StoredPlane(encode_png(made.base), "image/png", group, list(offset), list(scale), bits)
                             for made, group, (offset, scale) in zip(plane_writers[name], groups, ranges)]
-        total = height * width * channels
+        total = len(range(0, height, stride)) * width * channels
         for name in names:
             with np.errstate(divide="ignore"):
                 mse = errors[name] / total
@@ -251,6 +254,7 @@ class _Prepass:
     psnr_lights: list
     condition: dict
     models: dict
+    vector_ranges: dict = field(default_factory=dict)  # model name -> (offsets [K], scales [K]) over its vector
 
 
 def _reduction(height: int, width: int, per_pixel: int, budget: int) -> int:
@@ -287,8 +291,15 @@ def _prepass(acquisition: Acquisition, reader: BandReader, names: list[str], bud
             continue
         groups = channel_groups(vector.shape[-1], terms_per_channel(model))
         ranges[name] = (groups, [_range(_select(vector, group), exact=factor == 1) for group in groups])
+    vector_ranges = {}
+    for name, (groups, group_ranges) in ranges.items():
+        count = sum(len(g) for g in groups)
+        offsets, scales = np.zeros(count, np.float32), np.ones(count, np.float32)
+        for group, (offset, scale) in zip(groups, group_ranges):
+            offsets[group], scales[group] = offset, scale
+        vector_ranges[name] = (offsets, scales)
     return _Prepass(ranges, plans, caught, seconds, psnr_lights(len(acquisition)),
-                    {n: m.condition for n, m in models.items()}, models)
+                    {n: m.condition for n, m in models.items()}, models, vector_ranges)
 
 
 def _range(values: np.ndarray, exact: bool) -> tuple[list, list]:
@@ -308,22 +319,35 @@ def _range(values: np.ndarray, exact: bool) -> tuple[list, list]:
 
 
 def _select(vector: np.ndarray, group: list) -> np.ndarray:
-    return vector[..., group]
+    """The channels ``group`` of H x W x K ``vector``: a strided view when evenly spaced (PTM, HSH), no copy."""
+    return _channels(vector, group)
+
+
+CHUNK_VALUES = 1 << 17  # values quantised per step: the float64 buffer stays in the caches
 
 
 def quantize_fixed(values: np.ndarray, offset, scale, bits: int) -> tuple[np.ndarray, int]:
-    """(texels, number of values clipped) of H x W x k ``values`` with given float32 offsets and scales.
+    """(texels, number of values clipped) of H x W x K ``values`` with given per-channel float32 offsets and scales.
 
     The arithmetic is the flat encoder's (:func:`scml.gltf.quantize.quantize`): float64 (v - offset) / scale,
-    clipped to [0, 1], times 2^bits - 1, rounded to nearest.
+    clipped to [0, 1], times 2^bits - 1, rounded to nearest; a few rows at a time.
     """
     levels = (1 << bits) - 1
-    normalised = (np.asarray(values, np.float64) - np.asarray(offset, np.float64)) / np.asarray(scale, np.float64)
-    clipped = int(np.count_nonzero((normalised < 0) | (normalised > 1)))
-    np.clip(normalised, 0, 1, out=normalised)
-    np.multiply(normalised, levels, out=normalised)
-    np.rint(normalised, out=normalised)
-    return normalised.astype(np.uint16 if bits == 16 else np.uint8), clipped
+    offset64, scale64 = np.asarray(offset, np.float64), np.asarray(scale, np.float64)
+    texels = np.empty(values.shape, np.uint16 if bits == 16 else np.uint8)
+    rows = max(1, CHUNK_VALUES // max(1, int(np.prod(values.shape[1:]))))
+    work = np.empty((min(rows, len(values)),) + values.shape[1:], np.float64)
+    clipped = 0
+    for top in range(0, len(values), rows):
+        out = work[:len(values[top:top + rows])]
+        np.subtract(values[top:top + rows], offset64, out=out)
+        np.divide(out, scale64, out=out)
+        clipped += int(np.count_nonzero((out < 0) | (out > 1)))
+        np.clip(out, 0, 1, out=out)
+        np.multiply(out, levels, out=out)
+        np.rint(out, out=out)
+        texels[top:top + rows] = out
+    return texels, clipped
 
 
 def _fit_band(band: TexelAcquisition, names: list[str], prepass: _Prepass, ambient: bool,
@@ -379,15 +403,27 @@ def _robust_band(band: TexelAcquisition) -> LambertianModel:
     return LambertianModel(normal, albedo, "linear", condition)
 
 
-def _add_errors(errors: np.ndarray, model, band: TexelAcquisition, lights: list, directions: np.ndarray) -> None:
-    """Add the band's squared errors of ``model`` at each of ``lights`` to ``errors`` (as :func:`fit_psnrs`)."""
+def _add_errors(errors: np.ndarray, model, band: TexelAcquisition, lights: list, directions: np.ndarray,
+                rows: np.ndarray) -> None:
+    """Add the squared errors of ``model`` on the band's ``rows`` at each of ``lights`` to ``errors``
+    (as :func:`~scml.fit_quality.fit_psnrs` does for the whole view)."""
+    if not len(rows):
+        return
+    model = _rows_of(model, rows)
     for column, light in enumerate(lights):
-        photo = _photo(band, light, band.texels[light])
+        photo = _photo(band, light, band.texels[light][rows])
         relit = _relight(model, directions[light])
         if model.signal == "linear" and band.signal == "srgb":
             relit = linear_to_srgb(relit).astype(np.float32)
         difference = np.subtract(relit, photo, dtype=np.float32).reshape(-1)
         errors[column] += float(np.dot(difference, difference))
+
+
+def _rows_of(model, rows: np.ndarray):
+    """``model`` restricted to the band rows ``rows`` (a copy of those rows of its per-pixel arrays)."""
+    if isinstance(model, LambertianModel):
+        return replace(model, normal=model.normal[rows], albedo=model.albedo[rows])
+    return replace(model, coefficients=model.coefficients[rows])
 
 
 NORMAL_METHODS = {"ptm": "ptmMaximum", "ptm-lrgb": "ptmMaximum", "hsh1": "hshThreeLight", "hsh2": "hshThreeLight",
@@ -403,6 +439,15 @@ def _map_method(semantic: str, names: list[str], lambertian: str | None) -> str:
     return NORMAL_METHODS[names[0]]
 
 
+def _normals(model) -> np.ndarray:
+    """``model.normals()``; for RGB PTMs the channel mean by two additions (numpy's mean over the middle axis of
+    H x W x 3 x 6 coefficients is several times slower)."""
+    if isinstance(model, PTMModel) and model.color_model == "rgb":
+        c = model.coefficients
+        return ptm_normals((c[:, :, 0] + c[:, :, 1] + c[:, :, 2]) / np.float32(3))
+    return model.normals()
+
+
 def _display_texels(values: np.ndarray) -> np.ndarray:
     return np.rint(np.clip(values, 0, 1) * np.float32(255)).astype(np.uint8)
 
@@ -410,7 +455,7 @@ def _display_texels(values: np.ndarray) -> np.ndarray:
 def _map_texels(semantic: str, models: dict, names: list[str], lambertian: str | None, ambient, signal: str) -> np.ndarray:
     """A band's 8-bit texels of a map, encoded as the flat encoder encodes that map."""
     if semantic == "normal":
-        normals = models[lambertian].normal if lambertian else models[names[0]].normals()
+        normals = models[lambertian].normal if lambertian else _normals(models[names[0]])
         return np.rint((np.clip(np.asarray(normals, np.float32), -1, 1) + 1) * np.float32(127.5)).astype(np.uint8)
     if semantic == "albedo":
         return _display_texels(linear_to_srgb(models[lambertian].albedo))

@@ -23,7 +23,9 @@ import numpy as np
 from ..imageio import encode_png
 from .geometry import dzi_descriptor, level_size, max_level, tile_count, tile_span
 
-TILE_PNG_LEVEL = 6  # libdeflate level of the tiles: as the flat encoder's planes
+# libdeflate level of the tiles: on PTM and normal tiles level 1 compressed 108 MB/s against 34 MB/s at level 6
+# (the flat planes' level) for 7 % more bytes; a 16k pyramid has 8 GB of tile texels to compress.
+TILE_PNG_LEVEL = 1
 
 
 class TileSink:
