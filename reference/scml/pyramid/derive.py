@@ -58,12 +58,13 @@ def halve_texels(texels: np.ndarray) -> np.ndarray:
 def halve_normals(texels: np.ndarray) -> np.ndarray:
     """Normal maps (offset -1, scale 2): the renormalised mean unit normal; a zero mean becomes (0, 0, 1)."""
     levels = float(np.iinfo(texels.dtype).max)
-    normals = texels.astype(np.float32) * np.float32(2.0 / levels) - np.float32(1.0)
-    normals /= np.maximum(np.sqrt(np.einsum("...k,...k->...", normals, normals))[..., None], np.float32(1e-30))
+    # float64 throughout: in float32 a mean lying within rounding of a half texel can land one texel off
+    normals = texels * (2.0 / levels) - 1.0
+    normals /= np.maximum(np.sqrt(np.einsum("...k,...k->...", normals, normals))[..., None], 1e-300)
     sums, _ = _sums(normals)
     length = np.sqrt(np.einsum("...k,...k->...", sums, sums))[..., None]
-    mean = np.where(length > 0, sums / np.where(length > 0, length, 1.0), np.float32([0.0, 0.0, 1.0]))
-    return np.clip(np.floor((mean + 1.0) * np.float32(levels / 2) + 0.5), 0, levels).astype(texels.dtype)
+    mean = np.where(length > 0, sums / np.where(length > 0, length, 1.0), np.array([0.0, 0.0, 1.0]))
+    return np.clip(np.floor((mean + 1.0) / 2.0 * levels + 0.5), 0, levels).astype(texels.dtype)
 
 
 @lru_cache(maxsize=4)

@@ -19,7 +19,8 @@ class PyramidOptions:
     ``mode`` is ``auto`` (a pyramid when the view's larger side exceeds
     ``threshold`` pixels), ``always`` or ``never``; ``tile_size`` (pixels,
     >= 1) and ``overlap`` (pixels, 0 <= overlap < tile_size) are DeepZoom's;
-    ``budget_mib`` bounds the encoder's working memory in MiB.
+    ``budget_mib`` bounds the encoder's working memory in MiB; the base level
+    is the largest level whose larger side is at most ``base_target`` pixels.
     """
 
     mode: str = "auto"
@@ -27,6 +28,7 @@ class PyramidOptions:
     overlap: int = DEFAULT_OVERLAP
     budget_mib: int = DEFAULT_BUDGET_MIB
     threshold: int = AUTO_THRESHOLD
+    base_target: int = BASE_TARGET  # larger side of the base level, at most (<= BASE_LIMIT)
 
     def applies(self, width: int, height: int) -> bool:
         """Whether a view of ``width`` x ``height`` pixels is encoded as a pyramid."""

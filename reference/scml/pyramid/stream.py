@@ -49,7 +49,7 @@ from ..models import LambertianModel, PTMModel, ptm_normals
 from ..progress import progress_bar
 from .bands import BandReader, reduced_stack
 from .derive import halve_normals, halve_srgb, halve_texels
-from .geometry import PyramidOptions, base_level
+from .geometry import BASE_LIMIT, PyramidOptions, base_level
 from .tiler import PyramidWriter, TileSink
 
 MiB = 1 << 20
@@ -138,6 +138,8 @@ def stream_encode(acquisition: Acquisition, names: list[str], maps: tuple, outpu
     if options.tile_size < 1 or not 0 <= options.overlap < options.tile_size:
         raise ScmlError(f"--tile-size must be >= 1 and --overlap in [0, tile size), not {options.tile_size} "
                         f"and {options.overlap}")
+    if not 1 <= options.base_target <= BASE_LIMIT:
+        raise ScmlError(f"the base level's larger side must be 1-{BASE_LIMIT} px, not {options.base_target}")
     if options.budget_mib < 16:
         raise ScmlError(f"--memory-budget must be at least 16 MiB, not {options.budget_mib}")
     reader = BandReader(acquisition)
@@ -156,7 +158,7 @@ def stream_encode(acquisition: Acquisition, names: list[str], maps: tuple, outpu
     parent = output.parent if str(output.parent) else Path(".")
     folder = Path(tempfile.mkdtemp(prefix=f".{output.stem}_pyramid.", suffix=".tmp", dir=parent))
     final_name = pyramid_folder_name(output)
-    level = base_level(width, height)
+    level = base_level(width, height, options.base_target)
     view_pyramid = {"tileSize": options.tile_size, "overlap": options.overlap, "baseLevel": level}
     sink = TileSink()
     writers: list[PyramidWriter] = []
@@ -219,8 +221,8 @@ def stream_encode(acquisition: Acquisition, names: list[str], maps: tuple, outpu
                 mse = errors[name] / total
                 per_light = np.where(mse > 0, 10 * np.log10(1.0 / np.maximum(mse, 1e-300)), np.inf)
             score = float(np.mean(per_light)) if len(per_light) else float("nan")
-            fitted[name] = (_base_model(name, prepass, plane_writers, map_writers, bits),
-                            prepass.seconds[name] + fit_seconds, score, prepass.warnings[name])
+            # the pre-pass's reduced-size model: its JSON properties (basis, sigma, ...) are the file's
+            fitted[name] = (prepass.models[name], prepass.seconds[name] + fit_seconds, score, prepass.warnings[name])
         map_data = [MapData(m, _map_method(m, names, lambertian), None, texels=map_writers[m].base) for m in map_kinds]
         values = {name: height * width * sum(len(g) for g in groups) for name, (groups, _) in prepass.ranges.items()}
         quoted = urllib.parse.quote(final_name)
@@ -333,6 +335,7 @@ def quantize_fixed(values: np.ndarray, offset, scale, bits: int) -> tuple[np.nda
     clipped to [0, 1], times 2^bits - 1, rounded to nearest; a few rows at a time.
     """
     levels = (1 << bits) - 1
+    half = 0.5 / levels
     offset64, scale64 = np.asarray(offset, np.float64), np.asarray(scale, np.float64)
     texels = np.empty(values.shape, np.uint16 if bits == 16 else np.uint8)
     rows = max(1, CHUNK_VALUES // max(1, int(np.prod(values.shape[1:]))))
@@ -342,7 +345,8 @@ def quantize_fixed(values: np.ndarray, offset, scale, bits: int) -> tuple[np.nda
         out = work[:len(values[top:top + rows])]
         np.subtract(values[top:top + rows], offset64, out=out)
         np.divide(out, scale64, out=out)
-        clipped += int(np.count_nonzero((out < 0) | (out > 1)))
+        # clipped: values farther outside the range than half a texel, whose error the clip enlarges
+        clipped += int(np.count_nonzero((out < -half) | (out > 1 + half)))
         np.clip(out, 0, 1, out=out)
         np.multiply(out, levels, out=out)
         np.rint(out, out=out)
@@ -460,22 +464,3 @@ def _map_texels(semantic: str, models: dict, names: list[str], lambertian: str |
     if semantic == "albedo":
         return _display_texels(linear_to_srgb(models[lambertian].albedo))
     return _display_texels(ambient if signal == "srgb" else linear_to_srgb(ambient))
-
-
-def _base_model(name: str, prepass: _Prepass, plane_writers: dict, map_writers: dict, bits: int):
-    """The model at the base level, from the base level's texels (what a glTF reader of the textures sees)."""
-    model = prepass.models[name]
-    if name in plane_writers:
-        groups, ranges = prepass.ranges[name]
-        first = plane_writers[name][0].base
-        vector = np.zeros(first.shape[:2] + (sum(len(g) for g in groups),), np.float32)
-        levels = float((1 << bits) - 1)
-        for made, group, (offset, scale) in zip(plane_writers[name], groups, ranges):
-            vector[..., group] = np.float32(offset) + np.float32(scale) * (made.base.astype(np.float32) / np.float32(levels))
-        return replace(model, coefficients=vector.reshape(first.shape[:2] + model.coefficients.shape[2:]))
-    normal = map_writers["normal"].base.astype(np.float32) / np.float32(127.5) - 1 if "normal" in map_writers else None
-    albedo = None
-    if "albedo" in map_writers:
-        table = _texel_table(np.dtype(np.uint8), True)
-        albedo = np.take(table, map_writers["albedo"].base)
-    return LambertianModel(normal, albedo, "linear", model.condition)
