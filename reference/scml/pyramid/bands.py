@@ -16,6 +16,10 @@ from ..acquisition import Acquisition
 from ..errors import AcquisitionError
 
 _FORMATS = {"uchar": np.uint8, "ushort": np.uint16}
+# Photos are decoded in crops of a multiple of this many rows, served to bands of any height from a buffer:
+# libvips' sequential JPEG reader reads ahead in strips and fails ("out of order read") when the next crop
+# starts inside a strip already passed (crops of 36 and of 300 rows did; multiples of 64 and 128 never did).
+READ_ROWS = 128
 
 
 def _pyvips():
@@ -80,6 +84,8 @@ class BandReader:
         self.width, self.height, self.channels = first[0], first[1], first[2]
         self.dtype = np.dtype(_FORMATS[first[3]])
         self.next_top = 0
+        self.decoded = 0  # rows decoded so far, per photo (all alike)
+        self.pending = [None] * len(self.images)  # rows decoded but not yet handed out, per photo
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -94,16 +100,28 @@ class BandReader:
         if top != self.next_top:
             raise ValueError("bands must be read top to bottom, each once")
         band = np.empty((len(self.images), rows, self.width, self.channels), self.dtype)
-        pyvips = _pyvips()
-        for index, image in enumerate(self.images):
-            try:
-                data = image.crop(0, top, self.width, rows).write_to_memory()
-            except pyvips.Error as error:
-                path = self.acquisition.images[index]
-                raise AcquisitionError(f"{path}: cannot decode image ({_first_line(error)})") from None
-            band[index] = np.frombuffer(data, self.dtype).reshape(rows, self.width, self.channels)
+        buffered = 0 if self.pending[0] is None else len(self.pending[0])
+        if rows > buffered:
+            chunk = min(-(-(rows - buffered) // READ_ROWS) * READ_ROWS, self.height - self.decoded)
+            for index in range(len(self.images)):
+                fresh = self._decode(index, self.decoded, chunk)
+                self.pending[index] = fresh if not buffered else np.concatenate([self.pending[index], fresh])
+            self.decoded += chunk
+        for index in range(len(self.images)):
+            band[index] = self.pending[index][:rows]
+            self.pending[index] = self.pending[index][rows:]
         self.next_top = top + rows
         return band
+
+    def _decode(self, index: int, top: int, rows: int) -> np.ndarray:
+        pyvips = _pyvips()
+        try:
+            # a crop is a pipeline of its own, which libvips streams from the sequential decoder; a Region
+            # on the image itself would decode the whole photo into memory first
+            data = self.images[index].crop(0, top, self.width, rows).write_to_memory()
+        except pyvips.Error as error:
+            raise AcquisitionError(f"{self.acquisition.images[index]}: cannot decode image ({_first_line(error)})") from None
+        return np.frombuffer(data, self.dtype).reshape(rows, self.width, self.channels)
 
 
 def reduced_stack(acquisition: Acquisition, factor: int) -> np.ndarray:

@@ -47,10 +47,10 @@ from ..imageio import encode_png
 from ..maps import ambient_fold, ambient_values
 from ..models import LambertianModel, PTMModel, ptm_normals
 from ..progress import progress_bar
-from .bands import BandReader, reduced_stack
+from .bands import READ_ROWS, BandReader, reduced_stack
 from .derive import halve_normals, halve_srgb, halve_texels
 from .geometry import BASE_LIMIT, PyramidOptions, base_level
-from .tiler import PyramidWriter, TileSink
+from .tiler import IN_FLIGHT_TILES, PyramidWriter, TileSink
 
 MiB = 1 << 20
 RANGE_QUANTILE = 1e-4  # per channel: the [q, 1 - q] quantile range of the reduced-size coefficients ...
@@ -119,6 +119,14 @@ def bytes_per_pixel(lights: int, channels: int, itemsize: int, coefficients: int
     return 2 * lights * channels * itemsize + 12 * coefficients + 400
 
 
+def fixed_bytes(lights: int, width: int, channels: int, itemsize: int, options: PyramidOptions) -> int:
+    """Working memory besides the band: the decoders' row buffers (up to two crops of READ_ROWS rows per photo),
+    the tiles in flight with their compressed copies, and each open decoder's own state (eight JPEG decoders
+    took 9-10 MiB once opened: 1.5 MiB a photo is reserved)."""
+    tile = (options.tile_size + 2 * options.overlap) ** 2 * 4 * 2
+    return 2 * READ_ROWS * lights * width * channels * itemsize + 3 * IN_FLIGHT_TILES * tile + lights * 3 * MiB // 2
+
+
 def stream_encode(acquisition: Acquisition, names: list[str], maps: tuple, output: Path, options: PyramidOptions,
                   bits: int = 8) -> StreamedView:
     """Fit ``names`` to ``acquisition`` band by band and write every plane's and map's pyramid.
@@ -151,7 +159,11 @@ def stream_encode(acquisition: Acquisition, names: list[str], maps: tuple, outpu
     seconds = {"prepass": time.perf_counter() - started}
     coefficient_count = sum(sum(len(g) for g in groups) for groups, _ in prepass.ranges.values())
     per_pixel = bytes_per_pixel(lights, channels, reader.dtype.itemsize, coefficient_count + 3 * channels + 9)
-    rows = max(2, min(height, budget // max(1, width * per_pixel)))
+    reserve = fixed_bytes(lights, width, channels, reader.dtype.itemsize, options)
+    if reserve + 2 * width * per_pixel > budget:
+        raise ScmlError(f"--memory-budget {options.budget_mib} MiB is too small for {lights} photos {width} px wide: "
+                        f"give at least {-(-(reserve + 2 * width * per_pixel) // MiB)} MiB")
+    rows = max(2, min(height, (budget - reserve) // max(1, width * per_pixel)))
     rows -= rows % 2 if rows < height else 0
 
     output = Path(output)

@@ -28,6 +28,9 @@ from .geometry import dzi_descriptor, level_size, max_level, tile_count, tile_sp
 TILE_PNG_LEVEL = 1
 
 
+IN_FLIGHT_TILES = 8  # tiles queued for compression at most: their texels are held meanwhile
+
+
 class TileSink:
     """Encodes and writes tiles on a few threads, with a bounded number in flight (their texels are held meanwhile).
 
@@ -35,7 +38,7 @@ class TileSink:
     failure is re-raised by :meth:`submit` or :meth:`close`.
     """
 
-    def __init__(self, workers: int = 2, in_flight: int = 8):
+    def __init__(self, workers: int = 2, in_flight: int = IN_FLIGHT_TILES):
         self._pool = ThreadPoolExecutor(max_workers=max(1, workers))
         self._slots = threading.BoundedSemaphore(max(1, in_flight))
         self._error: BaseException | None = None
