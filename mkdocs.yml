@@ -30,6 +30,7 @@ nav:
       - Converting legacy files: legacy-formats.md
       - Converting a collection: collections.md
       - Viewing files: viewing.md
+      - Large captures (pyramids): large-captures.md
   - Specification:
       - The specification: spec/EXT_scml/README.md
       - Examples: examples.md
