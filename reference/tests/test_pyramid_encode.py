@@ -17,6 +17,7 @@ import pytest
 from PIL import Image
 
 from scml.bases import linear_to_srgb, ptm_basis
+from scml.gltf.decode import read_view
 from scml.imageio import decode_image
 from scml.scenes import coin
 
@@ -191,6 +192,10 @@ def test_the_full_level_holds_the_flat_encodes_texels_and_a_relit_level_matches_
             values = np.asarray(plane["offset"]) + np.asarray(plane["scale"]) * texels / 255
             for channel, coefficient in enumerate(plane["coefficients"]):
                 relit[..., coefficient // 6] += basis[coefficient % 6] * values[..., channel]
+        # the reference decoder reads the same level from the tiles
+        decoded = read_view(encoded / "ps.gltf", 0, level).views[0].models["ptm"]
+        by_decoder = np.einsum("hwcm,m->hwc", decoded.coefficients.astype(np.float64), basis)
+        assert by_decoder.shape == relit.shape and np.abs(by_decoder - relit).max() < 1e-4, level
         error = np.abs(relit - expected)
         if level == top:
             assert error.max() < 1e-5

@@ -23,8 +23,13 @@ def view_size(acquisition: Acquisition) -> tuple[int, int]:
     try:
         with Image.open(acquisition.images[0]) as image:
             return image.size
-    except (OSError, ValueError, Image.DecompressionBombError) as error:
+    except Image.DecompressionBombError:
+        pass  # Pillow refuses to open very large images: libvips reads their header without decoding them
+    except (OSError, ValueError) as error:
         raise ScmlError(f"{acquisition.images[0]}: cannot read the image header ({error})") from None
+    from .bands import _open
+    image = _open(acquisition.images[0])
+    return image.width, image.height
 
 
 def wants_pyramid(acquisition: Acquisition, options: PyramidOptions | None) -> bool:
