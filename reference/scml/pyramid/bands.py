@@ -63,7 +63,7 @@ class BandReader:
     def __init__(self, acquisition: Acquisition):
         self.acquisition = acquisition
         self.stack = getattr(acquisition, "stack", None)
-        self.images, self.regions = [], []
+        self.images = []
         if self.stack is not None:
             self.height, self.width, self.channels = self.stack.shape[1:]
             self.dtype = self.stack.dtype
