@@ -2,7 +2,9 @@
 //
 // For each file: 5 cold loads of viewer/index.html?file=… in headless Chromium (a new page each time, nothing
 // cached: the server sends no-store), first_frame_ms = navigation start to the first relit frame on screen (the
-// page records performance.now() after a 1-pixel read-back of that frame); relight_ms_per_mp = the median frame
+// page records performance.now() after a 1-pixel read-back of that frame; when the view is larger than the
+// screen that frame is drawn from previews the browser resized); exact_frame_ms = navigation start to the first
+// frame drawn from the exact full-resolution textures; relight_ms_per_mp = the median frame
 // time after a light change, rendering the view at its pixel size, per megapixel. The floor in the same run: the
 // page fetching the file and its images and decoding every image with the browser's decoder, nothing else.
 //
@@ -50,15 +52,18 @@ async function decodeFloor(url) {
 }
 
 async function measure(context, base, file) {
-	const firstFrames = [], floors = [];
+	const firstFrames = [], exactFrames = [], floors = [];
 	let relight = null;
 	for (let i = 0; i < LOADS; i++) {
 		const page = await context.newPage();
 		await page.goto(`${base}viewer/index.html?file=${encodeURIComponent(`/bench-files/${file}`)}`);
 		await page.waitForFunction(() => window.scmlViewer?.status.firstFrameMs !== null || window.scmlViewer?.status.error, null, { timeout: 300000 });
-		const status = await page.evaluate(() => window.scmlViewer.status);
+		let status = await page.evaluate(() => window.scmlViewer.status);
 		if (status.error) throw new Error(`${file}: ${status.error}`);
 		firstFrames.push(status.firstFrameMs);
+		await page.waitForFunction(() => window.scmlViewer.status.exactMs !== null, null, { timeout: 300000 });
+		status = await page.evaluate(() => window.scmlViewer.status);
+		exactFrames.push(status.exactMs);
 		if (i === LOADS - 1) relight = await page.evaluate(() => window.scmlViewer.relightFrameMs(9));
 		await page.close();
 		const floorPage = await context.newPage();
@@ -66,7 +71,7 @@ async function measure(context, base, file) {
 		floors.push(await floorPage.evaluate(decodeFloor, `${base}bench-files/${encodeURI(file)}`));
 		await floorPage.close();
 	}
-	return { firstFrames, floors, relight };
+	return { firstFrames, exactFrames, floors, relight };
 }
 
 const [folder, ...files] = process.argv.slice(2);
@@ -76,7 +81,7 @@ try {
 	for (const file of files) {
 		const browser = await launch();
 		try {
-			const { firstFrames, floors, relight } = await measure(browser.context, server.url, file);
+			const { firstFrames, exactFrames, floors, relight } = await measure(browser.context, server.url, file);
 			const bytes = file.endsWith('.gltf')
 				? fs.readdirSync(path.join(folder, path.dirname(file))).reduce((sum, name) => sum + fs.statSync(path.join(folder, path.dirname(file), name)).size, 0)
 				: fs.statSync(path.join(folder, file)).size;
@@ -84,13 +89,14 @@ try {
 				file, bytes,
 				first_frame_ms: Math.round(median(firstFrames)),
 				relight_ms_per_mp: Number((relight.median / relight.megapixels).toFixed(2)),
+				exact_frame_ms: Math.round(median(exactFrames)),
 				floor_ms: Math.round(median(floors)),
 				first_frame_runs_ms: firstFrames.map(Math.round),
 				floor_runs_ms: floors.map(Math.round),
 				relight_frame_ms: Number(relight.median.toFixed(2)),
 				megapixels: Number(relight.megapixels.toFixed(3)),
 			});
-			process.stderr.write(`${file}: first frame ${records.at(-1).first_frame_ms} ms (floor ${records.at(-1).floor_ms} ms), relight ${records.at(-1).relight_ms_per_mp} ms/MP\n`);
+			process.stderr.write(`${file}: first frame ${records.at(-1).first_frame_ms} ms, exact ${records.at(-1).exact_frame_ms} ms (floor ${records.at(-1).floor_ms} ms), relight ${records.at(-1).relight_ms_per_mp} ms/MP\n`);
 		} finally {
 			await browser.close();
 		}

@@ -10,7 +10,8 @@ Files, each as ``.glb`` and as ``.gltf`` with external images:
   ptm,ptm-lrgb,hsh1,hsh2,hsh3,rbf,rbf-ycc,ps``).
 
 ``bench/viewer_load.mjs`` measures, per file, ``first_frame_ms`` (navigation start to the first relit frame, median
-of 5 cold loads), ``relight_ms_per_mp`` (median frame time after a light change, per megapixel) and the floor in the
+of 5 cold loads; drawn from browser-resized previews when the view is larger than the screen), ``exact_frame_ms``
+(the first frame from the exact full-resolution textures), ``relight_ms_per_mp`` (median frame time after a light change, per megapixel) and the floor in the
 same run (fetching the file and decoding its images in the page).  Writes ``bench/results/viewer_load.json``.
 pixel+'s published times for the same classes of file: 42.4 s (48 MB LRGB PTM) and 56.9 s (64 MB HSH RTI).
 """
@@ -127,10 +128,11 @@ def main() -> int:
               "records": records}
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "viewer_load.json").write_text(json.dumps(report, indent=2) + "\n")
-    print(f"{'file':45s} {'MB':>7s} {'first frame':>12s} {'floor':>8s} {'relight':>11s}  pixel+")
+    print(f"{'file':45s} {'MB':>7s} {'first frame':>12s} {'exact':>8s} {'floor':>8s} {'relight':>11s}  pixel+")
     for record in records:
         legacy = f"{record['pixel_plus_published_s']} s" if "pixel_plus_published_s" in record else ""
-        print(f"{record['file']:45s} {record['bytes'] / 1e6:7.1f} {record['first_frame_ms']:9d} ms {record['floor_ms']:5d} ms "
+        print(f"{record['file']:45s} {record['bytes'] / 1e6:7.1f} {record['first_frame_ms']:9d} ms "
+              f"{record['exact_frame_ms']:5d} ms {record['floor_ms']:5d} ms "
               f"{record['relight_ms_per_mp']:7.1f} ms/MP  {legacy}")
     return 0
 

@@ -26,7 +26,8 @@ scene.add(new AmbientLight(0xffffff, 0.2), fallbackLight, fallbackLight.target);
 const viewCamera = new ViewCamera();
 const overlay = new AnnotationOverlay($('annotation-overlay'), $('annotation-list'));
 const widget = new LightWidget($('light-widget'), (light) => setLight(light));
-const status = { firstFrameMs: null, texturesDecodedMs: null, loading: false, error: null, file: null };
+// firstFrameMs: the first relit frame on screen (perhaps from previews); exactMs: the exact textures drawn.
+const status = { firstFrameMs: null, exactMs: null, texturesDecodedMs: null, loading: false, error: null, file: null };
 const parameters = (() => {
 	try {
 		return readParameters(location.search);
@@ -69,6 +70,13 @@ function renderNow() {
 	resize();
 	renderer.render(scene, viewCamera.camera);
 	placeOverlay();
+}
+
+// The longer side, in device pixels, of the canvas at zoom 1 (a first frame needs no finer texels than that); a
+// zoom of the file's viewer settings or URL asks for more.
+function previewSize() {
+	const zoom = Math.max(1, parameters.zoom ?? 1);
+	return Math.ceil(Math.max(stage.clientWidth, stage.clientHeight, 1) * (window.devicePixelRatio || 1) * zoom);
 }
 
 function resize() {
@@ -207,6 +215,7 @@ async function openFile(start, folder, label) {
 	$('error').hidden = true;
 	$('drop-hint').hidden = true;
 	status.loading = true;
+	status.firstFrameMs = status.exactMs = null;
 	status.file = label;
 	status.error = null;
 	progress(0, `loading ${label}`);
@@ -218,6 +227,7 @@ async function openFile(start, folder, label) {
 			loader.register((parser) => new SCMLPlugin(parser, {
 				model: parameters.model, style: parameters.style, light: parameters.light,
 				styleParameters: parameters.styleParameters, band: parameters.band,
+				previewSize: previewSize(), renderer, onRefined: requestRender,
 				onProgress: (done, total) => { textureFraction = done / Math.max(1, total); show(); },
 			}));
 			start(loader, resolve, (event) => {
@@ -243,6 +253,12 @@ async function openFile(start, folder, label) {
 		// The first relit frame is on screen once the GPU has finished it.
 		renderer.getContext().readPixels(0, 0, 1, 1, renderer.getContext().RGBA, renderer.getContext().UNSIGNED_BYTE, new Uint8Array(4));
 		status.firstFrameMs = performance.now();
+		scml?.refined.then(() => {
+			if (loaded?.scml !== scml) return;
+			renderNow();
+			status.exactMs = performance.now();
+		});
+		if (!scml) status.exactMs = status.firstFrameMs;
 		shown = true;
 		progress(null);
 		showMetadata($('metadata'), json);
@@ -289,7 +305,15 @@ function showLayers() {
 function openUrl(url) {
 	const absolute = new URL(url, location.href);
 	const folder = new URL('./', absolute).href;
-	const start = (loader, onLoad, onProgress, onError) => loader.load(absolute.href, onLoad, onProgress, onError);
+	const prefetch = window.scmlPrefetch;
+	let start = (loader, onLoad, onProgress, onError) => loader.load(absolute.href, onLoad, onProgress, onError);
+	if (prefetch?.url === absolute.href) {
+		window.scmlPrefetch = null; // taken once: opening the same URL again fetches it again
+		start = (loader, onLoad, onProgress, onError) => {
+			prefetch.onprogress = (loaded, total) => onProgress({ lengthComputable: total > 0, loaded, total });
+			prefetch.bytes.then((bytes) => loader.parse(bytes, folder, onLoad, onError), onError);
+		};
+	}
 	return openFile(start, folder, absolute.pathname.split('/').pop());
 }
 

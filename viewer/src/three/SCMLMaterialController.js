@@ -1,10 +1,10 @@
 // One EXT_scml material (a view or a tile): its ShaderMaterial, the textures it has loaded, and its current state.
 
 import { ShaderMaterial, Vector3, Vector2, DoubleSide } from 'three';
-import { fragmentShader, VERTEX_SHADER, STYLES } from './glsl.js';
+import { fragmentShader, VERTEX_SHADER, FALLBACK_FRAGMENT_SHADER, STYLES } from './glsl.js';
 import { shaderLayout } from './models.js';
 import { lightBasis } from './lightWeights.js';
-import { imageBytes, decodeTexture } from './textures.js';
+import { imageBytes, decodeTexture, decodePreview } from './textures.js';
 
 const MAP_SEMANTICS = ['normal', 'albedo', 'ambient', 'depth'];
 
@@ -13,8 +13,12 @@ export class SCMLMaterialController {
 	 * @param {object} parser the GLTFLoader parser
 	 * @param {object} described the material as core/describe.js describes it (models, maps, annotation layers)
 	 * @param {function} [onTexture] called after each texture this material decodes
+	 * @param {object} [options] `previewSize` (pixels, > 0): the first state is drawn from reduced-resolution
+	 *   previews of images more than twice that size, then the exact textures replace them and `onRefined()` is
+	 *   called; `renderer`: a WebGLRenderer that uploads each exact texture as soon as it is decoded;
+	 *   `fallback`: the view shows its core material's unlit base colour (SCML-COMPAT-7), no model
 	 */
-	constructor(parser, described, onTexture) {
+	constructor(parser, described, onTexture, options = {}) {
 		this.parser = parser;
 		const materialIndex = described.index;
 		this.materialIndex = materialIndex;
@@ -22,9 +26,18 @@ export class SCMLMaterialController {
 		this.viewIndex = described.view;
 		this.tileIndex = described.tile;
 		this.maps = described.maps.filter((map) => map.texture !== null);
-		this.models = described.models.filter((model) => model.supported);
+		// On the fallback path (SCML-COMPAT-4: no model the whole view supports) no model is shown.
+		this.isFallback = Boolean(options.fallback);
+		this.models = this.isFallback ? [] : described.models.filter((model) => model.supported);
 		this.onTexture = onTexture;
 		this.textures = new Map(); // texture index -> Promise of a decoded texture
+		this.images = new Map(); // image index -> Promise of its bytes, kept while a preview awaits its exact texture
+		this.previewSize = options.previewSize ?? 0;
+		this.renderer = options.renderer ?? null;
+		this.onRefined = options.onRefined ?? null;
+		this.generation = 0;
+		/** Settles when the textures of the latest state are the exact ones (at once when no preview was drawn). */
+		this.refined = Promise.resolve();
 		this.state = null;
 		this.material = new ShaderMaterial({
 			vertexShader: VERTEX_SHADER,
@@ -59,28 +72,50 @@ export class SCMLMaterialController {
 		return this.mapsOf(semantic, band)[0] ?? candidates[0];
 	}
 
-	/** Which styles this material can render with a model (or none). */
+	/** Which styles this material can render with a model (or none); on the fallback path `color` is the base colour. */
 	availableStyles(model) {
 		const band = model?.band ?? 0;
-		return Object.keys(STYLES).filter((style) => STYLES[style].needs.every((need) =>
-			need === 'model' ? Boolean(model) : Boolean(this.chooseMap(need, band))));
+		return Object.keys(STYLES).filter((style) => STYLES[style].needs.every((need) => {
+			if (need === 'model') return Boolean(model) || (this.isFallback && style === 'color');
+			return Boolean(this.chooseMap(need, band));
+		}));
+	}
+
+	definition(index) {
+		const definition = this.parser.json.textures?.[index];
+		if (!definition) throw new Error(`texture ${index} does not exist`);
+		return definition;
+	}
+
+	// One fetch per image while both a preview and the exact texture need its bytes.
+	bytes(imageIndex) {
+		if (!this.images.has(imageIndex)) this.images.set(imageIndex, imageBytes(this.parser, imageIndex));
+		return this.images.get(imageIndex);
 	}
 
 	// One decode per glTF texture, shared by every plane and map of this material that names it.
 	texture(index) {
 		if (!this.textures.has(index)) {
-			const definition = this.parser.json.textures?.[index];
-			if (!definition) throw new Error(`texture ${index} does not exist`);
+			const definition = this.definition(index);
 			const sampler = this.parser.json.samplers?.[definition.sampler] ?? {};
-			const promise = imageBytes(this.parser, definition.source)
+			const promise = this.bytes(definition.source)
 				.then(({ bytes, mimeType }) => decodeTexture(bytes, mimeType, sampler))
 				.then((decoded) => {
+					this.images.delete(definition.source);
+					if (this.renderer) this.renderer.initTexture(decoded.texture);
 					this.onTexture?.();
 					return decoded;
 				});
 			this.textures.set(index, promise);
 		}
 		return this.textures.get(index);
+	}
+
+	// A reduced-resolution preview of a texture (null when its image is small enough to load exactly at once).
+	preview(index, longerSide) {
+		if (this.textures.has(index)) return Promise.resolve(null);
+		const definition = this.definition(index);
+		return this.bytes(definition.source).then(({ bytes, mimeType }) => decodePreview(bytes, mimeType, longerSide));
 	}
 
 	/**
@@ -100,22 +135,51 @@ export class SCMLMaterialController {
 			lightDirection: { value: new Vector3(0, 0, 1) },
 			outputSignal: { value: state.outputSignal ?? 0 },
 		};
+		// Uniform objects are set in place: three.js keeps the objects of a compiled material, not the names.
+		const set = (name, value) => {
+			if (uniforms[name]) uniforms[name].value = value;
+			else uniforms[name] = { value };
+		};
+		const generation = ++this.generation;
+		const previewSize = this.previewSize;
+		this.previewSize = 0; // only the first frame is worth a preview: later states reuse the exact textures
 		const pending = [];
+		const refinements = []; // [texture index, bind(decoded)] of the textures bound as previews
+		const bind = (index, use) => {
+			if (!(previewSize > 0)) {
+				pending.push(this.texture(index).then(use));
+				return;
+			}
+			pending.push(this.preview(index, previewSize).then((preview) => {
+				if (!preview) return this.texture(index).then(use);
+				use(preview);
+				refinements.push([index, use, preview.texture]);
+				return undefined;
+			}));
+		};
 		const boundMaps = new Set();
 		const useMap = (name, map) => {
 			boundMaps.add(name);
-			pending.push(this.texture(map.texture).then((decoded) => {
+			bind(map.texture, (decoded) => {
 				const channels = map.offset.length === 3 ? 3 : 1;
 				const expand = (list) => new Vector3(list[0], list[channels === 3 ? 1 : 0], list[channels === 3 ? 2 : 0]);
-				uniforms[`${name}Map`] = { value: decoded.texture };
-				uniforms[`${name}Offset`] = { value: expand(map.offset) };
-				uniforms[`${name}Scale`] = { value: expand(map.scale) };
-				uniforms[`${name}Channels`] = { value: channels };
-				uniforms[`${name}Srgb`] = { value: map.transfer === 'srgb' ? 1 : 0 };
-				if (name === 'depth') uniforms.depthRange = { value: depthRange(map, decoded) };
-			}));
+				set(`${name}Map`, decoded.texture);
+				set(`${name}Offset`, expand(map.offset));
+				set(`${name}Scale`, expand(map.scale));
+				set(`${name}Channels`, channels);
+				set(`${name}Srgb`, map.transfer === 'srgb' ? 1 : 0);
+				if (name === 'depth') set('depthRange', depthRange(map, decoded));
+			});
 		};
 		let layout = null;
+		const fallback = needs.has('model') && !model;
+		if (fallback) {
+			needs.delete('model');
+			const { baseColorFactor, baseColorTexture } = this.described.fallback;
+			set('baseColorFactor', new Vector3(...baseColorFactor.slice(0, 3)));
+			set('hasBaseColorMap', baseColorTexture ? 1 : 0);
+			if (baseColorTexture) bind(baseColorTexture.texture, (decoded) => set('baseColorMap', decoded.texture));
+		}
 		if (needs.has('model')) {
 			layout = shaderLayout(model);
 			if (model.type === 'lambertian') {
@@ -127,9 +191,7 @@ export class SCMLMaterialController {
 				const grey = plane.coefficients.length === 1;
 				offsets.push(grey ? new Vector3(plane.offset[0], 0, 0) : new Vector3(...plane.offset));
 				scales.push(grey ? new Vector3(plane.scale[0], 0, 0) : new Vector3(...plane.scale));
-				pending.push(this.texture(plane.texture).then((decoded) => {
-					uniforms[`plane${i}`] = { value: decoded.texture };
-				}));
+				bind(plane.texture, (decoded) => set(`plane${i}`, decoded.texture));
 			});
 			if (offsets.length) {
 				uniforms.planeOffset = { value: offsets };
@@ -150,9 +212,24 @@ export class SCMLMaterialController {
 		this.state = { ...state, modelId: model?.id ?? null, style, band };
 		this.activeModel = model;
 		this.material.uniforms = uniforms;
-		this.material.fragmentShader = fragmentShader(layout, style);
+		this.material.fragmentShader = fallback ? FALLBACK_FRAGMENT_SHADER : fragmentShader(layout, style);
 		this.material.needsUpdate = true;
 		this.setLight(state.light ?? [0, 0, 1]);
+		this.refined = refinements.length ? this.refine(refinements, generation) : Promise.resolve();
+	}
+
+	// After the first frame (a macrotask later, so that the caller draws it first) decode the exact textures and
+	// bind them all at once, so no frame mixes previews and exact planes.
+	async refine(refinements, generation) {
+		await new Promise((resolve) => setTimeout(resolve, 0));
+		const exact = await Promise.all(refinements.map(([index]) => this.texture(index)));
+		if (generation !== this.generation) return; // a later state has bound its own textures
+		refinements.forEach(([, use], i) => use(exact[i]));
+		for (const [, , preview] of refinements) {
+			preview.dispose();
+			preview.image.close();
+		}
+		this.onRefined?.();
 	}
 
 	/** Set the light direction (normalised here; lz must be > 0) and recompute the per-frame basis uniforms. */

@@ -21,7 +21,10 @@ export class SCMLPlugin {
 	 * @param {object} parser the GLTFLoader parser
 	 * @param {object} [options] initial state that overrides the file's viewer settings (SCML-VIEWER-1):
 	 *   `model` (id), `style`, `styleParameters`, `light` ([x, y, z], z > 0), `band`, `outputSignal`
-	 *   (0 display values, 1 the model's own signal space) and `onProgress(loaded, total)` for decoded textures
+	 *   (0 display values, 1 the model's own signal space) and `onProgress(loaded, total)` for decoded textures;
+	 *   for a faster first frame: `previewSize` (the longer side in device pixels the first frame is drawn at:
+	 *   larger images are first shown from browser-resized previews, then exactly; `onRefined()` is called when
+	 *   the exact textures are bound) and `renderer` (the WebGLRenderer: exact textures upload as they decode)
 	 */
 	constructor(parser, options = {}) {
 		this.name = EXTENSION_NAME;
@@ -77,10 +80,14 @@ export class SCMLPlugin {
 		const described = this.description?.materials[materialIndex];
 		if (!described || described.view === null) return null;
 		const selection = this.selections[described.view];
-		if (selection.kind !== 'model') return null; // the core material is the fallback
-		const controller = new SCMLMaterialController(this.parser, described, () => this.textureDecoded());
+		// On the fallback path (SCML-COMPAT-7) the material shows its unlit base colour (and any maps it has), as
+		// a decoder must; an app without this plugin gets the lit core material instead.
+		const { previewSize, renderer, onRefined } = this.options;
+		const controller = new SCMLMaterialController(this.parser, described, () => this.textureDecoded(),
+			{ previewSize, renderer, onRefined, fallback: selection.kind !== 'model' });
 		this.controllers.set(materialIndex, controller);
-		return controller.apply({ ...this.initialState(), modelId: selection.id }).then(() => controller.material);
+		const modelId = selection.kind === 'model' ? selection.id : null;
+		return controller.apply({ ...this.initialState(), modelId }).then(() => controller.material);
 	}
 
 	textureDecoded() {

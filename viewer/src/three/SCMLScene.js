@@ -30,6 +30,11 @@ export class SCMLScene {
 		this.listeners = new Set();
 	}
 
+	/** Settles when every material shows its exact textures (previews of the first frame replaced). */
+	get refined() {
+		return Promise.all(this.controllers.map((controller) => controller.refined)).then(() => undefined);
+	}
+
 	/** Call `listener(state)` after every change of state (model, style, light, parameters). */
 	onChange(listener) {
 		this.listeners.add(listener);

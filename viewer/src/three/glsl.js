@@ -172,6 +172,20 @@ const STYLE_UNIFORMS = {
 };
 
 /**
+ * The fallback path's output (SCML-COMPAT-7): the core material's base colour, unlit, as display values:
+ * OETF(baseColorFactor · EOTF(texel)), the texture's alpha ignored, EOTF(…) = 1 without a texture.
+ */
+export const FALLBACK_FRAGMENT_SHADER = COMMON + /* glsl */ `
+uniform sampler2D baseColorMap;
+uniform int hasBaseColorMap;
+uniform vec3 baseColorFactor;
+void main() {
+	vec3 linear = hasBaseColorMap == 1 ? srgbEotf(texture2D(baseColorMap, vUv).rgb) : vec3(1.0);
+	gl_FragColor = vec4(srgbOetf(baseColorFactor * linear), 1.0);
+}
+`;
+
+/**
  * The fragment shader of one model layout (or none) in one style.
  *
  * @param {object|null} layout the model's layout (models.js): type, colorModel, order, channels, signal,

@@ -99,6 +99,70 @@ function decodeOffMainThread(bytes) {
 	});
 }
 
+/**
+ * Width and height of a PNG (IHDR) or baseline/progressive JPEG (SOFn), or null when the bytes are neither.
+ *
+ * @param {Uint8Array} bytes image file bytes
+ * @returns {{width:number, height:number}|null} in pixels
+ */
+export function imageSize(bytes) {
+	const header = pngHeader(bytes);
+	if (header) return { width: header.width, height: header.height };
+	if (bytes[0] !== 0xff || bytes[1] !== 0xd8) return null;
+	for (let at = 2; at + 9 < bytes.length;) {
+		if (bytes[at] !== 0xff) return null;
+		const marker = bytes[at + 1];
+		if (marker === 0xff) { at += 1; continue; }
+		const length = (bytes[at + 2] << 8) | bytes[at + 3];
+		// SOF0..SOF15 except DHT (C4), JPG (C8) and DAC (CC)
+		if (marker >= 0xc0 && marker <= 0xcf && marker !== 0xc4 && marker !== 0xc8 && marker !== 0xcc) {
+			return { height: (bytes[at + 5] << 8) | bytes[at + 6], width: (bytes[at + 7] << 8) | bytes[at + 8] };
+		}
+		at += 2 + length;
+	}
+	return null;
+}
+
+/**
+ * A reduced-resolution preview of an image for a first frame: the browser's decoder resizes it (off the main
+ * thread) by the power of two that brings its longer side nearest above `longerSide`, so the upload and the first
+ * draw cost a fraction of the full image's. Texels are approximate (resampled, 16-bit reduced to 8): the exact
+ * texture (decodeTexture) replaces it.
+ *
+ * @param {Uint8Array} bytes PNG or JPEG file bytes
+ * @param {string} mimeType the image's MIME type
+ * @param {number} longerSide pixels the preview's longer side needs (the canvas's longer side in device pixels)
+ * @returns {Promise<{texture: Texture, width: number, height: number, channels: number, data: null}|null>} null
+ *   when the image is not more than twice that size (a preview would save little)
+ */
+export async function decodePreview(bytes, mimeType, longerSide) {
+	const size = imageSize(bytes);
+	if (!size || !(longerSide >= 1)) return null;
+	let factor = 1;
+	while (Math.max(size.width, size.height) / (factor * 2) >= longerSide) factor *= 2;
+	if (factor === 1) return null;
+	const width = Math.ceil(size.width / factor), height = Math.ceil(size.height / factor);
+	const type = mimeType === 'image/jpeg' || mimeType === 'image/png' ? mimeType : (pngHeader(bytes) ? 'image/png' : 'image/jpeg');
+	const bitmap = await createImageBitmap(new Blob([bytes], { type }), { colorSpaceConversion: 'none',
+		premultiplyAlpha: 'none', resizeWidth: width, resizeHeight: height, resizeQuality: 'medium' });
+	const texture = new Texture(bitmap);
+	const header = pngHeader(bytes);
+	const channels = header ? { 0: 1, 2: 3, 4: 2, 6: 4 }[header.colourType] ?? 3 : 3;
+	setTextureState(texture, { magFilter: 9729, minFilter: 9729 });
+	return { texture, width, height, channels, data: null, preview: true };
+}
+
+function setTextureState(texture, sampler) {
+	texture.flipY = false; // glTF texture coordinates: row 0 is the image's top row (SCML-FRAME-4)
+	texture.colorSpace = NoColorSpace;
+	texture.premultiplyAlpha = false;
+	texture.generateMipmaps = false;
+	texture.wrapS = texture.wrapT = ClampToEdgeWrapping;
+	texture.magFilter = filterOf(sampler.magFilter);
+	texture.minFilter = filterOf(sampler.minFilter ?? sampler.magFilter);
+	texture.needsUpdate = true;
+}
+
 function filterOf(code) {
 	return code === 9728 ? NearestFilter : LinearFilter;
 }
@@ -133,13 +197,6 @@ export async function decodeTexture(bytes, mimeType, sampler = {}) {
 		channels = header ? { 0: 1, 2: 3, 4: 2, 6: 4 }[header.colourType] ?? 3 : 3; // palette PNG: 3 or 4
 		texture = new Texture(bitmap);
 	}
-	texture.flipY = false; // glTF texture coordinates: row 0 is the image's top row (SCML-FRAME-4)
-	texture.colorSpace = NoColorSpace;
-	texture.premultiplyAlpha = false;
-	texture.generateMipmaps = false;
-	texture.wrapS = texture.wrapT = ClampToEdgeWrapping;
-	texture.magFilter = filterOf(sampler.magFilter);
-	texture.minFilter = filterOf(sampler.minFilter ?? sampler.magFilter);
-	texture.needsUpdate = true;
+	setTextureState(texture, sampler);
 	return { texture, width, height, channels, data };
 }

@@ -42,12 +42,9 @@ function worstError(rendered, expected) {
 
 test('the suite has decoder cases', () => assert.ok(cases.length >= 10, `only ${cases.length} decoder cases`));
 
-// On the fallback path (SCML-COMPAT-7) no EXT_scml shader runs: the plugin leaves three.js's own core material,
-// which is lit, so the GLSL path has nothing to compare; scml-js checks that case on the CPU.
-const FALLBACK_ONLY = new Set(['decoder-fallback-core-8']);
-
+// The fallback case (SCML-COMPAT-7) is rendered too: the plugin draws the core material's unlit base colour.
 for (const entry of cases) {
-	test(`GLSL: ${entry.id}`, { skip: skip || (FALLBACK_ONLY.has(entry.id) && 'the fallback path has no EXT_scml shader') }, async () => {
+	test(`GLSL: ${entry.id}`, { skip }, async () => {
 		const url = session.url + 'conformance/' + entry.path;
 		await session.page.evaluate((u) => window.scmlHarness.load(u, { outputSignal: 1, style: 'color' }), url);
 		for (const expectation of entry.expected) {
