@@ -2,7 +2,7 @@
  * The `scml-js` command: a thin layer over the decoder core.
  *
  *     scml-js relight FILE --light=X,Y,Z [--model ID] [--view N] [--band N] [--bits 16|8]
- *                          [--display] -o OUT.png
+ *                          [--level L] [--region X,Y,W,H] [--display] -o OUT.png
  *     scml-js info FILE [--json]
  *
  * `relight` writes the selected model's output at the light, clamped to [0, 1], in the model's
@@ -27,13 +27,16 @@ import { listViewModels, selectModel } from './core/describe.js';
 import { relightView } from './core/evaluate.js';
 import { openAssetFile } from './core/node-files.js';
 
-const USAGE = `usage: scml-js relight FILE --light=X,Y,Z [--model ID] [--view N] [--band N] [--bits 16|8] [--display] -o OUT.png
+const USAGE = `usage: scml-js relight FILE --light=X,Y,Z [--model ID] [--view N] [--band N] [--bits 16|8]
+                       [--level L] [--region X,Y,W,H] [--display] -o OUT.png
        scml-js info FILE [--json]
 
 relight  evaluate the model SCML-COMPAT-4 selects (or --model ID) of view N (default 0) at the
          light direction X,Y,Z (view frame, Z > 0; normalised), tiles assembled, clamped to
          [0, 1], in the model's signal space (--display: sRGB-encode linear models), and write
-         a PNG (16 bits per channel unless --bits 8)
+         a PNG (16 bits per channel unless --bits 8); for a pyramid view, level L (DeepZoom
+         numbering, default the full view) and the region of X,Y,W,H level pixels (default the
+         whole level; the output is W × H), read from the tiles the region meets
 info     print the file's version, bands, views, models (with why a model is not supported),
          maps and the model each view shows`;
 
@@ -89,6 +92,17 @@ function parseLight(text) {
   return values;
 }
 
+function parseRegion(text) {
+  if (text === undefined) return undefined;
+  const parts = text.split(',');
+  if (parts.length !== 4 || !parts.every((part) => /^\d+$/.test(part.trim()))) {
+    throw new UsageError(`--region must be four non-negative integers X,Y,W,H, got "${text}"`);
+  }
+  const [x, y, width, height] = parts.map(Number);
+  if (width === 0 || height === 0) throw new UsageError(`--region needs a positive width and height, got "${text}"`);
+  return { x, y, width, height };
+}
+
 async function relightCommand(args, stdout, stderr) {
   const { values, positionals } = parseArgs({
     args,
@@ -102,6 +116,8 @@ async function relightCommand(args, stdout, stderr) {
       display: { type: 'boolean', default: false },
       output: { type: 'string', short: 'o' },
       quiet: { type: 'boolean', short: 'q', default: false },
+      level: { type: 'string' },
+      region: { type: 'string' },
     },
   });
   if (positionals.length !== 1) throw new UsageError('relight takes one FILE');
@@ -117,6 +133,8 @@ async function relightCommand(args, stdout, stderr) {
     view: parseIndex(values.view, 'view'),
     band: parseIndex(values.band, 'band'),
     model: values.model,
+    level: parseIndex(values.level, 'level'),
+    region: parseRegion(values.region),
   });
   const bits = Number(values.bits);
   const max = bits === 16 ? 65535 : 255;

@@ -36,6 +36,7 @@
  */
 
 import { ScmlError } from './errors.js';
+import { pyramidGeometry } from './pyramid.js';
 import { hshTermCount } from './basis.js';
 
 /** The MAJOR.MINOR this decoder implements. */
@@ -134,9 +135,11 @@ function describeViews(root) {
     if (!isObject(view) || !isIndex(view.width) || !isIndex(view.height) || view.width === 0 || view.height === 0) {
       throw new ScmlError(`EXT_scml view ${index} has no positive integer width and height`);
     }
-    const limit = Array.isArray(view.tiles) ? MAX_VIEW_SIDE : MAX_TEXTURE_SIDE;
+    const pyramid = describePyramid(view.pyramid, index);
+    const limit = Array.isArray(view.tiles) || pyramid ? MAX_VIEW_SIDE : MAX_TEXTURE_SIDE;
     if (view.width > limit || view.height > limit) {
-      throw new ScmlError(`EXT_scml view ${index} is ${view.width} × ${view.height} pixels; ${Array.isArray(view.tiles) ? 'a tiled view' : 'an untiled view'} has sides up to ${limit}`);
+      const kind = Array.isArray(view.tiles) ? 'a tiled view' : pyramid ? 'a pyramid view' : 'an untiled view';
+      throw new ScmlError(`EXT_scml view ${index} is ${view.width} × ${view.height} pixels; ${kind} has sides up to ${limit}`);
     }
     const side = SIDES.includes(view.side) ? view.side : 'front';
     const base = {
@@ -147,7 +150,11 @@ function describeViews(root) {
       height: view.height,
       pixelSize: Number.isFinite(view.pixelSize) ? view.pixelSize : null,
       acquisition: isIndex(view.acquisition) ? view.acquisition : null,
+      pyramid: pyramid ? pyramidGeometry(view.width, view.height, pyramid) : null,
     };
+    if (pyramid && base.pyramid.baseLevel > base.pyramid.maxLevel) {
+      throw new ScmlError(`EXT_scml view ${index}: pyramid baseLevel ${pyramid.baseLevel} is above its maxLevel ${base.pyramid.maxLevel}`);
+    }
     if (Array.isArray(view.tiles)) {
       const tiles = view.tiles.map((tile, tileIndex) => {
         if (!isObject(tile) || ![tile.x, tile.y, tile.width, tile.height].every(isIndex)
@@ -162,15 +169,33 @@ function describeViews(root) {
       });
       return { ...base, tiled: true, tiles };
     }
+    // A pyramid view's material textures hold its base level (SCML-VIEW-1 as pyramids amend it).
+    const textures = base.pyramid ? base.pyramid.levelSize(base.pyramid.baseLevel) : { width: view.width, height: view.height };
     return {
       ...base,
       tiled: false,
       tiles: [{
-        index: null, x: 0, y: 0, width: view.width, height: view.height,
+        index: null, x: 0, y: 0, width: textures.width, height: textures.height,
         node: isIndex(view.node) ? view.node : null, material: isIndex(view.material) ? view.material : null,
       }],
     };
   });
+}
+
+function describePyramid(raw, viewIndex) {
+  if (raw === undefined) return null;
+  if (!isObject(raw) || !isIndex(raw.tileSize) || raw.tileSize < 1 || !isIndex(raw.overlap)
+    || raw.overlap >= raw.tileSize || !isIndex(raw.baseLevel)) {
+    throw new ScmlError(`EXT_scml view ${viewIndex} has a pyramid without integer tileSize ≥ 1, overlap < tileSize and baseLevel`);
+  }
+  return { tileSize: raw.tileSize, overlap: raw.overlap, baseLevel: raw.baseLevel };
+}
+
+// A plane's or map's pyramid image: the DeepZoom name its tiles are found under.
+function pyramidImage(raw) {
+  if (!isObject(raw) || !isObject(raw.pyramid) || typeof raw.pyramid.uri !== 'string') return null;
+  const mimeType = raw.pyramid.mimeType === 'image/png' || raw.pyramid.mimeType === 'image/jpeg' ? raw.pyramid.mimeType : null;
+  return { uri: raw.pyramid.uri, mimeType };
 }
 
 function textureRef(json, textureInfo) {
@@ -232,6 +257,7 @@ function describeMap(json, map, index, bands) {
     scale: isFiniteArray(raw.scale) ? raw.scale : new Array(channels).fill(defaultScale),
     transfer: raw.transfer === 'linear' ? 'linear' : raw.transfer === undefined || raw.transfer === 'srgb' ? 'srgb' : raw.transfer,
     unit: typeof raw.unit === 'string' ? raw.unit : null,
+    pyramid: pyramidImage(raw),
   };
 }
 
@@ -392,7 +418,8 @@ function checkPlanes(json, raw, model) {
       if (holder[index]) return `coefficient ${index} is held by two plane channels`;
       holder[index] = true;
     }
-    model.planes.push({ ...ref, coefficients: coefficients.slice(), bitDepth, offset: offset.slice(), scale: scale.slice() });
+    model.planes.push({ ...ref, coefficients: coefficients.slice(), bitDepth, offset: offset.slice(), scale: scale.slice(),
+      pyramid: pyramidImage(plane) });
   }
   const missing = holder.indexOf(false);
   if (missing >= 0) return `coefficient ${missing} of ${model.coefficientCount} is in no plane`;

@@ -11,6 +11,7 @@ import { ScmlError } from './errors.js';
 import { modelLightWeights, normaliseLight, srgbDecode, srgbEncode } from './basis.js';
 import { selectModel } from './describe.js';
 import { decodeImage } from './images.js';
+import { readRegion, tileExtension, tilePath } from './pyramid.js';
 
 /** Largest view the CPU evaluates in one output (its Float64 output takes 24 bytes a pixel). */
 export const MAX_RELIGHT_PIXELS = 2 ** 26;
@@ -27,6 +28,10 @@ export const MAX_RELIGHT_PIXELS = 2 ** 26;
  * @param {number} [options.band] restrict the choice to models of this band
  * @param {(done: number, total: number) => void} [options.onProgress] called after each decoded
  *   image (plane or map) with the count done and the total for the view
+ * @param {number} [options.level] for a pyramid view, the level (0..maxLevel; default maxLevel)
+ * @param {{x: number, y: number, width: number, height: number}} [options.region] for a pyramid
+ *   view, the rectangle of level pixels to evaluate (default the whole level); only the tiles it
+ *   meets are read
  * @returns {Promise<{width: number, height: number, channels: number, data: Float64Array,
  *   kind: 'model'|'fallback', id: string|null, type: string|null, signal: string}>}
  *   `data` holds width·height·channels values in [0, 1], row by row from the top; `signal` is
@@ -36,6 +41,10 @@ export const MAX_RELIGHT_PIXELS = 2 ** 26;
 export async function relightView(asset, options) {
   const light = normaliseLight(options.light);
   const choice = selectModel(asset.description, { view: options.view, model: options.model, band: options.band });
+  if (choice.view.pyramid) return relightPyramidLevel(asset, choice, light, options);
+  if (options.level !== undefined || options.region !== undefined) {
+    throw new ScmlError(`view ${choice.view.index} has no pyramid: --level and --region apply to pyramid views`);
+  }
   const { view } = choice;
   if (view.width * view.height > MAX_RELIGHT_PIXELS) {
     throw new ScmlError(`view ${view.index} has ${view.width} × ${view.height} pixels; the CPU relights up to ${MAX_RELIGHT_PIXELS / 2 ** 20} Mpx at once`);
@@ -68,6 +77,42 @@ export async function relightView(asset, options) {
   return { ...output, kind: 'model', id: first.id, type: first.type, signal: first.signal };
 }
 
+// A pyramid view at one level and region: the model evaluated on that level's texels, read from the
+// tiles the region meets (the base texture is level baseLevel assembled, so tiles serve every level).
+async function relightPyramidLevel(asset, choice, light, options) {
+  const geometry = choice.view.pyramid;
+  const level = options.level === undefined ? geometry.maxLevel : options.level;
+  const size = geometry.levelSize(level);
+  const region = options.region ?? { x: 0, y: 0, width: size.width, height: size.height };
+  if (region.width * region.height > MAX_RELIGHT_PIXELS) {
+    throw new ScmlError(`region ${region.width} × ${region.height} is larger than the ${MAX_RELIGHT_PIXELS / 2 ** 20} Mpx the CPU relights at once`);
+  }
+  if (choice.kind === 'fallback') throw new ScmlError(`view ${choice.view.index} shows its fallback, which has no pyramid`);
+  const model = choice.models[0];
+  const extensions = new Map();
+  const source = async (image, what) => {
+    if (!image.pyramid) throw new ScmlError(`${what} of pyramid view ${choice.view.index} has no pyramid image`);
+    const { uri } = image.pyramid;
+    if (!extensions.has(uri)) extensions.set(uri, tileExtension(image.pyramid, asset.relativeBytes));
+    const extension = await extensions.get(uri);
+    return readRegion(geometry, level, region, async (column, row, rect) => {
+      const bytes = await asset.relativeBytes(tilePath(uri, level, column, row, extension));
+      return decodeImage(bytes, { width: rect.width, height: rect.height, what: `${what}, tile ${level}/${column}_${row}` });
+    });
+  };
+  const area = { width: region.width, height: region.height };
+  const total = model.type === 'lambertian' ? 2 : model.planes.length;
+  let done = 0;
+  const progress = options.onProgress ? () => options.onProgress(++done, total) : () => {};
+  const data = await evaluateModel(asset, model, area, light, progress, source);
+  for (let i = 0; i < data.length; i += 1) {
+    const v = data[i];
+    data[i] = v > 0 ? (v < 1 ? v : 1) : 0;
+  }
+  return { width: region.width, height: region.height, channels: model.channels, data,
+    kind: 'model', id: model.id, type: model.type, signal: model.signal, level, region };
+}
+
 function placeTile(output, tile, values, channels) {
   if (tile.width === output.width && tile.height === output.height) {
     output.data = values; // an untiled view: the tile is the view
@@ -93,15 +138,18 @@ async function decodeFor(asset, imageIndex, tile, what) {
  * @param {{width: number, height: number}} tile the tile (or untiled view) size
  * @param {[number, number, number]} light unit light direction
  * @param {() => void} [progress] called after each decoded image
+ * @param {(image: object, what: string) => Promise<object>} [source] decodes a plane or map (its
+ *   texels at the tile's size); default: its glTF texture
  * @returns {Promise<Float64Array>} width·height·channels values
  */
-export async function evaluateModel(asset, model, tile, light, progress = () => {}) {
+export async function evaluateModel(asset, model, tile, light, progress = () => {}, source = null) {
+  const read = source ?? ((image, what) => decodeFor(asset, image.image, tile, what));
   const pixels = tile.width * tile.height;
   const C = model.channels;
   const out = new Float64Array(pixels * C);
   const weights = modelLightWeights(model, light);
   if (weights.kind === 'lambertian') {
-    await foldLambertian(asset, model, tile, weights.light, out, progress);
+    await foldLambertian(read, model, tile, weights.light, out, progress);
     return out;
   }
   // lrgb: the luminance and the colour are accumulated apart, multiplied at the end.
@@ -111,7 +159,7 @@ export async function evaluateModel(asset, model, tile, light, progress = () => 
   }
   for (let p = 0; p < model.planes.length; p += 1) {
     const plane = model.planes[p];
-    const image = await decodeFor(asset, plane.image, tile, `plane ${p} of model "${model.id}"`);
+    const image = await read(plane, `plane ${p} of model "${model.id}"`);
     checkPlaneImage(image, plane, `plane ${p} of model "${model.id}"`);
     progress();
     const stride = image.channels;
@@ -193,9 +241,9 @@ function checkPlaneImage(image, plane, what) {
  * @param {{width: number, height: number}} tile the tile (or untiled view) size
  * @returns {Promise<{channels: number, data: Float64Array}>} values, channel-interleaved
  */
-export async function decodeMapValues(asset, map, tile) {
+export async function decodeMapValues(asset, map, tile, source = null) {
   const what = `${map.semantic} map ${map.index}`;
-  const image = await decodeFor(asset, map.image, tile, what);
+  const image = source ? await source(map, what) : await decodeFor(asset, map.image, tile, what);
   if (image.channels !== map.offset.length) {
     throw new ScmlError(`${what} has ${image.channels} channel(s), its offset and scale ${map.offset.length}`);
   }
@@ -212,9 +260,9 @@ export async function decodeMapValues(asset, map, tile) {
   return { channels, data: values };
 }
 
-async function foldLambertian(asset, model, tile, light, out, progress) {
+async function foldLambertian(read, model, tile, light, out, progress) {
   const pixels = tile.width * tile.height;
-  const normals = await decodeMapValues(asset, model.normalMap, tile);
+  const normals = await decodeMapValues(null, model.normalMap, tile, read);
   progress();
   const shading = new Float64Array(pixels);
   for (let i = 0; i < pixels; i += 1) {
@@ -224,7 +272,7 @@ async function foldLambertian(asset, model, tile, light, out, progress) {
     const length = Math.hypot(nx, ny, nz);
     shading[i] = length > 0 ? Math.max(0, (nx * light[0] + ny * light[1] + nz * light[2]) / length) : 0;
   }
-  const albedo = await decodeMapValues(asset, model.albedoMap, tile);
+  const albedo = await decodeMapValues(null, model.albedoMap, tile, read);
   progress();
   const C = model.channels;
   if (albedo.channels !== C) throw new ScmlError(`albedo map ${model.albedoMap.index} has ${albedo.channels} channel(s), its band ${C}`);

@@ -185,7 +185,8 @@ export function sniffImageType(bytes) {
  *   (from `classifyUri`) inside the asset's folder; it must refuse paths (and symlinks) that
  *   leave the folder. Pass a function that throws for assets that must be self-contained.
  * @returns {{imageBytes: (index: number) => Promise<{bytes: Uint8Array, mimeType: string}>,
- *            bufferBytes: (index: number) => Promise<Uint8Array>}}
+ *            bufferBytes: (index: number) => Promise<Uint8Array>,
+ *            relativeBytes: (uri: string) => Promise<Uint8Array>}}
  */
 export function createResourceReader(parsed, readRelative) {
   const { json, bin } = parsed;
@@ -237,5 +238,11 @@ export function createResourceReader(parsed, readRelative) {
     }
     return { bytes, mimeType: sniffImageType(bytes) || mimeType || 'application/octet-stream' };
   };
-  return { imageBytes, bufferBytes };
+  // Pyramid tiles and descriptors: relative URIs only (PYRAMID uri has no scheme), read inside the folder.
+  const relativeBytes = async (uri) => {
+    const target = classifyUri(uri);
+    if (target.kind !== 'relative') throw new ScmlError(`refusing pyramid URI "${shorten(uri)}": it must be a relative URI`);
+    return readRelative(target.path);
+  };
+  return { imageBytes, bufferBytes, relativeBytes };
 }
