@@ -80,3 +80,8 @@ def test_viewer_page_annotations_styles_settings_and_errors():
 @pytest.mark.realdata
 def test_real_capture_relit_in_the_viewer_matches_scml_relight():
     _run("test/browser/realcapture.test.mjs", minimum_passed=2)
+
+
+@pytest.mark.slow
+def test_pyramid_view_streams_only_the_tiles_on_screen_at_the_fitting_level():
+    _run("test/browser/pyramid.test.mjs", minimum_passed=2)

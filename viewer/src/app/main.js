@@ -68,6 +68,7 @@ function requestRender() {
 
 function renderNow() {
 	resize();
+	status.tiles = loaded?.scml?.updateTiles(viewCamera.camera, renderer.domElement.width) ?? [];
 	renderer.render(scene, viewCamera.camera);
 	placeOverlay();
 }
@@ -239,6 +240,7 @@ async function openFile(start, folder, label) {
 		const scml = gltf.userData.scml ?? null;
 		const json = gltf.parser.json;
 		loaded = { gltf, scml, json, folder, layers: [] };
+		if (scml) scml.onTileReady = requestRender;
 		scene.add(gltf.scene);
 		const viewer = json.extensions?.EXT_scml?.viewer ?? {};
 		const viewCount = scml?.views.length ?? 0;

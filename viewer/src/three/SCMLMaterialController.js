@@ -157,9 +157,11 @@ export class SCMLMaterialController {
 				return undefined;
 			}));
 		};
+		const pyramidBindings = []; // [uniform name, pyramid image] for the tiles of a pyramid view
 		const boundMaps = new Set();
 		const useMap = (name, map) => {
 			boundMaps.add(name);
+			pyramidBindings.push([`${name}Map`, map.pyramid]);
 			bind(map.texture, (decoded) => {
 				const channels = map.offset.length === 3 ? 3 : 1;
 				const expand = (list) => new Vector3(list[0], list[channels === 3 ? 1 : 0], list[channels === 3 ? 2 : 0]);
@@ -192,6 +194,7 @@ export class SCMLMaterialController {
 				offsets.push(grey ? new Vector3(plane.offset[0], 0, 0) : new Vector3(...plane.offset));
 				scales.push(grey ? new Vector3(plane.scale[0], 0, 0) : new Vector3(...plane.scale));
 				bind(plane.texture, (decoded) => set(`plane${i}`, decoded.texture));
+				pyramidBindings.push([`plane${i}`, plane.pyramid]);
 			});
 			if (offsets.length) {
 				uniforms.planeOffset = { value: offsets };
@@ -214,6 +217,9 @@ export class SCMLMaterialController {
 		this.material.uniforms = uniforms;
 		this.material.fragmentShader = fallback ? FALLBACK_FRAGMENT_SHADER : fragmentShader(layout, style);
 		this.material.needsUpdate = true;
+		// Tiles can stand in for the base textures only when every texture this state binds has a pyramid.
+		this.pyramidBindings = !fallback && pyramidBindings.every(([, image]) => image) ? pyramidBindings : null;
+		this.onApplied?.();
 		this.setLight(state.light ?? [0, 0, 1]);
 		this.refined = refinements.length ? this.refine(refinements, generation) : Promise.resolve();
 	}

@@ -3,6 +3,7 @@
 
 import { Box3, OrthographicCamera, WebGLRenderTarget, FloatType, RGBAFormat, NearestFilter, Scene } from 'three';
 import { STYLES } from './glsl.js';
+import { PyramidTiles } from './pyramidTiles.js';
 
 export class SCMLScene {
 	/**
@@ -25,9 +26,30 @@ export class SCMLScene {
 			nodeIndices: view.tiles.map((tile) => tile.node),
 		}));
 		this.bands = description.bands;
+		// Pyramid views stream the tiles of the level that fits the screen over their base level.
+		this.onTileReady = null;
+		this.pyramids = new Map(); // view index -> PyramidTiles
+		for (const view of description.views) {
+			const controller = this.views[view.index].controllers[0];
+			const node = nodes[view.tiles[0].node];
+			if (view.pyramid && controller && node?.isMesh) {
+				this.pyramids.set(view.index, new PyramidTiles(controller, view.pyramid, view, node, () => this.onTileReady?.()));
+			}
+		}
 		const first = controllers[0]?.state;
 		this.state = first ? { ...first } : { style: 'color', light: [0, 0, 1] };
 		this.listeners = new Set();
+	}
+
+	/**
+	 * Before drawing a frame: show the pyramid tiles the camera needs (and request the missing ones).
+	 *
+	 * @param {object} camera the OrthographicCamera of the frame
+	 * @param {number} drawingWidth the drawing buffer's width in pixels
+	 * @returns {object[]} per pyramid view, {view, level (null: the base level suffices), wanted: tile keys}
+	 */
+	updateTiles(camera, drawingWidth) {
+		return [...this.pyramids].map(([view, tiles]) => ({ view, ...tiles.update(camera, drawingWidth) }));
 	}
 
 	/** Settles when every material shows its exact textures (previews of the first frame replaced). */
@@ -163,6 +185,7 @@ export class SCMLScene {
 	}
 
 	dispose() {
+		for (const tiles of this.pyramids.values()) tiles.dispose();
 		for (const controller of this.controllers) controller.dispose();
 	}
 }
