@@ -12,7 +12,10 @@ import { LightWidget, discToLight } from './lightWidget.js';
 import { AnnotationOverlay, loadAnnotations } from './annotations.js';
 import { buildLayers } from './layers.js';
 import { showMetadata } from './metadata.js';
+import { startEarlyPreviews } from './earlyPreviews.js';
 
+// Phases of a load are marked (performance.mark 'scml:…') for the benchmark's breakdown.
+performance.mark('scml:modules-loaded');
 const $ = (id) => document.getElementById(id);
 const stage = $('stage');
 const canvas = $('canvas');
@@ -228,7 +231,7 @@ async function openFile(start, folder, label) {
 			loader.register((parser) => new SCMLPlugin(parser, {
 				model: parameters.model, style: parameters.style, light: parameters.light,
 				styleParameters: parameters.styleParameters, band: parameters.band,
-				previewSize: previewSize(), renderer, onRefined: requestRender,
+				previewSize: previewSize(), renderer, onRefined: requestRender, earlyPreviews: start.earlyPreviews,
 				onProgress: (done, total) => { textureFraction = done / Math.max(1, total); show(); },
 			}));
 			start(loader, resolve, (event) => {
@@ -237,6 +240,7 @@ async function openFile(start, folder, label) {
 			}, reject);
 		});
 		status.texturesDecodedMs = performance.now();
+		performance.mark('scml:gltf-loaded');
 		const scml = gltf.userData.scml ?? null;
 		const json = gltf.parser.json;
 		loaded = { gltf, scml, json, folder, layers: [] };
@@ -255,6 +259,7 @@ async function openFile(start, folder, label) {
 		// The first relit frame is on screen once the GPU has finished it.
 		renderer.getContext().readPixels(0, 0, 1, 1, renderer.getContext().RGBA, renderer.getContext().UNSIGNED_BYTE, new Uint8Array(4));
 		status.firstFrameMs = performance.now();
+		performance.mark('scml:first-frame');
 		scml?.refined.then(() => {
 			if (loaded?.scml !== scml) return;
 			renderNow();
@@ -311,10 +316,13 @@ function openUrl(url) {
 	let start = (loader, onLoad, onProgress, onError) => loader.load(absolute.href, onLoad, onProgress, onError);
 	if (prefetch?.url === absolute.href) {
 		window.scmlPrefetch = null; // taken once: opening the same URL again fetches it again
+		const earlyPreviews = startEarlyPreviews(prefetch, { view: parameters.view === 'all' ? 0 : parameters.view ?? 0,
+			model: parameters.model, style: parameters.style, longerSide: previewSize() });
 		start = (loader, onLoad, onProgress, onError) => {
 			prefetch.onprogress = (loaded, total) => onProgress({ lengthComputable: total > 0, loaded, total });
 			prefetch.bytes.then((bytes) => loader.parse(bytes, folder, onLoad, onError), onError);
 		};
+		start.earlyPreviews = earlyPreviews;
 	}
 	return openFile(start, folder, absolute.pathname.split('/').pop());
 }

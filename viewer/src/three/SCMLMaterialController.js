@@ -16,7 +16,8 @@ export class SCMLMaterialController {
 	 * @param {object} [options] `previewSize` (pixels, > 0): the first state is drawn from reduced-resolution
 	 *   previews of images more than twice that size, then the exact textures replace them and `onRefined()` is
 	 *   called; `renderer`: a WebGLRenderer that uploads each exact texture as soon as it is decoded;
-	 *   `fallback`: the view shows its core material's unlit base colour (SCML-COMPAT-7), no model
+	 *   `fallback`: the view shows its core material's unlit base colour (SCML-COMPAT-7), no model;
+	 *   `earlyPreviews`: {get(imageIndex) → Promise of a preview or null} started before the file was parsed
 	 */
 	constructor(parser, described, onTexture, options = {}) {
 		this.parser = parser;
@@ -35,6 +36,7 @@ export class SCMLMaterialController {
 		this.previewSize = options.previewSize ?? 0;
 		this.renderer = options.renderer ?? null;
 		this.onRefined = options.onRefined ?? null;
+		this.earlyPreviews = options.earlyPreviews ?? null;
 		this.generation = 0;
 		/** Settles when the textures of the latest state are the exact ones (at once when no preview was drawn). */
 		this.refined = Promise.resolve();
@@ -115,7 +117,9 @@ export class SCMLMaterialController {
 	preview(index, longerSide) {
 		if (this.textures.has(index)) return Promise.resolve(null);
 		const definition = this.definition(index);
-		return this.bytes(definition.source).then(({ bytes, mimeType }) => decodePreview(bytes, mimeType, longerSide));
+		const decode = () => this.bytes(definition.source).then(({ bytes, mimeType }) => decodePreview(bytes, mimeType, longerSide));
+		if (!this.earlyPreviews) return decode();
+		return this.earlyPreviews.get(definition.source).then((early) => early ?? decode());
 	}
 
 	/**

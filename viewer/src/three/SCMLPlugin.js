@@ -24,7 +24,8 @@ export class SCMLPlugin {
 	 *   (0 display values, 1 the model's own signal space) and `onProgress(loaded, total)` for decoded textures;
 	 *   for a faster first frame: `previewSize` (the longer side in device pixels the first frame is drawn at:
 	 *   larger images are first shown from browser-resized previews, then exactly; `onRefined()` is called when
-	 *   the exact textures are bound) and `renderer` (the WebGLRenderer: exact textures upload as they decode)
+	 *   the exact textures are bound), `earlyPreviews` (app/earlyPreviews.js: previews decoded while a .glb
+	 *   downloads) and `renderer` (the WebGLRenderer: exact textures upload as they decode)
 	 */
 	constructor(parser, options = {}) {
 		this.name = EXTENSION_NAME;
@@ -41,6 +42,7 @@ export class SCMLPlugin {
 
 	beforeRoot() {
 		if (!this.root) return null;
+		performance.mark('scml:json-parsed');
 		// Rejects another MAJOR version (SCML-COMPAT-5) and files whose views cannot be laid out.
 		this.description = describeAsset(this.parser.json);
 		this.selections = this.description.views.map((view) => this.chooseModel(view.index));
@@ -82,9 +84,9 @@ export class SCMLPlugin {
 		const selection = this.selections[described.view];
 		// On the fallback path (SCML-COMPAT-7) the material shows its unlit base colour (and any maps it has), as
 		// a decoder must; an app without this plugin gets the lit core material instead.
-		const { previewSize, renderer, onRefined } = this.options;
+		const { previewSize, renderer, onRefined, earlyPreviews } = this.options;
 		const controller = new SCMLMaterialController(this.parser, described, () => this.textureDecoded(),
-			{ previewSize, renderer, onRefined, fallback: selection.kind !== 'model' });
+			{ previewSize, renderer, onRefined, earlyPreviews, fallback: selection.kind !== 'model' });
 		this.controllers.set(materialIndex, controller);
 		const modelId = selection.kind === 'model' ? selection.id : null;
 		return controller.apply({ ...this.initialState(), modelId }).then(() => controller.material);
