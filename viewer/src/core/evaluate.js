@@ -93,7 +93,10 @@ async function relightPyramidLevel(asset, choice, light, options) {
   const source = async (image, what) => {
     if (!image.pyramid) throw new ScmlError(`${what} of pyramid view ${choice.view.index} has no pyramid image`);
     const { uri } = image.pyramid;
-    if (!extensions.has(uri)) extensions.set(uri, tileExtension(image.pyramid, asset.relativeBytes));
+    if (!extensions.has(uri)) {
+      extensions.set(uri, tileExtension(image.pyramid, asset.json.images?.[image.image],
+        async () => (await asset.imageBytes(image.image)).bytes));
+    }
     const extension = await extensions.get(uri);
     return readRegion(geometry, level, region, async (column, row, rect) => {
       const bytes = await asset.relativeBytes(tilePath(uri, level, column, row, extension));

@@ -59,21 +59,27 @@ function checkLevel(level, maxLevel) {
 }
 
 /**
- * The tile file extension of a pyramid image: its `mimeType`, else the `Format` of its DeepZoom
- * descriptor `{uri}.dzi`.
+ * The tile file extension of a pyramid image: its `mimeType`, else the container of its plane's or
+ * map's own texture, which every tile shares (SCML-PYR-10): the glTF image's `mimeType`, the
+ * extension of its URI, or its first bytes. (The `.dzi` descriptor is never read: the JSON alone
+ * describes the pyramid, SCML-PYR-9.)
  *
  * @param {{uri: string, mimeType: string|null}} image a plane's or map's `pyramid`
- * @param {(relative: string) => Promise<Uint8Array>} readRelative reads a path relative to the asset
+ * @param {object|undefined} gltfImage the glTF image of the plane's or map's texture
+ * @param {() => Promise<Uint8Array>} baseBytes reads that image's bytes (only when nothing else tells)
  * @returns {Promise<'png'|'jpg'>}
  */
-export async function tileExtension(image, readRelative) {
-  if (image.mimeType === 'image/png') return 'png';
-  if (image.mimeType === 'image/jpeg') return 'jpg';
-  const text = new TextDecoder().decode(await readRelative(`${image.uri}.dzi`));
-  const format = /\bFormat\s*=\s*["']([a-z]+)["']/i.exec(text)?.[1]?.toLowerCase();
-  if (format === 'png') return 'png';
-  if (format === 'jpg' || format === 'jpeg') return 'jpg';
-  throw new ScmlError(`${image.uri}.dzi names no tile format png or jpg`);
+export async function tileExtension(image, gltfImage, baseBytes) {
+  const byType = { 'image/png': 'png', 'image/jpeg': 'jpg' };
+  if (byType[image.mimeType]) return byType[image.mimeType];
+  if (byType[gltfImage?.mimeType]) return byType[gltfImage.mimeType];
+  const uri = typeof gltfImage?.uri === 'string' ? gltfImage.uri.replace(/[?#].*$/s, '').toLowerCase() : '';
+  if (uri.endsWith('.png')) return 'png';
+  if (uri.endsWith('.jpg') || uri.endsWith('.jpeg')) return 'jpg';
+  const bytes = await baseBytes();
+  if (bytes[0] === 0x89 && bytes[1] === 0x50) return 'png';
+  if (bytes[0] === 0xff && bytes[1] === 0xd8) return 'jpg';
+  throw new ScmlError(`the tiles of ${image.uri} are neither PNG nor JPEG (its texture is neither)`);
 }
 
 /** The relative path of one tile: `{uri}_files/{level}/{column}_{row}.{ext}`. */

@@ -95,6 +95,11 @@ export class SCMLMaterialController {
 		return this.images.get(imageIndex);
 	}
 
+	/** The bytes of a glTF texture's image (fetched again if its decode has released them). */
+	bytesOfTexture(index) {
+		return imageBytes(this.parser, this.definition(index).source);
+	}
+
 	// One decode per glTF texture, shared by every plane and map of this material that names it.
 	texture(index) {
 		if (!this.textures.has(index)) {
@@ -161,11 +166,11 @@ export class SCMLMaterialController {
 				return undefined;
 			}));
 		};
-		const pyramidBindings = []; // [uniform name, pyramid image] for the tiles of a pyramid view
+		const pyramidBindings = []; // [uniform name, pyramid image, texture index] for the tiles of a pyramid view
 		const boundMaps = new Set();
 		const useMap = (name, map) => {
 			boundMaps.add(name);
-			pyramidBindings.push([`${name}Map`, map.pyramid]);
+			pyramidBindings.push([`${name}Map`, map.pyramid, map.texture]);
 			bind(map.texture, (decoded) => {
 				const channels = map.offset.length === 3 ? 3 : 1;
 				const expand = (list) => new Vector3(list[0], list[channels === 3 ? 1 : 0], list[channels === 3 ? 2 : 0]);
@@ -198,7 +203,7 @@ export class SCMLMaterialController {
 				offsets.push(grey ? new Vector3(plane.offset[0], 0, 0) : new Vector3(...plane.offset));
 				scales.push(grey ? new Vector3(plane.scale[0], 0, 0) : new Vector3(...plane.scale));
 				bind(plane.texture, (decoded) => set(`plane${i}`, decoded.texture));
-				pyramidBindings.push([`plane${i}`, plane.pyramid]);
+				pyramidBindings.push([`plane${i}`, plane.pyramid, plane.texture]);
 			});
 			if (offsets.length) {
 				uniforms.planeOffset = { value: offsets };

@@ -4,7 +4,7 @@
 // screen (or the level) are aborted.
 
 import { BufferGeometry, Float32BufferAttribute, Mesh, ShaderMaterial, DoubleSide, Vector3 } from 'three';
-import { tilePath } from '../core/pyramid.js';
+import { tileExtension, tilePath } from '../core/pyramid.js';
 import { decodeTexture, resolveInsideFolder } from './textures.js';
 
 /** Tiles kept (decoded, on the GPU) at most, visible ones included. */
@@ -25,7 +25,7 @@ export class PyramidTiles {
 		this.node = node;
 		this.onChange = onChange;
 		this.entries = new Map(); // `${level}/${column}_${row}` -> {level, column, row, abort, mesh, textures, used}
-		this.extensions = new Map(); // pyramid uri -> 'png' | 'jpg'
+		this.extensions = new Map(); // pyramid uri -> Promise of 'png' | 'jpg'
 		this.requested = []; // tile URLs fetched, in order (for tests and benchmarks)
 		this.clock = 0;
 		this.uvToLocal = uvMapping(node.geometry);
@@ -83,14 +83,11 @@ export class PyramidTiles {
 			rows: [Math.floor(y0 / T), Math.min(last.rows - 1, Math.ceil(y1 / T) - 1)] };
 	}
 
-	async extension(image, folder, signal) {
-		if (image.mimeType === 'image/png') return 'png';
-		if (image.mimeType === 'image/jpeg') return 'jpg';
+	// The tiles' container is the base texture's (SCML-PYR-10): the pyramid's mimeType, else the image's.
+	extension(image, textureIndex) {
 		if (!this.extensions.has(image.uri)) {
-			this.extensions.set(image.uri, fetch(this.url(`${image.uri}.dzi`, folder), { signal }).then((response) => response.text()).then((text) => {
-				const format = /\bFormat\s*=\s*["']([a-z]+)["']/i.exec(text)?.[1]?.toLowerCase();
-				return format === 'jpeg' ? 'jpg' : format;
-			}));
+			const source = this.controller.parser.json.images?.[this.controller.definition(textureIndex).source];
+			this.extensions.set(image.uri, tileExtension(image, source, async () => (await this.controller.bytesOfTexture(textureIndex)).bytes));
 		}
 		return this.extensions.get(image.uri);
 	}
@@ -109,8 +106,8 @@ export class PyramidTiles {
 		const folder = this.controller.parser.options.path || './';
 		const rect = this.geometry.tileRect(level, column, row);
 		try {
-			const decoded = await Promise.all(bindings.map(async ([uniform, image]) => {
-				const extension = await this.extension(image, folder, abort.signal);
+			const decoded = await Promise.all(bindings.map(async ([uniform, image, textureIndex]) => {
+				const extension = await this.extension(image, textureIndex);
 				const url = this.url(tilePath(image.uri, level, column, row, extension), folder);
 				this.requested.push(url);
 				const response = await fetch(url, { signal: abort.signal });
