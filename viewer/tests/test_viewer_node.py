@@ -149,6 +149,33 @@ def test_scml_js_matches_the_reference_on_every_example(tmp_path):
             assert np.abs(produced - expected).max() <= 1 / 1024 + 1 / 65535, f"{name} model {model_id}"
 
 
+PYRAMID_EXAMPLE = ROOT / "spec" / "EXT_scml" / "examples" / "pyramid" / "pyramid.gltf"
+
+
+@pytest.mark.parametrize("level_and_region", [["--level", "3"], ["--level", "9", "--region", "10,20,200,100"],
+                                              ["--level", "10", "--region", "240,230,31,57"], []])
+def test_scml_js_matches_the_reference_at_a_pyramid_level_and_region(level_and_region, tmp_path):
+    """scml-js and scml relight read the same level and region of the pyramid example from its tiles."""
+    node = _node()
+    import png
+
+    light = "0.3,0.2,0.93"
+    ours, theirs = tmp_path / "js.png", tmp_path / "reference.png"
+    result = subprocess.run([node, str(SCML_JS), "relight", str(PYRAMID_EXAMPLE), f"--light={light}", *level_and_region,
+                             "-o", str(ours)], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    result = subprocess.run([sys.executable, "-m", "scml.cli", "relight", str(PYRAMID_EXAMPLE), "--light", light,
+                             "--bits", "16", "--raw", *level_and_region, "-o", str(theirs)],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    images = []
+    for path in (ours, theirs):
+        width, height, rows, info = png.Reader(filename=str(path)).read_flat()
+        images.append((width, height, np.asarray(rows, np.float64) / 65535))
+    assert images[0][:2] == images[1][:2]
+    assert np.abs(images[0][2] - images[1][2]).max() <= 1 / 1024 + 1 / 65535
+
+
 DATA = ROOT.parent / "shared" / "data"
 REAL_SOURCES = ["ptm/tablet1.ptm", "relight/test_c8328264/test/hsh", "relight/test_c8328264/test/rbf27",
                 "relight/test_c8328264/test/ycc1044", "relight/test_c8328264/test/bilinear18"]
