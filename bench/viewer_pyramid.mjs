@@ -7,6 +7,8 @@
 // folder (resource timing, same origin). The floor, in the same run and a fresh page: fetching the same base
 // images and tiles and decoding each with the browser's decoder (createImageBitmap), nothing else.
 //
+// Two scenes: the whole view on opening, and its centre zoomed 8 times (zoom=8 in the URL).
+//
 // usage: node bench/viewer_pyramid.mjs FOLDER FILE.gltf > record.json
 
 import { serve } from '../viewer/test/browser/server.mjs';
@@ -37,14 +39,11 @@ async function decodeFloor(urls) {
 	return performance.now();
 }
 
-const [folder, file] = process.argv.slice(2);
-const server = await serve({ '/': REPOSITORY, '/bench-files/': folder });
-const browser = await launch();
-const runs = [];
-try {
+async function measure(browser, server, folder, file, query) {
+	const runs = [];
 	for (let i = 0; i < LOADS; i++) {
 		const page = await browser.context.newPage();
-		await page.goto(`${server.url}viewer/index.html?file=${encodeURIComponent(`/bench-files/${file}`)}`);
+		await page.goto(`${server.url}viewer/index.html?file=${encodeURIComponent(`/bench-files/${file}`)}${query}`);
 		await page.waitForFunction(() => window.scmlViewer?.status.firstFrameMs !== null || window.scmlViewer?.status.error, null, { timeout: 300000 });
 		const first = await page.evaluate(() => window.scmlViewer.status);
 		if (first.error) throw new Error(`${file}: ${first.error}`);
@@ -69,24 +68,35 @@ try {
 		const floor = await floorPage.evaluate(decodeFloor, tilesFetched.urls);
 		await floorPage.close();
 		runs.push({ first: first.firstFrameMs, firstBytes: firstFetched.bytes, tiles, tilesBytes: tilesFetched.bytes, floor, viewSize });
-		process.stderr.write(`load ${i + 1}: first frame ${Math.round(first.firstFrameMs)} ms (${firstFetched.bytes} B), level ${tiles.level} `
+		process.stderr.write(`${query || '(fit)'} load ${i + 1}: first frame ${Math.round(first.firstFrameMs)} ms (${firstFetched.bytes} B), level ${tiles.level} `
 			+ `${tiles.drawn} tiles ${Math.round(tiles.ms)} ms (${tilesFetched.bytes} B), floor ${Math.round(floor)} ms\n`);
 	}
+	return {
+		query, width: runs[0].viewSize.width, height: runs[0].viewSize.height,
+		first_frame_ms: Math.round(median(runs.map((run) => run.first))),
+		first_frame_bytes: median(runs.map((run) => run.firstBytes)),
+		level: runs[0].tiles.level,
+		tiles_drawn: runs[0].tiles.drawn,
+		tile_requests: runs[0].tiles.requests,
+		tiles_ms: Math.round(median(runs.map((run) => run.tiles.ms))),
+		tiles_bytes: median(runs.map((run) => run.tilesBytes)),
+		floor_ms: Math.round(median(runs.map((run) => run.floor))),
+		first_frame_runs_ms: runs.map((run) => Math.round(run.first)),
+		tiles_runs_ms: runs.map((run) => Math.round(run.tiles.ms)),
+		floor_runs_ms: runs.map((run) => Math.round(run.floor)),
+	};
+}
+
+// The whole view (the base level suffices on an 800 x 600 page) and the centre zoomed 8 times (the full level).
+const SCENES = ['', '&zoom=8&center=0.5,0.5'];
+const [folder, file] = process.argv.slice(2);
+const server = await serve({ '/': REPOSITORY, '/bench-files/': folder });
+const browser = await launch();
+const records = [];
+try {
+	for (const query of SCENES) records.push(await measure(browser, server, folder, file, query));
 } finally {
 	await browser.close();
 	await server.close();
 }
-process.stdout.write(JSON.stringify({
-	file, width: runs[0].viewSize.width, height: runs[0].viewSize.height,
-	first_frame_ms: Math.round(median(runs.map((run) => run.first))),
-	first_frame_bytes: median(runs.map((run) => run.firstBytes)),
-	level: runs[0].tiles.level,
-	tiles_drawn: runs[0].tiles.drawn,
-	tile_requests: runs[0].tiles.requests,
-	tiles_ms: Math.round(median(runs.map((run) => run.tiles.ms))),
-	tiles_bytes: median(runs.map((run) => run.tilesBytes)),
-	floor_ms: Math.round(median(runs.map((run) => run.floor))),
-	first_frame_runs_ms: runs.map((run) => Math.round(run.first)),
-	tiles_runs_ms: runs.map((run) => Math.round(run.tiles.ms)),
-	floor_runs_ms: runs.map((run) => Math.round(run.floor)),
-}, null, 2) + '\n');
+process.stdout.write(JSON.stringify({ file, scenes: records }, null, 2) + '\n');

@@ -5,8 +5,8 @@ output), or else one generated here: an 8192 x 6144 PTM ``lrgb`` view of a synth
 coefficients, no fit), tiles of 510 + 1 overlap, base level 11 (2048 x 1536), every level derived by 2 x 2 texel
 means as the spec says, written plane by plane (one plane's levels in memory at a time).
 
-``bench/viewer_pyramid.mjs`` opens the viewer page on it 5 times (cold) and records, as medians: the first relit
-frame (the base level, from the material's own textures) with the bytes fetched by then; the frame with every
+``bench/viewer_pyramid.mjs`` opens the viewer page on it 5 times (cold) for each of two scenes (the whole view;
+its centre zoomed 8 times) and records, as medians: the first relit frame (the base level, from the material's own textures) with the bytes fetched by then; the frame with every
 on-screen tile of the level that fits the canvas drawn, with the bytes and tile requests by then; and, in the same
 run, the floor: fetching the same base images and tiles and decoding them with the browser's decoder, nothing else.
 Writes ``bench/results/viewer_pyramid.json``.
@@ -140,11 +140,13 @@ def main() -> int:
               "record": record}
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "viewer_pyramid.json").write_text(json.dumps(report, indent=2) + "\n")
-    r = record
-    print(f"{r['width']} x {r['height']}, {r['file_count']} files, {r['file_bytes'] / 1e6:.1f} MB")
-    print(f"first frame (base level): {r['first_frame_ms']} ms, {r['first_frame_bytes'] / 1e6:.2f} MB fetched")
-    print(f"fitting level {r['level']} on screen: {r['tiles_ms']} ms, {r['tiles_bytes'] / 1e6:.2f} MB, "
-          f"{r['tile_requests']} tile requests; floor (fetch + decode the same) {r['floor_ms']} ms")
+    print(f"{record['file']}: {record['file_count']} files, {record['file_bytes'] / 1e6:.1f} MB")
+    print(f"{'scene':24s} {'first frame':>12s} {'MB by then':>10s} {'level':>5s} {'tiles':>5s} {'requests':>8s} "
+          f"{'all drawn':>10s} {'MB':>6s} {'floor':>8s}")
+    for r in record["scenes"]:
+        print(f"{r['query'] or 'whole view':24s} {r['first_frame_ms']:9d} ms {r['first_frame_bytes'] / 1e6:10.2f} "
+              f"{str(r['level']):>5s} {r['tiles_drawn']:5d} {r['tile_requests']:8d} {r['tiles_ms']:7d} ms "
+              f"{r['tiles_bytes'] / 1e6:6.2f} {r['floor_ms']:5d} ms")
     return 0
 
 
