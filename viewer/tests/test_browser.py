@@ -85,3 +85,8 @@ def test_real_capture_relit_in_the_viewer_matches_scml_relight():
 @pytest.mark.slow
 def test_pyramid_view_streams_only_the_tiles_on_screen_at_the_fitting_level():
     _run("test/browser/pyramid.test.mjs", minimum_passed=2)
+
+
+@pytest.mark.slow
+def test_first_frame_from_previews_then_exact_planes():
+    _run("test/browser/firstframe.test.mjs", minimum_passed=2)

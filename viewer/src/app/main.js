@@ -30,7 +30,7 @@ const viewCamera = new ViewCamera();
 const overlay = new AnnotationOverlay($('annotation-overlay'), $('annotation-list'));
 const widget = new LightWidget($('light-widget'), (light) => setLight(light));
 // firstFrameMs: the first relit frame on screen (perhaps from previews); exactMs: the exact textures drawn.
-const status = { firstFrameMs: null, exactMs: null, texturesDecodedMs: null, loading: false, error: null, file: null };
+const status = { firstFrameMs: null, exactMs: null, previewed: false, texturesDecodedMs: null, loading: false, error: null, file: null };
 const parameters = (() => {
 	try {
 		return readParameters(location.search);
@@ -259,6 +259,7 @@ async function openFile(start, folder, label) {
 		// The first relit frame is on screen once the GPU has finished it.
 		renderer.getContext().readPixels(0, 0, 1, 1, renderer.getContext().RGBA, renderer.getContext().UNSIGNED_BYTE, new Uint8Array(4));
 		status.firstFrameMs = performance.now();
+		status.previewed = scml?.controllers.some((controller) => controller.showsPreviews) ?? false;
 		performance.mark('scml:first-frame');
 		scml?.refined.then(() => {
 			if (loaded?.scml !== scml) return;

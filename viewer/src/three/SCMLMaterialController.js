@@ -48,7 +48,8 @@ export class SCMLMaterialController {
 			side: DoubleSide,
 		});
 		this.material.name = parser.json.materials[materialIndex].name ?? `EXT_scml material ${materialIndex}`;
-		this.material.userData.scml = this;
+		// Not enumerable: Material.copy serialises userData, and a controller refers back to the loader.
+		Object.defineProperty(this.material.userData, 'scml', { value: this, enumerable: false });
 	}
 
 	/** The model of this material with that id, or undefined. */
@@ -230,6 +231,7 @@ export class SCMLMaterialController {
 		this.pyramidBindings = !fallback && pyramidBindings.every(([, image]) => image) ? pyramidBindings : null;
 		this.onApplied?.();
 		this.setLight(state.light ?? [0, 0, 1]);
+		this.showsPreviews = refinements.length > 0;
 		this.refined = refinements.length ? this.refine(refinements, generation) : Promise.resolve();
 	}
 
@@ -240,6 +242,7 @@ export class SCMLMaterialController {
 		const exact = await Promise.all(refinements.map(([index]) => this.texture(index)));
 		if (generation !== this.generation) return; // a later state has bound its own textures
 		refinements.forEach(([, use], i) => use(exact[i]));
+		this.showsPreviews = false;
 		for (const [, , preview] of refinements) {
 			preview.dispose();
 			preview.image.close();

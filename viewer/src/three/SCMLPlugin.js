@@ -88,6 +88,8 @@ export class SCMLPlugin {
 		const controller = new SCMLMaterialController(this.parser, described, () => this.textureDecoded(),
 			{ previewSize, renderer, onRefined, earlyPreviews, fallback: selection.kind !== 'model' });
 		this.controllers.set(materialIndex, controller);
+		// GLTFLoader records this only for its own materials; clones of ours inherit it (see afterRoot).
+		this.parser.associations.set(controller.material, { materials: materialIndex });
 		const modelId = selection.kind === 'model' ? selection.id : null;
 		return controller.apply({ ...this.initialState(), modelId }).then(() => controller.material);
 	}
@@ -99,6 +101,18 @@ export class SCMLPlugin {
 
 	async afterRoot(result) {
 		if (!this.root) return;
+		// GLTFLoader gives a mesh without normals a flat-shaded clone of its material; a clone would not follow the
+		// controller's light and textures, so the controller's own material is put back.
+		const byIndex = new Map([...this.controllers].map(([index, controller]) => [index, controller.material]));
+		result.scene.traverse((object) => {
+			if (!object.isMesh) return;
+			const index = this.parser.associations.get(object.material)?.materials;
+			const material = byIndex.get(index);
+			if (material && object.material !== material) {
+				object.material.dispose();
+				object.material = material;
+			}
+		});
 		const nodes = await this.parser.getDependencies('node');
 		const scene = new SCMLScene(this.description, [...this.controllers.values()], nodes);
 		result.userData.scml = scene;
