@@ -21,7 +21,11 @@ export class SCMLPlugin {
 	 * @param {object} parser the GLTFLoader parser
 	 * @param {object} [options] initial state that overrides the file's viewer settings (SCML-VIEWER-1):
 	 *   `model` (id), `style`, `styleParameters`, `light` ([x, y, z], z > 0), `band`, `outputSignal`
-	 *   (0 display values, 1 the model's own signal space) and `onProgress(loaded, total)` for decoded textures
+	 *   (0 display values, 1 the model's own signal space) and `onProgress(loaded, total)` for decoded textures;
+	 *   for a faster first frame: `previewSize` (the longer side in device pixels the first frame is drawn at:
+	 *   larger images are first shown from browser-resized previews, then exactly; `onRefined()` is called when
+	 *   the exact textures are bound), `earlyPreviews` (app/earlyPreviews.js: previews decoded while a .glb
+	 *   downloads) and `renderer` (the WebGLRenderer: exact textures upload as they decode)
 	 */
 	constructor(parser, options = {}) {
 		this.name = EXTENSION_NAME;
@@ -38,6 +42,7 @@ export class SCMLPlugin {
 
 	beforeRoot() {
 		if (!this.root) return null;
+		performance.mark('scml:json-parsed');
 		// Rejects another MAJOR version (SCML-COMPAT-5) and files whose views cannot be laid out.
 		this.description = describeAsset(this.parser.json);
 		this.selections = this.description.views.map((view) => this.chooseModel(view.index));
@@ -77,10 +82,16 @@ export class SCMLPlugin {
 		const described = this.description?.materials[materialIndex];
 		if (!described || described.view === null) return null;
 		const selection = this.selections[described.view];
-		if (selection.kind !== 'model') return null; // the core material is the fallback
-		const controller = new SCMLMaterialController(this.parser, described, () => this.textureDecoded());
+		// On the fallback path (SCML-COMPAT-7) the material shows its unlit base colour (and any maps it has), as
+		// a decoder must; an app without this plugin gets the lit core material instead.
+		const { previewSize, renderer, onRefined, earlyPreviews } = this.options;
+		const controller = new SCMLMaterialController(this.parser, described, () => this.textureDecoded(),
+			{ previewSize, renderer, onRefined, earlyPreviews, fallback: selection.kind !== 'model' });
 		this.controllers.set(materialIndex, controller);
-		return controller.apply({ ...this.initialState(), modelId: selection.id }).then(() => controller.material);
+		// GLTFLoader records this only for its own materials; clones of ours inherit it (see afterRoot).
+		this.parser.associations.set(controller.material, { materials: materialIndex });
+		const modelId = selection.kind === 'model' ? selection.id : null;
+		return controller.apply({ ...this.initialState(), modelId }).then(() => controller.material);
 	}
 
 	textureDecoded() {
@@ -90,6 +101,18 @@ export class SCMLPlugin {
 
 	async afterRoot(result) {
 		if (!this.root) return;
+		// GLTFLoader gives a mesh without normals a flat-shaded clone of its material; a clone would not follow the
+		// controller's light and textures, so the controller's own material is put back.
+		const byIndex = new Map([...this.controllers].map(([index, controller]) => [index, controller.material]));
+		result.scene.traverse((object) => {
+			if (!object.isMesh) return;
+			const index = this.parser.associations.get(object.material)?.materials;
+			const material = byIndex.get(index);
+			if (material && object.material !== material) {
+				object.material.dispose();
+				object.material = material;
+			}
+		});
 		const nodes = await this.parser.getDependencies('node');
 		const scene = new SCMLScene(this.description, [...this.controllers.values()], nodes);
 		result.userData.scml = scene;
