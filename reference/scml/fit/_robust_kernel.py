@@ -8,6 +8,15 @@ decode the images.  Here each pixel's samples stay in cache for all its
 iterations, a pixel stops as soon as it has converged (its refinement weights
 repeat, or its L1 estimate moves by less than :data:`L1_TOLERANCE`), and the
 pixels of a band are shared between the cores.
+
+Why float32 and a light table: every step is one sweep over a pixel's
+samples that sums nine weighted products of the light components.  With the
+six products of each light's components precomputed (:func:`light_table`)
+and the samples in float32, a sweep is a few fused multiply-adds per sample
+that the compiler spreads over eight SIMD lanes; the 3×3 solve that follows
+is done in float64.  On the benchmark stack this, with the pixel-major
+gather of a chunk's samples, made the kernel 4-5 times faster than the
+float64 version that recomputed the products in every sweep.
 """
 from __future__ import annotations
 
@@ -20,17 +29,28 @@ TERMINATOR = 0.2
 L1_ITERATIONS = 20
 L1_TOLERANCE = 1e-2
 REFINE_ITERATIONS = 5
-CONSISTENT_WINDOWS = np.array([[0.8, 1.2], [0.9, 1.05]])
+CONSISTENT_WINDOWS = np.array([[0.8, 1.2], [0.9, 1.05]], np.float32)
 MIN_SAMPLES = 4
-CHUNK_PIXELS = 1024
+CHUNK_PIXELS = 256
+
+# What a sweep weights (see _sweep).
+EVERY_USABLE, L1_REWEIGHT, CONSISTENT = 0, 1, 2
+
+FAST = dict(cache=True, nogil=True, fastmath=True, error_model="numpy")
+# fastmath lets the sums over lights vectorise; the numpy error model drops the zero-divisor check before every
+# division, which kept the L1 weights' loop scalar (3 times slower).
 
 
-FAST = dict(cache=True, nogil=True, fastmath=True)  # fastmath lets the sums over lights vectorise
+def light_table(directions: np.ndarray) -> np.ndarray:
+    """9×N float32: the unit light components x, y, z and their products xx, yy, zz, xy, xz, yz."""
+    d = np.asarray(directions, np.float64)
+    x, y, z = d[:, 0], d[:, 1], d[:, 2]
+    return np.ascontiguousarray(np.stack([x, y, z, x * x, y * y, z * z, x * y, x * z, y * z]), np.float32)
 
 
 @njit(**FAST)
 def _solve_sums(a, b, c, d, e, f, x, y, z, out):
-    """Solve [[a d e] [d b f] [e f c]] g = (x, y, z) into ``out``; a singular system gives g = 0."""
+    """Solve [[a d e] [d b f] [e f c]] g = (x, y, z) (float64) into ``out``; a singular system gives g = 0."""
     cofactor_xx = b * c - f * f
     cofactor_xy = e * f - d * c
     cofactor_xz = d * f - b * e
@@ -48,188 +68,181 @@ def _solve_sums(a, b, c, d, e, f, x, y, z, out):
 
 
 @njit(**FAST)
-def _solve(lx, ly, lz, samples, weights, out):
-    """Weighted least squares for the scaled normal into ``out``; returns how many weights are positive."""
-    a = b = c = d = e = f = x = y = z = 0.0
-    count = 0
+def _solve(lights, samples, weights, out):
+    """Weighted least squares for the scaled normal: Σ w l lᵀ g = Σ w s l, summed in float32, solved into ``out``."""
+    a = b = c = d = e = f = x = y = z = np.float32(0.0)
     for k in range(samples.shape[0]):
         w = weights[k]
-        count += w > 0.0
-        wx, wy, wz = w * lx[k], w * ly[k], w * lz[k]
-        a += wx * lx[k]
-        b += wy * ly[k]
-        c += wz * lz[k]
-        d += wx * ly[k]
-        e += wx * lz[k]
-        f += wy * lz[k]
-        x += wx * samples[k]
-        y += wy * samples[k]
-        z += wz * samples[k]
-    _solve_sums(a, b, c, d, e, f, x, y, z, out)
-    return count
+        a += w * lights[3, k]
+        b += w * lights[4, k]
+        c += w * lights[5, k]
+        d += w * lights[6, k]
+        e += w * lights[7, k]
+        f += w * lights[8, k]
+        weighted = w * samples[k]
+        x += weighted * lights[0, k]
+        y += weighted * lights[1, k]
+        z += weighted * lights[2, k]
+    _solve_sums(np.float64(a), np.float64(b), np.float64(c), np.float64(d), np.float64(e), np.float64(f),
+                np.float64(x), np.float64(y), np.float64(z), out)
 
 
-@njit(**FAST)
-def _l1_step(lx, ly, lz, samples, usable, g, out):
-    """One reweighting step for the L1 loss (weights 1 / |residual|, usable samples with unit(g)·l > 0.2)."""
-    length = np.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2])
-    floor = 1e-3 * max(length, 1e-3)
-    if length > 1e-12:
-        ux, uy, uz = g[0] / length, g[1] / length, g[2] / length
+# Inlined where it is called, so that ``rule`` is a constant there and each call keeps only its own loop.
+@njit(inline="always", **FAST)
+def _weigh(rule, lights, samples, usable, g, low, high, weights):
+    """Sample weights by ``rule`` at the estimate ``g`` into ``weights``; returns (how many changed, how many are
+    positive).
+
+    ``rule``: :data:`EVERY_USABLE` (1 for every usable sample),
+    :data:`L1_REWEIGHT` (1 / |residual| for usable samples with unit(g)·l >
+    0.2: the L1 loss by reweighting) or :data:`CONSISTENT` (1 for usable
+    samples with n·l > 0.2 whose observed / predicted ratio is in (low,
+    high)).  ``usable`` is 1.0 or 0.0 per sample.  Each rule's loop is
+    branch-free, so that the compiler vectorises it.
+    """
+    gx, gy, gz = np.float32(g[0]), np.float32(g[1]), np.float32(g[2])
+    length = np.float32(np.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]))
+    lit_above = np.float32(TERMINATOR) * length
+    floor = np.float32(1e-3) * max(length, np.float32(1e-3))
+    zero, one = np.float32(0.0), np.float32(1.0)
+    changed = count = zero
+    n = samples.shape[0]
+    if rule == EVERY_USABLE:
+        for k in range(n):
+            weights[k] = usable[k]
+            count += usable[k]
+    elif rule == L1_REWEIGHT:
+        for k in range(n):
+            predicted = gx * lights[0, k] + gy * lights[1, k] + gz * lights[2, k]
+            lit = usable[k] if predicted > lit_above else zero
+            weights[k] = lit / max(abs(samples[k] - predicted), floor)
+            count += lit
     else:
-        ux, uy, uz = 0.0, 0.0, 1.0
-    a = b = c = d = e = f = x = y = z = 0.0
-    count = 0
-    for k in range(samples.shape[0]):
-        predicted = g[0] * lx[k] + g[1] * ly[k] + g[2] * lz[k]
-        lit = usable[k] & (ux * lx[k] + uy * ly[k] + uz * lz[k] > TERMINATOR)
-        w = 1.0 / max(abs(samples[k] - predicted), floor) if lit else 0.0
-        count += lit
-        wx, wy, wz = w * lx[k], w * ly[k], w * lz[k]
-        a += wx * lx[k]
-        b += wy * ly[k]
-        c += wz * lz[k]
-        d += wx * ly[k]
-        e += wx * lz[k]
-        f += wy * lz[k]
-        x += wx * samples[k]
-        y += wy * samples[k]
-        z += wz * samples[k]
-    _solve_sums(a, b, c, d, e, f, x, y, z, out)
-    return count
+        for k in range(n):
+            predicted = gx * lights[0, k] + gy * lights[1, k] + gz * lights[2, k]
+            inside = (predicted > lit_above) & (low * predicted < samples[k]) & (samples[k] < high * predicted)
+            w = usable[k] if inside else zero
+            changed += one if w != weights[k] else zero
+            count += w
+            weights[k] = w
+    return int(changed), int(count)
 
 
 @njit(**FAST)
-def _consistent_step(lx, ly, lz, samples, usable, g, low, high, weights, out):
-    """Weights 1 for usable samples with n·l > 0.2 whose observed / predicted ratio is in (low, high), and the
-    least-squares solve on them.  Returns (how many weights changed, how many are positive)."""
-    length = np.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2])
-    a = b = c = d = e = f = x = y = z = 0.0
-    count = changed = 0
-    for k in range(samples.shape[0]):
-        predicted = g[0] * lx[k] + g[1] * ly[k] + g[2] * lz[k]
-        keep = usable[k] & (predicted > TERMINATOR * length) & (low * predicted < samples[k]) & (samples[k] < high * predicted)
-        w = 1.0 if keep else 0.0
-        changed += w != weights[k]
-        weights[k] = w
-        count += keep
-        wx, wy, wz = w * lx[k], w * ly[k], w * lz[k]
-        a += wx * lx[k]
-        b += wy * ly[k]
-        c += wz * lz[k]
-        d += wx * ly[k]
-        e += wx * lz[k]
-        f += wy * lz[k]
-        x += wx * samples[k]
-        y += wy * samples[k]
-        z += wz * samples[k]
-    _solve_sums(a, b, c, d, e, f, x, y, z, out)
-    return changed, count
-
-
-@njit(**FAST)
-def _pixel(lx, ly, lz, samples, usable, weights, g, candidate):
+def _pixel(lights, samples, usable, weights, g, candidate):
     """Robust scaled normal ``g`` of one pixel's linear ``samples``; ``weights`` ends as the final sample weights.
 
     1. least squares on the usable samples (the L1 steps that follow reject the shadows and highlights);
     2. L1 by reweighting, until g moves by less than :data:`L1_TOLERANCE` of its length (at most 20 steps);
     3. least squares on the samples consistent with the Lambertian prediction, observed / predicted in
        (0.8, 1.2), then in (0.9, 1.05), each until the samples repeat (at most 5 steps).
-    A step that leaves fewer than 4 samples keeps the previous estimate and ends its stage.
+    A step that leaves fewer than 4 samples keeps the previous estimate and ends its stage.  Every step is
+    :func:`_weigh` then :func:`_solve`; a step whose weights repeat, or are too few, skips the solve.
     """
-    for k in range(samples.shape[0]):
-        weights[k] = 1.0 if usable[k] else 0.0
-    _solve(lx, ly, lz, samples, weights, g)
+    _weigh(EVERY_USABLE, lights, samples, usable, g, 0.0, 0.0, weights)
+    _solve(lights, samples, weights, g)
     for _ in range(L1_ITERATIONS):
-        length = np.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2])
-        if _l1_step(lx, ly, lz, samples, usable, g, candidate) < MIN_SAMPLES:
+        if _weigh(L1_REWEIGHT, lights, samples, usable, g, 0.0, 0.0, weights)[1] < MIN_SAMPLES:
             break
+        _solve(lights, samples, weights, candidate)
+        length = np.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2])
         change = np.sqrt((candidate[0] - g[0]) ** 2 + (candidate[1] - g[1]) ** 2 + (candidate[2] - g[2]) ** 2)
-        g[0], g[1], g[2] = candidate[0], candidate[1], candidate[2]
+        g[:] = candidate
         if change <= L1_TOLERANCE * max(length, 1e-6):
             break
+    settled = False  # the weights are those of the final g, in the last window
     for window in range(CONSISTENT_WINDOWS.shape[0]):
         low, high = CONSISTENT_WINDOWS[window, 0], CONSISTENT_WINDOWS[window, 1]
         weights[:] = -1.0
+        settled = False
         for _ in range(REFINE_ITERATIONS):
-            changed, count = _consistent_step(lx, ly, lz, samples, usable, g, low, high, weights, candidate)
+            changed, count = _weigh(CONSISTENT, lights, samples, usable, g, low, high, weights)
+            settled = True
             if changed == 0 or count < MIN_SAMPLES:
                 break  # the same samples as last time (a fixed point), or too few
-            g[0], g[1], g[2] = candidate[0], candidate[1], candidate[2]
-    changed, count = _consistent_step(lx, ly, lz, samples, usable, g, CONSISTENT_WINDOWS[-1, 0],
-                                      CONSISTENT_WINDOWS[-1, 1], weights, candidate)
+            _solve(lights, samples, weights, g)
+            settled = False
+    if settled:
+        count = 0
+        for k in range(weights.shape[0]):
+            count += weights[k] > 0
+    else:
+        count = _weigh(CONSISTENT, lights, samples, usable, g, CONSISTENT_WINDOWS[-1, 0], CONSISTENT_WINDOWS[-1, 1],
+                       weights)[1]
     if count < 3:
-        for k in range(samples.shape[0]):
-            weights[k] = 1.0 if usable[k] else 0.0
+        weights[:] = usable
 
 
-@njit(cache=True, parallel=True)
-def robust_band(texels, table, light_scale, directions, normals, albedo):
+@njit(cache=True, parallel=True, error_model="numpy")
+def robust_band(texels, table, light_scale, lights, normals, albedo):
     """Robust normals and per-channel albedo of a band of P pixels from their integer texels.
 
     ``texels``: N×P×C uint8 or uint16 texels (any strides); ``table``:
     float32 texel value -> linear value in [0, 1]; ``light_scale``: N×C
-    factors (1 / intensity); ``directions``: N×3 unit lights; ``normals`` P×3
-    and ``albedo`` P×C (float32) are written.  The luminance (channel mean)
+    float32 factors (1 / intensity); ``lights``: the 9×N
+    :func:`light_table` of the unit light directions; ``normals`` P×3 and
+    ``albedo`` P×C (float32) are written.  The luminance (channel mean)
     gives the normal (see :func:`_pixel`); saturated (≥ 0.98) and dark
-    (≤ 1e-4) luminance samples never count; the albedo is each channel's least
-    squares on n·l over the final samples.
+    (≤ 1e-4) luminance samples never count; the albedo is each channel's
+    least squares on n·l over the final samples.
     """
     n, pixels, channels = texels.shape
-    lx, ly, lz = _components(directions)
     for chunk in prange((pixels + CHUNK_PIXELS - 1) // CHUNK_PIXELS):
+        first = chunk * CHUNK_PIXELS
+        size = min(pixels, first + CHUNK_PIXELS) - first
         # Work arrays once per chunk of pixels: allocating them per pixel cost more than the estimator.
-        values, samples, usable, weights, g, candidate = _work_arrays(n, channels)
-        for p in range(chunk * CHUNK_PIXELS, min(pixels, (chunk + 1) * CHUNK_PIXELS)):
-            for k in range(n):
+        values, samples, usable, weights, g, candidate = _work_arrays(size, n, channels)
+        # Gathered light by light (each light's texels of the chunk are contiguous), stored pixel-major.
+        for k in range(n):
+            for q in range(size):
                 for c in range(channels):
-                    values[c, k] = table[texels[k, p, c]] * light_scale[k, c]
-            _luminance(values, samples, usable)
-            _pixel(lx, ly, lz, samples, usable, weights, g, candidate)
-            _store(lx, ly, lz, values, weights, g, normals, albedo, p)
+                    values[q, c, k] = table[texels[k, first + q, c]] * light_scale[k, c]
+        _fit_chunk(lights, values, samples, usable, weights, g, candidate, normals, albedo, first)
 
 
-@njit(cache=True, parallel=True)
-def robust_band_values(linear, light_scale, directions, normals, albedo):
+@njit(cache=True, parallel=True, error_model="numpy")
+def robust_band_values(linear, light_scale, lights, normals, albedo):
     """:func:`robust_band` for N×P×C float linear values in [0, 1] instead of texels and a table."""
     n, pixels, channels = linear.shape
-    lx, ly, lz = _components(directions)
     for chunk in prange((pixels + CHUNK_PIXELS - 1) // CHUNK_PIXELS):
-        values, samples, usable, weights, g, candidate = _work_arrays(n, channels)
-        for p in range(chunk * CHUNK_PIXELS, min(pixels, (chunk + 1) * CHUNK_PIXELS)):
-            for k in range(n):
+        first = chunk * CHUNK_PIXELS
+        size = min(pixels, first + CHUNK_PIXELS) - first
+        values, samples, usable, weights, g, candidate = _work_arrays(size, n, channels)
+        for k in range(n):
+            for q in range(size):
                 for c in range(channels):
-                    values[c, k] = linear[k, p, c] * light_scale[k, c]
-            _luminance(values, samples, usable)
-            _pixel(lx, ly, lz, samples, usable, weights, g, candidate)
-            _store(lx, ly, lz, values, weights, g, normals, albedo, p)
+                    values[q, c, k] = linear[k, first + q, c] * light_scale[k, c]
+        _fit_chunk(lights, values, samples, usable, weights, g, candidate, normals, albedo, first)
 
 
 @njit(**FAST)
-def _components(directions):
-    return (np.ascontiguousarray(directions[:, 0]), np.ascontiguousarray(directions[:, 1]),
-            np.ascontiguousarray(directions[:, 2]))
+def _fit_chunk(lights, values, samples, usable, weights, g, candidate, normals, albedo, first):
+    for q in range(values.shape[0]):
+        _luminance(values[q], samples, usable)
+        _pixel(lights, samples, usable, weights, g, candidate)
+        _store(lights, values[q], weights, g, normals, albedo, first + q)
 
 
 @njit(**FAST)
-def _work_arrays(n, channels):
-    return (np.empty((channels, n)), np.empty(n), np.empty(n, np.bool_), np.empty(n), np.zeros(3), np.zeros(3))
+def _work_arrays(size, n, channels):
+    return (np.empty((size, channels, n), np.float32), np.empty(n, np.float32), np.empty(n, np.float32),
+            np.empty(n, np.float32), np.zeros(3), np.zeros(3))
 
 
 @njit(**FAST)
 def _luminance(values, samples, usable):
-    """Luminance samples (channel mean) of a pixel's C×N values; usable: strictly inside (1e-4, 0.98)."""
+    """Luminance samples (channel mean) of a pixel's C×N values; usable (1.0, else 0.0): strictly inside (1e-4, 0.98)."""
     channels, n = values.shape
     for k in range(n):
-        total = 0.0
+        total = np.float32(0.0)
         for c in range(channels):
             total += values[c, k]
         samples[k] = total / channels
-        usable[k] = (samples[k] > DARK) & (samples[k] < SATURATED)
+        usable[k] = 1.0 if (samples[k] > DARK) & (samples[k] < SATURATED) else 0.0
 
 
 @njit(**FAST)
-def _store(lx, ly, lz, values, weights, g, normals, albedo, p):
+def _store(lights, values, weights, g, normals, albedo, p):
     """Unit normal (+Z for a zero g) and per-channel albedo Σ w s n·l / Σ w (n·l)² over lit samples."""
     length = np.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2])
     if length > 1e-12:
@@ -237,12 +250,13 @@ def _store(lx, ly, lz, values, weights, g, normals, albedo, p):
     else:
         nx, ny, nz = 0.0, 0.0, 1.0
     normals[p, 0], normals[p, 1], normals[p, 2] = nx, ny, nz
+    fx, fy, fz = np.float32(nx), np.float32(ny), np.float32(nz)
     # one pass for 1 or 3 channels (the stacks read_pixels gives)
     channels = values.shape[0]
     last = channels - 1
-    red = green = blue = denominator = 0.0
+    red = green = blue = denominator = np.float32(0.0)
     for k in range(weights.shape[0]):
-        shading = max(nx * lx[k] + ny * ly[k] + nz * lz[k], 0.0)
+        shading = max(fx * lights[0, k] + fy * lights[1, k] + fz * lights[2, k], np.float32(0.0))
         weighted = weights[k] * shading
         denominator += weighted * shading
         red += weighted * values[0, k]

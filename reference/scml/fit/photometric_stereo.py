@@ -50,10 +50,11 @@ def _fit_robust(acquisition: Acquisition, budget_bytes: int = DEFAULT_BUDGET_BYT
     ``budget_bytes``) plus the normal and albedo maps.
     """
     # numba is imported here, so that commands without robust PS never pay for it.
-    from ._robust_kernel import robust_band, robust_band_values
+    from ._robust_kernel import light_table, robust_band, robust_band_values
 
     directions = np.ascontiguousarray(acquisition.directions, dtype=np.float64)
     _, condition = solve_operator(directions, "photometric stereo")
+    lights = light_table(directions)
     n = len(acquisition)
     with texel_stack(acquisition) as stack:
         _, height, width, channels = stack.shape
@@ -73,9 +74,9 @@ def _fit_robust(acquisition: Acquisition, budget_bytes: int = DEFAULT_BUDGET_BYT
                 albedo_out = albedo[top:top + count].reshape(-1, channels)
                 if table is None:
                     values = srgb_to_linear(flat).astype(np.float32) if srgb else flat
-                    robust_band_values(values, scale, directions, normals_out, albedo_out)
+                    robust_band_values(values, scale, lights, normals_out, albedo_out)
                 else:
-                    robust_band(flat, table, scale, directions, normals_out, albedo_out)
+                    robust_band(flat, table, scale, lights, normals_out, albedo_out)
                 bar.update(count)
     return LambertianModel(normal, albedo, "linear", condition)
 
@@ -91,8 +92,8 @@ def _texel_table(dtype, srgb: bool) -> np.ndarray:
 def _light_scale(acquisition: Acquisition, n: int, channels: int) -> np.ndarray:
     """N×C factors dividing each light's values by its intensity (per channel, or the mean for grey images)."""
     if acquisition.intensities is None:
-        return np.ones((n, channels))
+        return np.ones((n, channels), np.float32)
     intensities = np.asarray(acquisition.intensities, np.float64).reshape(n, -1)
     if intensities.shape[1] != channels:
         intensities = intensities.mean(axis=1, keepdims=True)
-    return np.ascontiguousarray(1.0 / np.broadcast_to(intensities, (n, channels)))
+    return np.ascontiguousarray(1.0 / np.broadcast_to(intensities, (n, channels)), np.float32)
