@@ -130,3 +130,21 @@ def test_encoded_file_keeps_the_fit_psnr_it_reports(photos, tmp_path):
     # 8-bit planes cost a little accuracy, never much: the reported number describes the fit.
     assert abs(report.models["hsh2"]["fitPsnr"] - decoded) < 0.5
     assert report.models["ps"]["fitPsnr"] > 20
+
+
+def test_robust_ps_reads_the_spool_in_place_and_gives_the_normals_of_a_direct_fit(photos, monkeypatch):
+    acquisition = open_lp(photos)
+    direct = fit_lambertian(acquisition, "robust")
+    spool = ImageSpool(range(len(acquisition)))
+    try:
+        run_pass(acquisition, spool=spool)
+        spooled = spool.acquisition(acquisition)
+
+        def no_copy(*args, **kwargs):
+            raise AssertionError("the spool was copied into a second stack")
+        monkeypatch.setattr(type(spooled), "iter_pixels", no_copy)
+        from_spool = fit_lambertian(spooled, "robust")
+    finally:
+        spool.close()
+    np.testing.assert_array_equal(from_spool.normal, direct.normal)
+    np.testing.assert_array_equal(from_spool.albedo, direct.albedo)

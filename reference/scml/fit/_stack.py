@@ -59,8 +59,17 @@ class TexelStack:
 
 @contextmanager
 def texel_stack(acquisition: Acquisition):
-    """Yield a :class:`TexelStack` of the acquisition, each image decoded once (progress: ``read images``)."""
+    """Yield a :class:`TexelStack` of the acquisition, each image decoded once (progress: ``read images``).
+
+    An acquisition read back from an encode's spool of every photo (see
+    :class:`~scml.fit._streaming.ImageSpool`) is already such a stack: it is
+    used in place rather than copied.
+    """
     n = len(acquisition)
+    spool = getattr(acquisition, "spool", None)
+    if spool is not None and spool.backing is not None and len(spool.lights) == n:
+        yield TexelStack(spool.backing, (n,) + tuple(spool.shape), spool.dtype)
+        return
     with tempfile.TemporaryFile(prefix="scml-stack-") as backing, progress_bar(n, "read images") as bar:
         first = None
         for pixels in acquisition.iter_pixels():

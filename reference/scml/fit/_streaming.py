@@ -126,6 +126,11 @@ class ImageSpool:
         data = np.ascontiguousarray(pixels)
         os.pwrite(self._file.fileno(), memoryview(data.reshape(-1)).cast("B"), slot * data.nbytes)
 
+    @property
+    def backing(self):
+        """The temporary file: slot after slot of H×W×C texels (the layout of a :class:`~scml.fit._stack.TexelStack`)."""
+        return self._file
+
     def texels(self) -> np.ndarray:
         """Read-only memory map L×H×W×C of the spooled lights, in light order."""
         if self._texels is None:
