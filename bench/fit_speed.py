@@ -96,17 +96,24 @@ def main(argv=None) -> int:
     parser.add_argument("--height", type=int, default=2448)
     parser.add_argument("--lights", type=int, default=60)
     parser.add_argument("--repeats", type=int, default=2, help="fresh-process runs per job; the fastest counts (default 2)")
+    parser.add_argument("--jobs", default=",".join(JOBS),
+                        help="comma-separated jobs to run (default all); the decode floor always runs first")
+    parser.add_argument("--stack", type=Path, help="an existing light file to benchmark instead of rendering the stack")
     parser.add_argument("--job", choices=JOBS, help=argparse.SUPPRESS)
     parser.add_argument("--lp", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.job:
         print(json.dumps(run_job(args.job, args.lp)))
         return 0
+    jobs = ["decode"] + [job for job in args.jobs.split(",") if job and job != "decode"]
+    unknown = [job for job in jobs if job not in JOBS]
+    if unknown:
+        parser.error(f"unknown job {unknown[0]!r}; choose from {', '.join(JOBS)}")
     with tempfile.TemporaryDirectory(prefix="scml-bench-") as folder:
-        lp = make_stack(Path(folder), args.width, args.height, args.lights)
-        input_bytes = sum(p.stat().st_size for p in Path(folder).glob("*.jpg"))
+        lp = args.stack or make_stack(Path(folder), args.width, args.height, args.lights)
+        input_bytes = sum(p.stat().st_size for p in Path(lp).parent.glob("*.jpg"))
         results = []
-        for job in JOBS:
+        for job in jobs:
             # Best of --repeats fresh processes, the floor included: this VM's timings vary by ±30 % from run to run.
             runs = [json.loads(subprocess.run([sys.executable, __file__, "--job", job, "--lp", str(lp)],
                                               capture_output=True, text=True, check=True).stdout)

@@ -84,6 +84,10 @@ def build_parser() -> argparse.ArgumentParser:
     encode.add_argument("--models", default="hsh2,ps",
                         help="comma-separated: ptm, ptm-lrgb, hsh1, hsh2, hsh3, rbf, rbf-ycc, ps, ps-ls, auto (default: hsh2,ps)")
     encode.add_argument("--bits", type=int, choices=(8, 16), default=8, help="bits per coefficient texel (default 8)")
+    encode.add_argument("--light-falloff", choices=("none", "plane"), default="none",
+                        help="photometric stereo: divide out each light's brightness falloff across the image, "
+                             "estimated from the photos as a plane in log brightness (near lights; flattens "
+                             "curved objects; default none)")
     encode.add_argument("--jpeg", type=int, metavar="QUALITY", help="store coefficient planes as JPEG of this quality (1-100)")
     encode.add_argument("--signal", choices=("srgb", "linear"), help="signal space of the input images (default: from the file type)")
     encode.add_argument("--metadata", type=Path, help="JSON of Dublin Core fields (title, creator, rights, ...)")
@@ -273,7 +277,8 @@ def cmd_encode(args) -> int:
     maps = () if args.maps.strip() == "none" else tuple(m.strip() for m in args.maps.split(",") if m.strip())
     report = encode_acquisition(acquisition, args.output, names, bits=args.bits, jpeg_quality=args.jpeg,
                                 metadata=metadata, annotations=annotations, viewer=viewer or None, maps=maps,
-                                record_sources=not args.no_sources, keep_sources=args.keep_sources)
+                                record_sources=not args.no_sources, keep_sources=args.keep_sources,
+                                light_falloff=args.light_falloff)
     if report.auto:
         scores = ", ".join(f"{k} {v:.2f}" for k, v in report.auto["scores"].items())
         print(f"auto: chose {report.auto['chosen']} (cross-validated PSNR dB: {scores})")

@@ -50,6 +50,7 @@ MODEL_PLANS = {
     "rbf": lambda a, bar: rbf_plan(a, 18, linear=True, progress=bar),
     "rbf-ycc": lambda a, bar: rbf_plan(a, 18, color_model="ycc", linear=True, progress=bar),
 }
+PS_METHODS = {"ps": "robust", "ps-ls": "ls"}
 AUTO_NAMES = {"ps": "ps", "hsh1": "hsh1", "ptm": "ptm", "hsh2": "hsh2", "hsh3": "hsh3", "rbf": "rbf"}
 NORMAL_METHODS = {"ptm": "ptmMaximum", "hsh": "hshThreeLight", "rbf": "rbfPhotometricStereo"}
 MAP_NAMES = ("normal", "albedo", "ambient", "depth")
@@ -89,7 +90,8 @@ def fit_psnr(model, acquisition: Acquisition, limit: int = 16) -> float:
         spool.close()
 
 
-def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False) -> tuple[dict, np.ndarray | None]:
+def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False,
+               light_falloff: str = "none") -> tuple[dict, np.ndarray | None]:
     """Fit every model of ``names`` with each photo decoded once; returns ({name: (model, seconds, fit PSNR,
     warnings)}, the ambient map or None).
 
@@ -103,7 +105,8 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
     quarter or half of their size (a seventh of a full decode, see
     :func:`~scml.fit.rbf.sample_reduction`); on photos too small for that
     both its passes read the spool instead.  ``seconds`` is the shared pass
-    plus the model's own work.
+    plus the model's own work.  ``light_falloff`` is the photometric-stereo
+    fits' falloff correction (see :func:`~scml.fit.fit_lambertian`).
     """
     caught, plans, others, seconds = {}, {}, [], {}
     with progress_bar(len(acquisition), "read and fit") as bar:
@@ -134,7 +137,11 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
                     if name in plans:
                         models[name] = plans[name].finish()
                     else:
-                        models[name] = MODEL_FITTERS[name][1](spool.acquisition(acquisition))
+                        spooled = spool.acquisition(acquisition)
+                        if name in PS_METHODS:
+                            models[name] = fit_lambertian(spooled, PS_METHODS[name], light_falloff=light_falloff)
+                        else:
+                            models[name] = MODEL_FITTERS[name][1](spooled)
                 caught[name] += [str(w.message) for w in recorded]
                 seconds[name] += time.perf_counter() - start + (shared if name in plans else 0.0)
             scores = fit_psnrs([models[name] for name in names], acquisition, spool)
@@ -183,7 +190,7 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
                        annotations: dict | None = None, viewer: dict | None = None,
                        maps: tuple = DEFAULT_MAPS, record_sources: bool = True, keep_sources: bool = False,
                        earlier_processing: list | None = None,
-                       acquisition_properties: dict | None = None) -> EncodeReport:
+                       acquisition_properties: dict | None = None, light_falloff: str = "none") -> EncodeReport:
     """Fit ``model_names`` to ``acquisition`` and write ``output`` with ``maps``, provenance and metadata.
 
     ``maps`` is a subset of ("normal", "albedo", "ambient", "depth"); albedo
@@ -193,7 +200,10 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
     the asset (SCML-ACQ-5).  ``earlier_processing`` (a refit) are the steps
     of the file refitted: they are kept, and each new fit step names the
     earlier step of its model in ``previous``; ``acquisition_properties``
-    (dome, camera, name) are written with the lights.
+    (dome, camera, name) are written with the lights.  ``light_falloff``
+    (``"none"`` or ``"plane"``) corrects the photometric-stereo fits for each
+    light's brightness falloff across the image, and their fit steps record
+    the estimate (``parameters.lightFalloff``).
     """
     unknown = [m for m in maps if m not in MAP_NAMES]
     if unknown:
@@ -215,7 +225,7 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
     date = processing_date(acquisition) if earlier_processing is None else processing_date(None)
     processing, models, view_processing = [dict(step) for step in earlier_processing or []], {}, {}
     earlier = len(processing)
-    fitted, ambient = fit_models(acquisition, names, "ambient" in maps)
+    fitted, ambient = fit_models(acquisition, names, "ambient" in maps, light_falloff)
     for name in names:
         model, seconds, quality, caught = fitted[name]
         parameters = {"model": name, "lights": len(acquisition), "inputSignal": acquisition.signal}
@@ -224,6 +234,8 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
         if name.startswith("rbf"):
             parameters.update({"components": model.components, "sigma": round(model.sigma, 6)})
         parameters.update(fit_record(acquisition.directions, MODEL_FITTERS[name][0]))
+        if getattr(model, "falloff", None) is not None:
+            parameters["lightFalloff"] = model.falloff.record()
         if caught:
             parameters["warnings"] = caught
         if report.auto:

@@ -174,12 +174,15 @@ def _pixel(lights, samples, usable, weights, g, candidate):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def robust_band(texels, table, light_scale, lights, normals, albedo):
-    """Robust normals and per-channel albedo of a band of P pixels from their integer texels.
+def robust_band(texels, table, light_scale, row_gain, column_gain, lights, normals, albedo):
+    """Robust normals and per-channel albedo of a band of P = R×W pixels from their integer texels.
 
-    ``texels``: N×P×C uint8 or uint16 texels (any strides); ``table``:
-    float32 texel value -> linear value in [0, 1]; ``light_scale``: N×C
-    float32 factors (1 / intensity); ``lights``: the 9×N
+    ``texels``: N×P×C uint8 or uint16 texels (any strides, rows of W
+    pixels); ``table``: float32 texel value -> linear value in [0, 1];
+    ``light_scale``: N×C float32 factors (1 / intensity); ``row_gain`` R×N
+    and ``column_gain`` W×N: float32 factors whose product multiplies light
+    k's values at row y, column x (the falloff correction, see
+    :mod:`scml.fit.ps_falloff`; ones without it); ``lights``: the 9×N
     :func:`light_table` of the unit light directions; ``normals`` P×3 and
     ``albedo`` P×C (float32) are written.  The luminance (channel mean)
     gives the normal (see :func:`_pixel`); saturated (≥ 0.98) and dark
@@ -187,6 +190,7 @@ def robust_band(texels, table, light_scale, lights, normals, albedo):
     least squares on n·l over the final samples.
     """
     n, pixels, channels = texels.shape
+    width = column_gain.shape[0]
     for chunk in prange((pixels + CHUNK_PIXELS - 1) // CHUNK_PIXELS):
         first = chunk * CHUNK_PIXELS
         size = min(pixels, first + CHUNK_PIXELS) - first
@@ -195,23 +199,26 @@ def robust_band(texels, table, light_scale, lights, normals, albedo):
         # Gathered light by light (each light's texels of the chunk are contiguous), stored pixel-major.
         for k in range(n):
             for q in range(size):
+                gain = row_gain[(first + q) // width, k] * column_gain[(first + q) % width, k]
                 for c in range(channels):
-                    values[q, c, k] = table[texels[k, first + q, c]] * light_scale[k, c]
+                    values[q, c, k] = table[texels[k, first + q, c]] * (light_scale[k, c] * gain)
         _fit_chunk(lights, values, samples, usable, weights, g, candidate, normals, albedo, first)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def robust_band_values(linear, light_scale, lights, normals, albedo):
+def robust_band_values(linear, light_scale, row_gain, column_gain, lights, normals, albedo):
     """:func:`robust_band` for N×P×C float linear values in [0, 1] instead of texels and a table."""
     n, pixels, channels = linear.shape
+    width = column_gain.shape[0]
     for chunk in prange((pixels + CHUNK_PIXELS - 1) // CHUNK_PIXELS):
         first = chunk * CHUNK_PIXELS
         size = min(pixels, first + CHUNK_PIXELS) - first
         values, samples, usable, weights, g, candidate = _work_arrays(size, n, channels)
         for k in range(n):
             for q in range(size):
+                gain = row_gain[(first + q) // width, k] * column_gain[(first + q) % width, k]
                 for c in range(channels):
-                    values[q, c, k] = linear[k, first + q, c] * light_scale[k, c]
+                    values[q, c, k] = linear[k, first + q, c] * (light_scale[k, c] * gain)
         _fit_chunk(lights, values, samples, usable, weights, g, candidate, normals, albedo, first)
 
 

@@ -12,10 +12,11 @@ from ..models import LambertianModel, _normalise_field
 from ..progress import progress_bar
 from ._stack import DEFAULT_BUDGET_BYTES, band_rows, texel_stack
 from ._streaming import accumulate, solve_operator
+from .ps_falloff import FALLOFF_MODELS, estimate_falloff
 
 
 def fit_lambertian(acquisition: Acquisition, method: str = "ls",
-                   budget_bytes: int = DEFAULT_BUDGET_BYTES) -> LambertianModel:
+                   budget_bytes: int = DEFAULT_BUDGET_BYTES, light_falloff: str = "none") -> LambertianModel:
     """Fit normals and linear albedo.
 
     ``method``: ``"ls"`` (least squares, one pass over the images) or
@@ -23,15 +24,20 @@ def fit_lambertian(acquisition: Acquisition, method: str = "ls",
     Lambertian-consistency refinement; saturated samples never count; see
     :mod:`scml.fit._robust_kernel`).  ``budget_bytes`` bounds the working
     memory: the decoded images held by least squares, the band buffer of the
-    robust method's disk-backed stack.
+    robust method's disk-backed stack.  ``light_falloff``: ``"none"``, or
+    ``"plane"`` to estimate each light's brightness falloff across the image
+    from the stack and divide it out first (see :mod:`scml.fit.ps_falloff`);
+    the model's ``falloff`` then holds the estimate.
     """
-    if method == "ls":
+    if light_falloff not in FALLOFF_MODELS:
+        raise ValueError(f"light falloff must be one of {', '.join(FALLOFF_MODELS)}, not {light_falloff!r}")
+    if method == "ls" and light_falloff == "none":
         operator, condition = solve_operator(acquisition.directions, "photometric stereo")
         with progress_bar(len(acquisition), "fit PS") as bar:
             g = accumulate(acquisition, operator, True, bar, budget_bytes)
         return _from_scaled_normals(g, condition)
-    if method == "robust":
-        return _fit_robust(acquisition, budget_bytes)
+    if method in ("ls", "robust"):
+        return _fit_bands(acquisition, method, light_falloff == "plane", budget_bytes)
     raise ValueError(f"photometric-stereo method must be 'ls' or 'robust', not {method!r}")
 
 
@@ -42,18 +48,22 @@ def _from_scaled_normals(g: np.ndarray, condition: float) -> LambertianModel:
     return LambertianModel(normal, albedo.astype(np.float32), "linear", condition)
 
 
-def _fit_robust(acquisition: Acquisition, budget_bytes: int = DEFAULT_BUDGET_BYTES) -> LambertianModel:
-    """Robust PS (see :func:`~scml.fit._robust_kernel.robust_band`) over a disk-backed stack, a band of rows at a time.
+def _fit_bands(acquisition: Acquisition, method: str, correct_falloff: bool,
+               budget_bytes: int = DEFAULT_BUDGET_BYTES) -> LambertianModel:
+    """Robust PS (see :func:`~scml.fit._robust_kernel.robust_band`), or least squares with the falloff divided
+    out, over a disk-backed stack, a band of rows at a time.
 
-    Two phases: every image is decoded once into the stack, then the bands
-    are fitted on all cores.  Peak memory is the band buffer (at most half of
-    ``budget_bytes``) plus the normal and albedo maps.
+    Every image is decoded once into the stack (an encode's spool is used in
+    place); the falloff, when corrected, is estimated from a grid of its
+    pixels; then the bands are fitted, robust PS on all cores.  Peak memory
+    is the band buffer (at most half of ``budget_bytes``) plus the normal and
+    albedo maps.
     """
     # numba is imported here, so that commands without robust PS never pay for it.
     from ._robust_kernel import light_table, robust_band, robust_band_values
 
     directions = np.ascontiguousarray(acquisition.directions, dtype=np.float64)
-    _, condition = solve_operator(directions, "photometric stereo")
+    operator, condition = solve_operator(directions, "photometric stereo")
     lights = light_table(directions)
     n = len(acquisition)
     with texel_stack(acquisition) as stack:
@@ -61,24 +71,50 @@ def _fit_robust(acquisition: Acquisition, budget_bytes: int = DEFAULT_BUDGET_BYT
         normal = np.zeros((height, width, 3), np.float32)
         albedo = np.zeros((height, width, channels), np.float32)
         scale = _light_scale(acquisition, n, channels)
-        rows = min(height, band_rows(stack.shape, stack.dtype.itemsize, budget_bytes))
+        itemsize = stack.dtype.itemsize if method == "robust" else 4 + stack.dtype.itemsize  # LS holds floats too
+        rows = min(height, band_rows(stack.shape, itemsize, budget_bytes))
         buffer = np.empty((n, rows, width, channels), stack.dtype)
         srgb = acquisition.signal == "srgb"
         table = None if stack.dtype == np.float32 else _texel_table(stack.dtype, srgb)
-        with progress_bar(height, "fit PS (robust), rows") as bar:
+        falloff = estimate_falloff(stack, table, srgb, scale, acquisition.mask) if correct_falloff else None
+        flat_gain = (np.ones((rows, n), np.float32), np.ones((width, n), np.float32))
+        label = "fit PS (robust), rows" if method == "robust" else "fit PS, rows"
+        with progress_bar(height, label) as bar:
             for top in range(0, height, rows):
                 band = stack.read_band(top, rows, buffer)
                 count = band.shape[1]
                 flat = band.reshape(n, count * width, channels)
+                row_gain, column_gain = falloff.gains(top, count, height, width) if falloff else flat_gain
                 normals_out = normal[top:top + count].reshape(-1, 3)
                 albedo_out = albedo[top:top + count].reshape(-1, channels)
-                if table is None:
+                if method == "ls":
+                    _least_squares_band(flat, table, srgb, scale, row_gain, column_gain, operator, normals_out,
+                                        albedo_out)
+                elif table is None:
                     values = srgb_to_linear(flat).astype(np.float32) if srgb else flat
-                    robust_band_values(values, scale, lights, normals_out, albedo_out)
+                    robust_band_values(values, scale, row_gain, column_gain, lights, normals_out, albedo_out)
                 else:
-                    robust_band(flat, table, scale, lights, normals_out, albedo_out)
+                    robust_band(flat, table, scale, row_gain, column_gain, lights, normals_out, albedo_out)
                 bar.update(count)
-    return LambertianModel(normal, albedo, "linear", condition)
+    model = LambertianModel(normal, albedo, "linear", condition)
+    model.falloff = falloff
+    return model
+
+
+def _least_squares_band(texels, table, srgb, scale, row_gain, column_gain, operator, normals_out, albedo_out):
+    """Least-squares PS of one band (N×P×C texels) with per-light, per-pixel gains applied first."""
+    n, pixels, channels = texels.shape
+    if table is not None:
+        values = table[texels]
+    else:
+        values = srgb_to_linear(texels).astype(np.float32) if srgb else texels.astype(np.float32)
+    rows, width = row_gain.shape[0], column_gain.shape[0]
+    gain = (row_gain.T[:, :rows, None] * column_gain.T[:, None, :]).reshape(n, -1)[:, :pixels]
+    values *= gain[:, :, None] * scale[:, None, :].astype(np.float32)
+    g = np.tensordot(operator.astype(np.float32), values, axes=(1, 0))  # 3×P×C
+    model = _from_scaled_normals(np.moveaxis(g, 0, -1)[None], 1.0)
+    normals_out[:] = model.normal[0]
+    albedo_out[:] = model.albedo[0]
 
 
 def _texel_table(dtype, srgb: bool) -> np.ndarray:
