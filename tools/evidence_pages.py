@@ -96,12 +96,52 @@ def choosing(results: dict) -> str:
     real = EVIDENCE / "realrti.json"
     if real.exists():
         lines += real_captures(json.loads(real.read_text()))
+    lines += falloff_section()
     lines += ["", "## The parsimony rule behind `--models auto`", "",
               "`auto` scores photometric stereo, HSH orders 1-3, PTM and PCA-RBF by 5-fold leave-lights-out cross-validation "
               "on a sample of 20 000 pixels and keeps the smallest candidate whose held-out PSNR is within 0.5 dB of the "
               "best (size: the values each pixel stores, PS 6, HSH1 12, PTM 18, RBF 18, HSH2 27, HSH3 48). A matte scene "
               "gets photometric stereo, a glossy one never PTM (tests in `reference/tests/test_auto.py`).", ""]
     return "\n".join(lines)
+
+
+def falloff_section() -> list[str]:
+    """Photometric stereo on real captures: the tilt of the normals with and without ``--light-falloff plane``,
+    from ``docs/evidence/ps_tilt.json`` when present."""
+    path = EVIDENCE / "ps_tilt.json"
+    if not path.exists():
+        return []
+    study = json.loads(path.read_text())
+    lines = ["## Photometric stereo on real captures: light falloff", "",
+             "On real captures the lights are near the object, so each photo is brighter on the side facing its light, "
+             "and photometric stereo reads that gradient as a surface leaning toward the light's side.  "
+             "`scml encode --light-falloff plane` estimates, per light, a plane in log brightness across the image "
+             "(after removing each pixel's mean over the lights, the albedo) and divides it out before the "
+             "photometric-stereo fit; the fit step records the slopes (`parameters.lightFalloff`).  The plane cannot "
+             "tell falloff from shape, so it also flattens a curved object: the default is `none`.", "",
+             f"Generated from `docs/evidence/ps_tilt.json` (`bench/ps_tilt.py`).  Tilt: the angle from +Z of the mean "
+             "robust-PS normal over the whole image (inside the mask) and its left, centre and right thirds; a flat "
+             "panel facing the camera has the same tilt in every third.  r: correlation of each light's estimated "
+             "slope with its x (y) direction component (near lights give r near +1).  HSH2 PSNR: fit PSNR against "
+             "the photos of an order-2 HSH fitted to the photos as captured and to the corrected photos.", "",
+             "| capture | tilt whole / left / centre / right ° (none) | same with `plane` | r x | r y "
+             "| HSH2 PSNR dB none → plane |", "|---|---|---|---|---|---|"]
+    for item in study["items"]:
+        def tilts(when, item=item):
+            part = item[when]["robust"]
+            return " / ".join(f"{part[third]['tilt']:.1f}" for third in ("whole", "left", "centre", "right"))
+        lines.append(f"| {item['item']} | {tilts('before')} | {tilts('after')} | {item['falloff']['correlationX']:+.2f} "
+                     f"| {item['falloff']['correlationY']:+.2f} | {item['hshFitPsnr']['none']:.2f} → "
+                     f"{item['hshFitPsnr']['plane']:.2f} |")
+    synth = study.get("synthrti")
+    if synth:
+        lines += ["", "SynthRTI (distant lights, curved objects), mean normal error ° of robust PS on Dome/: "
+                  + "; ".join(f"{scene} {row['none']:.3f} → {row['plane']:.3f} with `plane`" for scene, row in synth.items())
+                  + ".  With distant lights there is no falloff to remove and the plane takes shape instead: keep "
+                  "`none` for such captures."]
+    lines += ["", "RTI fits (PTM, HSH, PCA-RBF) are not corrected: they reproduce the photos as captured, falloff "
+              "included, and fitting them to corrected photos lowers their PSNR against the photos (last column)."]
+    return lines + [""]
 
 
 def real_captures(real: dict) -> list:
@@ -163,11 +203,37 @@ def performance(results: dict) -> str:
                 return None if value is None else r["psnr"] - value
             cells += [option_median(loss)(method), option_median(lambda r, label=label: r.get(f"bytes_per_pixel_{label}"))(method)]
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    lines += fit_speed_section()
     lines += encode_section()
-    lines += ["", "Large-stack figures (8 megapixels × 60 lights, `bench/fit_speed.py`), legacy import speed "
+    lines += ["", "Legacy import speed "
               "(`bench/import_speed.py`) and validator speed against the Khronos glTF-Validator (`bench/validate_speed.py`) "
               "are produced by those scripts.", ""]
     return "\n".join(lines)
+
+
+def fit_speed_section() -> list[str]:
+    """Fits of the 8-megapixel stack against the decode floor, from ``docs/evidence/fit_speed.json`` when present."""
+    path = EVIDENCE / "fit_speed.json"
+    if not path.exists():
+        return []
+    bench = json.loads(path.read_text())
+    stack = bench["stack"]
+    lines = ["", "## Large-stack fits", "",
+             f"`bench/fit_speed.py` ({bench['date']}, {stack['width']}×{stack['height']} × {stack['lights']} JPEG, "
+             f"{bench['machine']['cpus']} cores shared with other work): each fit called on the photos in a fresh "
+             "process (robust photometric stereo includes importing numba and loading its compiled kernel), best of "
+             f"{len(bench['results'][0]['all_seconds'])} runs, against the floor of a fresh process that only decodes "
+             "the photos, measured in the same run.", "",
+             "| job | seconds | × decode floor | every run s | peak MiB |", "|---|---|---|---|---|"]
+    for row in bench["results"]:
+        runs = ", ".join(f"{r:.2f}" for r in row["all_seconds"])
+        lines.append(f"| {row['job']} | {row['seconds']:.2f} | {row['ratio_to_decode']:.2f} | {runs} | "
+                     f"{row['peak_rss_bytes'] / 2**20:.0f} |")
+    lines += ["", "Robust photometric stereo runs per pixel (least squares, L1 reweighting, then refinement on the "
+              "samples consistent with the Lambertian prediction), compiled with numba, in float32 with a per-light "
+              "table of the light components' products, so that each step over a pixel's samples is a few "
+              "vectorised multiply-adds; a step whose samples repeat ends its stage without a solve."]
+    return lines
 
 
 def encode_section() -> list[str]:
