@@ -94,8 +94,9 @@ def study(acquisition, name: str) -> dict:
     hsh = {}
     for label, values in (("none", linear), ("plane", corrected)):
         model = fit_hsh(ArrayAcquisition(directions, values, "linear"), 2)
-        hsh[label] = round(float(np.mean([psnr(np.clip(linear_to_srgb(model.relight(l)), 0, 1), t)
-                                          for l, t in zip(directions[::4], truth[::4])])), 2)
+        scored = [i for i in range(0, n, 4) if directions[i, 2] > 0]  # every fourth light above the horizon
+        hsh[label] = round(float(np.mean([psnr(np.clip(linear_to_srgb(model.relight(directions[i])), 0, 1), truth[i])
+                                          for i in scored])), 2)
     return {"item": name, "size": [width, height], "lights": n, "before": before, "after": after,
             "hshFitPsnr": hsh,
             "falloff": {"correlationX": round(float(np.corrcoef(directions[:, 0], slopes[:, 0])[0, 1]), 3),

@@ -27,7 +27,9 @@ SATURATED = 0.98
 DARK = 1e-4
 TERMINATOR = 0.2
 L1_ITERATIONS = 20
-L1_TOLERANCE = 1e-2
+# The L1 estimate only starts the refinement: stopping at 3 % rather than 1 % of |g| saved about a fifth of the
+# kernel's time, and changed the SynthRTI errors by 0.002-0.003° on three scenes and 6.115° -> 5.998° on Multi/Object1.
+L1_TOLERANCE = 3e-2
 REFINE_ITERATIONS = 5
 CONSISTENT_WINDOWS = np.array([[0.8, 1.2], [0.9, 1.05]], np.float32)
 MIN_SAMPLES = 4
@@ -133,7 +135,7 @@ def _pixel(lights, samples, usable, weights, g, candidate):
     """Robust scaled normal ``g`` of one pixel's linear ``samples``; ``weights`` ends as the final sample weights.
 
     1. least squares on the usable samples (the L1 steps that follow reject the shadows and highlights);
-    2. L1 by reweighting, until g moves by less than :data:`L1_TOLERANCE` of its length (at most 20 steps);
+    2. L1 by reweighting, until g moves by less than 3 % (:data:`L1_TOLERANCE`) of its length (at most 20 steps);
     3. least squares on the samples consistent with the Lambertian prediction, observed / predicted in
        (0.8, 1.2), then in (0.9, 1.05), each until the samples repeat (at most 5 steps).
     A step that leaves fewer than 4 samples keeps the previous estimate and ends its stage.  Every step is
@@ -197,9 +199,10 @@ def robust_band(texels, table, light_scale, row_gain, column_gain, lights, norma
         # Work arrays once per chunk of pixels: allocating them per pixel cost more than the estimator.
         values, samples, usable, weights, g, candidate = _work_arrays(size, n, channels)
         # Gathered light by light (each light's texels of the chunk are contiguous), stored pixel-major.
+        row, column = _coordinates(first, size, width)
         for k in range(n):
             for q in range(size):
-                gain = row_gain[(first + q) // width, k] * column_gain[(first + q) % width, k]
+                gain = row_gain[row[q], k] * column_gain[column[q], k]
                 for c in range(channels):
                     values[q, c, k] = table[texels[k, first + q, c]] * (light_scale[k, c] * gain)
         _fit_chunk(lights, values, samples, usable, weights, g, candidate, normals, albedo, first)
@@ -214,12 +217,23 @@ def robust_band_values(linear, light_scale, row_gain, column_gain, lights, norma
         first = chunk * CHUNK_PIXELS
         size = min(pixels, first + CHUNK_PIXELS) - first
         values, samples, usable, weights, g, candidate = _work_arrays(size, n, channels)
+        row, column = _coordinates(first, size, width)
         for k in range(n):
             for q in range(size):
-                gain = row_gain[(first + q) // width, k] * column_gain[(first + q) % width, k]
+                gain = row_gain[row[q], k] * column_gain[column[q], k]
                 for c in range(channels):
                     values[q, c, k] = linear[k, first + q, c] * (light_scale[k, c] * gain)
         _fit_chunk(lights, values, samples, usable, weights, g, candidate, normals, albedo, first)
+
+
+@njit(**FAST)
+def _coordinates(first, size, width):
+    """Row and column of the pixels [first, first + size) of a band W pixels wide (once per chunk: an integer
+    division per sample cost as much as the gather itself)."""
+    row, column = np.empty(size, np.int64), np.empty(size, np.int64)
+    for q in range(size):
+        row[q], column[q] = (first + q) // width, (first + q) % width
+    return row, column
 
 
 @njit(**FAST)
