@@ -62,7 +62,7 @@ def run_job(job: str, lp: str) -> dict:
 
     warnings.simplefilter("ignore", ScmlWarning)
     acquisition = open_lp(Path(lp))
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), cpu_seconds()
     if job == "decode":
         for _ in acquisition.iter_pixels():
             pass
@@ -79,7 +79,14 @@ def run_job(job: str, lp: str) -> dict:
     elif job == "ps":
         fit_lambertian(acquisition, "robust")
     seconds = time.perf_counter() - start
-    return {"job": job, "seconds": seconds, "peak_rss_bytes": peak_resident_bytes()}
+    return {"job": job, "seconds": seconds, "cpu_seconds": cpu_seconds() - cpu_start, "peak_rss_bytes": peak_resident_bytes()}
+
+
+def cpu_seconds() -> float:
+    """User plus system CPU seconds of this process and its ended children (the decoder process): on a machine
+    shared with other work CPU time varies less than wall time."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
 def peak_resident_bytes() -> int:
@@ -126,6 +133,7 @@ def main(argv=None) -> int:
     floor = results[0]["seconds"]
     for result in results:
         result["ratio_to_decode"] = result["seconds"] / floor
+        result["cpu_ratio_to_decode"] = result["cpu_seconds"] / results[0]["cpu_seconds"]
     import numpy
     report = {"benchmark": "fit_speed", "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
               "machine": {"platform": platform.platform(), "python": platform.python_version(),
@@ -136,7 +144,7 @@ def main(argv=None) -> int:
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "fit_speed.json").write_text(json.dumps(report, indent=2) + "\n")
     for result in results:
-        print(f"{result['job']:<8} {result['ratio_to_decode']:5.2f}x decode")
+        print(f"{result['job']:<8} {result['ratio_to_decode']:5.2f}x decode, CPU {result['cpu_ratio_to_decode']:5.2f}x")
     return 0
 
 

@@ -45,7 +45,11 @@ def tilt_degrees(normals: np.ndarray, mask: np.ndarray | None = None) -> dict:
               "right": slice(2 * width // 3, width)}
     out = {}
     for name, columns in thirds.items():
-        mean = normals[:, columns][inside[:, columns]].reshape(-1, 3).mean(axis=0)
+        part = normals[:, columns][inside[:, columns]].reshape(-1, 3)
+        if len(part) == 0:  # the mask leaves this third empty
+            out[name] = None
+            continue
+        mean = part.mean(axis=0)
         mean /= np.linalg.norm(mean)
         out[name] = {"tilt": round(float(np.degrees(np.arccos(np.clip(mean[2], -1, 1)))), 2),
                      "towardX": round(float(np.degrees(np.arctan2(mean[0], mean[2]))), 2),
@@ -173,8 +177,9 @@ def main(argv=None) -> int:
         result = study(opener(), name)
         results.append(result)
         b, a = result["before"]["robust"], result["after"]["robust"]
-        print(f"{result['item']:<7} robust tilt whole/left/right {b['whole']['tilt']:5.1f} {b['left']['tilt']:5.1f} "
-              f"{b['right']['tilt']:5.1f} -> {a['whole']['tilt']:5.1f} {a['left']['tilt']:5.1f} {a['right']['tilt']:5.1f}"
+        def thirds(part):
+            return " ".join(f"{part[t]['tilt']:5.1f}" if part[t] else "    -" for t in ("whole", "left", "right"))
+        print(f"{result['item']:<7} robust tilt whole/left/right {thirds(b)} -> {thirds(a)}"
               f"   falloff corr x {result['falloff']['correlationX']:+.2f} y {result['falloff']['correlationY']:+.2f}"
               f"   hsh2 PSNR {result['hshFitPsnr']['none']:.2f} -> {result['hshFitPsnr']['plane']:.2f} dB",
               flush=True)

@@ -129,7 +129,8 @@ def falloff_section() -> list[str]:
     for item in study["items"]:
         def tilts(when, item=item):
             part = item[when]["robust"]
-            return " / ".join(f"{part[third]['tilt']:.1f}" for third in ("whole", "left", "centre", "right"))
+            return " / ".join(f"{part[third]['tilt']:.1f}" if part[third] else "-"
+                              for third in ("whole", "left", "centre", "right"))
         lines.append(f"| {item['item']} | {tilts('before')} | {tilts('after')} | {item['falloff']['correlationX']:+.2f} "
                      f"| {item['falloff']['correlationY']:+.2f} | {item['hshFitPsnr']['none']:.2f} → "
                      f"{item['hshFitPsnr']['plane']:.2f} |")
@@ -139,6 +140,9 @@ def falloff_section() -> list[str]:
                   + "; ".join(f"{scene} {row['none']:.3f} → {row['plane']:.3f} with `plane`" for scene, row in synth.items())
                   + ".  With distant lights there is no falloff to remove and the plane takes shape instead: keep "
                   "`none` for such captures."]
+    lines += ["", "Reading the table: the RealRTI items and the lion are mostly flat panels and reliefs, where the "
+              "correction evens the thirds out when the slopes follow the lights (r near +1); the psm sets are balls "
+              "and statues, whose mean normal moves away from +Z with it (the plane has taken shape)."]
     lines += ["", "RTI fits (PTM, HSH, PCA-RBF) are not corrected: they reproduce the photos as captured, falloff "
               "included, and fitting them to corrected photos lowers their PSNR against the photos (last column)."]
     return lines + [""]
@@ -203,7 +207,7 @@ def performance(results: dict) -> str:
                 return None if value is None else r["psnr"] - value
             cells += [option_median(loss)(method), option_median(lambda r, label=label: r.get(f"bytes_per_pixel_{label}"))(method)]
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
-    lines += fit_speed_section()
+    lines += fit_speed_section(results)
     lines += encode_section()
     lines += ["", "Legacy import speed "
               "(`bench/import_speed.py`) and validator speed against the Khronos glTF-Validator (`bench/validate_speed.py`) "
@@ -211,7 +215,7 @@ def performance(results: dict) -> str:
     return "\n".join(lines)
 
 
-def fit_speed_section() -> list[str]:
+def fit_speed_section(results: dict) -> list[str]:
     """Fits of the 8-megapixel stack against the decode floor, from ``docs/evidence/fit_speed.json`` when present."""
     path = EVIDENCE / "fit_speed.json"
     if not path.exists():
@@ -224,15 +228,19 @@ def fit_speed_section() -> list[str]:
              "process (robust photometric stereo includes importing numba and loading its compiled kernel), best of "
              f"{len(bench['results'][0]['all_seconds'])} runs, against the floor of a fresh process that only decodes "
              "the photos, measured in the same run.", "",
-             "| job | seconds | × decode floor | every run s | peak MiB |", "|---|---|---|---|---|"]
+             "| job | seconds | × decode floor | every run s | CPU s | CPU × floor | peak MiB |",
+             "|---|---|---|---|---|---|---|"]
     for row in bench["results"]:
         runs = ", ".join(f"{r:.2f}" for r in row["all_seconds"])
-        lines.append(f"| {row['job']} | {row['seconds']:.2f} | {row['ratio_to_decode']:.2f} | {runs} | "
+        cpu = (f"{row['cpu_seconds']:.1f} | {row['cpu_ratio_to_decode']:.2f}" if "cpu_seconds" in row else "- | -")
+        lines.append(f"| {row['job']} | {row['seconds']:.2f} | {row['ratio_to_decode']:.2f} | {runs} | {cpu} | "
                      f"{row['peak_rss_bytes'] / 2**20:.0f} |")
     lines += ["", "Robust photometric stereo runs per pixel (least squares, L1 reweighting, then refinement on the "
               "samples consistent with the Lambertian prediction), compiled with numba, in float32 with a per-light "
               "table of the light components' products, so that each step over a pixel's samples is a few "
-              "vectorised multiply-adds; a step whose samples repeat ends its stage without a solve."]
+              "vectorised multiply-adds; a step whose samples repeat ends its stage without a solve.  The ps-robust "
+              f"rows of the per-scene tables above are from the `scml bench` run of {results['date']}, which "
+              "predates this kernel (robust PS then took 36-236 times the decode floor)."]
     return lines
 
 
