@@ -143,8 +143,10 @@ def falloff_section() -> list[str]:
     lines += ["", "Reading the table: the RealRTI items and the lion are mostly flat panels and reliefs, where the "
               "correction evens the thirds out when the slopes follow the lights (r near +1); the psm sets are balls "
               "and statues, whose mean normal moves away from +Z with it (the plane has taken shape)."]
+    lower = sum(item["hshFitPsnr"]["plane"] < item["hshFitPsnr"]["none"] for item in study["items"])
     lines += ["", "RTI fits (PTM, HSH, PCA-RBF) are not corrected: they reproduce the photos as captured, falloff "
-              "included, and fitting them to corrected photos lowers their PSNR against the photos (last column)."]
+              f"included, and fitting them to corrected photos lowered their PSNR against the photos on {lower} of "
+              f"{len(study['items'])} captures (last column)."]
     return lines + [""]
 
 
