@@ -155,6 +155,18 @@ def _texel_scale(acquisition: Acquisition, light: int, dtype, channels: int) -> 
     return scale.astype(np.float32)
 
 
+def _relight(model, direction) -> np.ndarray:
+    """``model.relight(direction)``; for per-channel polynomial models one BLAS matrix-vector product instead of
+    numpy's stacked matmul of many small vectors (the same sums, several times faster)."""
+    if isinstance(model, HSHModel) or (isinstance(model, PTMModel) and model.color_model == "rgb"):
+        light = unit(np.asarray(direction, np.float64).reshape(3))
+        basis = (hsh_basis(light, model.order) if isinstance(model, HSHModel) else ptm_basis(light)).astype(np.float32)
+        terms = model.coefficients.shape[-1]
+        values = np.dot(model.coefficients.reshape(-1, terms), basis.reshape(terms))
+        return np.clip(values, 0, 1, out=values).reshape(model.coefficients.shape[:-1])
+    return model.relight(direction)
+
+
 def _rows(model, top: int, bottom: int):
     """The model restricted to image rows [top, bottom): a view of its per-pixel arrays."""
     if isinstance(model, (PTMModel, HSHModel, RBFModel, BilinearModel)):
