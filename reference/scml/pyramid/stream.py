@@ -400,7 +400,7 @@ def _fit_band(band: TexelAcquisition, names: list[str], prepass: _Prepass, ambie
 def _robust_band(band: TexelAcquisition) -> LambertianModel:
     """Robust photometric stereo of a band's pixels (the kernel of :func:`~scml.fit.photometric_stereo.fit_lambertian`)."""
     from ..bases import srgb_to_linear
-    from ..fit._robust_kernel import robust_band, robust_band_values
+    from ..fit._robust_kernel import light_table, robust_band, robust_band_values
 
     directions = np.ascontiguousarray(band.directions, dtype=np.float64)
     _, condition = solve_operator(directions, "photometric stereo")
@@ -410,11 +410,15 @@ def _robust_band(band: TexelAcquisition) -> LambertianModel:
     albedo = np.zeros((rows, width, channels), np.float32)
     scale = _light_scale(band, lights, channels)
     srgb = band.signal == "srgb"
+    table = light_table(directions)
+    # No falloff correction in a pyramid encode (the encoder refuses --light-falloff with one): unit gains.
+    row_gain, column_gain = np.ones((rows, lights), np.float32), np.ones((width, lights), np.float32)
     if flat.dtype == np.float32:
         values = srgb_to_linear(flat).astype(np.float32) if srgb else flat
-        robust_band_values(values, scale, directions, normal.reshape(-1, 3), albedo.reshape(-1, channels))
+        robust_band_values(values, scale, row_gain, column_gain, table, normal.reshape(-1, 3),
+                           albedo.reshape(-1, channels))
     else:
-        robust_band(flat, _texel_table(flat.dtype, srgb), scale, directions, normal.reshape(-1, 3),
+        robust_band(flat, _texel_table(flat.dtype, srgb), scale, row_gain, column_gain, table, normal.reshape(-1, 3),
                     albedo.reshape(-1, channels))
     return LambertianModel(normal, albedo, "linear", condition)
 
