@@ -25,13 +25,14 @@ import math
 import os
 import platform
 import shutil
-import subprocess
 import sys
-import time
 from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from encode_speed import timed  # noqa: E402 - the one fresh-process timer of the benchmarks
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "bench" / "results"
@@ -121,17 +122,9 @@ def generate(folder: Path, size: int, lights: int) -> Path:
 
 def run(command: list[str]) -> dict:
     """Wall seconds, CPU seconds and peak resident set of ``command`` as a fresh process (``wait4``); raises on failure."""
-    start = time.perf_counter()
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(process.pid, 0)
-    seconds = time.perf_counter() - start
-    stdout, stderr = process.stdout.read(), process.stderr.read()
-    process.stdout.close()
-    process.stderr.close()
-    if os.waitstatus_to_exitcode(status):
-        raise SystemExit(f"{' '.join(command)} failed: {stderr.decode(errors='replace').strip()[-400:]}")
-    return {"seconds": round(seconds, 2), "cpuSeconds": round(usage.ru_utime + usage.ru_stime, 2),
-            "peakRssMiB": round(usage.ru_maxrss / 1024, 1), "output": stdout.decode(errors="replace").strip()}
+    result = timed(command)
+    return {"seconds": round(result["seconds"], 2), "cpuSeconds": round(result["cpu_seconds"], 2),
+            "peakRssMiB": round(result["peak_rss_bytes"] / 2**20, 1), "output": result["output"].strip()}
 
 
 def main() -> int:
