@@ -3,8 +3,10 @@ from __future__ import annotations
 
 import json
 import os
+import threading
 import time
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -22,7 +24,8 @@ from .fit.auto import choose_model
 from .fit.linear import hsh_plan, ptm_plan
 from .fit.rbf import rbf_plan, sample_reduction
 from .fit_quality import fit_psnrs, psnr_lights
-from .gltf.encode import MapData, ViewContent, check_kept_sources, check_output_path, file_sha256, write_file
+from .gltf.encode import (MapData, ViewContent, check_kept_sources, check_output_path, file_sha256, start_planes,
+                          write_file)
 from .horizon import fit_record, raise_to_horizon
 from .maps import ambient_fold, ambient_values, depth_from_normals
 from .models import LambertianModel
@@ -94,7 +97,7 @@ def fit_psnr(model, acquisition: Acquisition, limit: int = 16) -> float:
 
 
 def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False,
-               light_falloff: str = "none") -> tuple[dict, np.ndarray | None]:
+               light_falloff: str = "none", on_fitted=None) -> tuple[dict, np.ndarray | None]:
     """Fit every model of ``names`` with each photo decoded once; returns ({name: (model, seconds, fit PSNR,
     warnings)}, the ambient map or None).
 
@@ -110,6 +113,13 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
     both its passes read the spool instead.  ``seconds`` is the shared pass
     plus the model's own work.  ``light_falloff`` is the photometric-stereo
     fits' falloff correction (see :func:`~scml.fit.fit_lambertian`).
+
+    ``on_fitted(name, model)`` is called as soon as each model exists, before
+    the fit PSNR is measured: an encoder starts writing the model there, so
+    that its planes compress while the scoring runs (the models of the shared
+    pass come first, then photometric stereo).  While the pass decodes, the
+    robust photometric-stereo kernel is loaded on a thread when it will be
+    needed, so that its compiled code is ready when the pass ends.
     """
     caught, plans, others, seconds = {}, {}, [], {}
     with progress_bar(len(acquisition), "read and fit") as bar:
@@ -128,30 +138,63 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
         try:
             folds = [f for p in plans.values() for f in p.folds]
             ambient_consumer = ambient_fold(acquisition) if ambient else None
+            kernel = _load_robust_kernel() if any(PS_METHODS.get(name) == "robust" for name in names) else None
             start = time.perf_counter()
-            run_pass(acquisition, folds + ([ambient_consumer] if ambient_consumer else []),
-                     [f for p in plans.values() for f in p.mixed], spool, bar)
+            try:
+                run_pass(acquisition, folds + ([ambient_consumer] if ambient_consumer else []),
+                         [f for p in plans.values() for f in p.mixed], spool, bar)
+            finally:
+                if kernel is not None:
+                    kernel.join()
             shared = time.perf_counter() - start
-            models = {}
-            for name in names:
+            fitted_models = {}
+            for name in [*plans, *others]:
                 start = time.perf_counter()
                 with warnings.catch_warnings(record=True) as recorded:
                     warnings.simplefilter("always")
                     if name in plans:
-                        models[name] = plans[name].finish()
+                        fitted_models[name] = plans[name].finish()
                     else:
                         spooled = spool.acquisition(acquisition)
                         if name in PS_METHODS:
-                            models[name] = fit_lambertian(spooled, PS_METHODS[name], light_falloff=light_falloff)
+                            fitted_models[name] = fit_lambertian(spooled, PS_METHODS[name], light_falloff=light_falloff)
                         else:
-                            models[name] = MODEL_FITTERS[name][1](spooled)
+                            fitted_models[name] = MODEL_FITTERS[name][1](spooled)
                 caught[name] += [str(w.message) for w in recorded]
                 seconds[name] += time.perf_counter() - start + (shared if name in plans else 0.0)
+                if on_fitted is not None:
+                    on_fitted(name, fitted_models[name])
+            models = {name: fitted_models[name] for name in names}
             scores = fit_psnrs([models[name] for name in names], acquisition, spool)
         finally:
             spool.close()
     fitted = {name: (models[name], seconds[name], score, caught[name]) for name, score in zip(names, scores)}
     return fitted, ambient_values(ambient_consumer) if ambient_consumer else None
+
+
+def _load_robust_kernel() -> threading.Thread:
+    """A started thread that imports the robust photometric-stereo kernel and runs it once on one pixel.
+
+    Loading its compiled code from numba's cache and starting numba's
+    threads cost 0.4-1.5 s per process; the shared pass leaves the
+    encoder's own process mostly waiting for the decoder meanwhile.  A
+    failure here is left for the fit itself to report.
+    """
+    def load() -> None:
+        try:
+            from .fit._robust_kernel import light_table, robust_band
+            lights = 4
+            directions = np.array([[0.3, 0.1, 0.95], [-0.3, 0.1, 0.95], [0.1, 0.3, 0.95], [0.1, -0.3, 0.95]])
+            texels = np.full((lights, 1, 3), 100, np.uint8)
+            table = np.linspace(0, 1, 256, dtype=np.float32)
+            robust_band(texels, table, np.ones((lights, 3), np.float32), np.ones((1, lights), np.float32),
+                        np.ones((1, lights), np.float32), light_table(directions), np.zeros((1, 3), np.float32),
+                        np.zeros((1, 3), np.float32))
+        except Exception:  # noqa: BLE001 - only a head start: the fit loads the kernel again and reports any error
+            pass
+    thread = threading.Thread(target=load, name="scml-load-robust-ps", daemon=True)
+    thread.start()
+    return thread
 
 
 def load_annotations(path: Path) -> dict:
@@ -251,8 +294,40 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
 def _encode_fitted(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata, annotations, viewer,
                    maps, image_records, file_records, kept, date, processing, models, view_processing, earlier,
                    acquisition_properties, light_falloff) -> EncodeReport:
-    """The rest of :func:`encode_acquisition`: fit (unless ``streamed`` did), record the steps, write the file."""
-    fitted, ambient = (streamed.fitted, None) if streamed else fit_models(acquisition, names, "ambient" in maps, light_falloff)
+    """The rest of :func:`encode_acquisition`: fit (unless ``streamed`` did), record the steps, write the file.
+
+    Each model's planes start compressing, and the normals of the first model
+    (when they make the normal map) start computing, as soon as that model is
+    fitted: the fit PSNR is measured meanwhile, so no core waits for another
+    step to finish.
+    """
+    workers = max(2, os.cpu_count() or 1)
+    with ThreadPoolExecutor(max_workers=workers) as planes, ThreadPoolExecutor(max_workers=1) as derived:
+        pending, normals = {}, {}
+        wants_normals = ("normal" in maps or "depth" in maps) and not any(n in PS_METHODS for n in names)
+
+        def on_fitted(name, model) -> None:
+            pending[name] = start_planes(planes, model, bits, jpeg_quality)
+            if wants_normals and name == names[0]:
+                normals[name] = derived.submit(model.normals)
+        try:
+            fitted, ambient = (streamed.fitted, None) if streamed else fit_models(
+                acquisition, names, "ambient" in maps, light_falloff, on_fitted)
+            return _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata,
+                                     annotations, viewer, maps, image_records, file_records, kept, date, processing,
+                                     models, view_processing, earlier, acquisition_properties, fitted, ambient,
+                                     {n: w for n, w in pending.items() if w is not None},
+                                     {n: f.result() for n, f in normals.items()})
+        except BaseException:
+            for work in [*(f for w in pending.values() if w for _, f in w), *normals.values()]:
+                work.cancel()
+            raise
+
+
+def _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata, annotations, viewer,
+                      maps, image_records, file_records, kept, date, processing, models, view_processing, earlier,
+                      acquisition_properties, fitted, ambient, pending, normals) -> EncodeReport:
+    """Record the fit steps and maps of the ``fitted`` models and write the file (see :func:`_encode_fitted`)."""
     for name in names:
         model, seconds, quality, caught = fitted[name]
         parameters = {"model": name, "lights": len(acquisition), "inputSignal": acquisition.signal}
@@ -286,7 +361,8 @@ def _encode_fitted(acquisition, output, names, report, streamed, bits, jpeg_qual
             if data.method in ("robustPhotometricStereo", "photometricStereo"):
                 data.processing = next(view_processing[n] for n, m in models.items() if isinstance(m, LambertianModel))
     else:
-        map_data = [m for m in _maps(acquisition, models, processing, date, ambient, "depth" in maps) if m.semantic in maps]
+        map_data = [m for m in _maps(acquisition, models, processing, date, ambient, "depth" in maps,
+                                     "normal" in maps, normals) if m.semantic in maps]
     lights = [{"direction": [round(float(v), 6) for v in d]} for d in raise_to_horizon(acquisition.directions)]
     for light, (record, _) in zip(lights, image_records):
         light["image"] = record
@@ -303,7 +379,7 @@ def _encode_fitted(acquisition, output, names, report, streamed, bits, jpeg_qual
         report.pyramid = {"files": streamed.files, "bytes": streamed.bytes, "folder": streamed.final_name,
                           "bandRows": streamed.band_rows}
     view = ViewContent(width, height, models=models, maps=map_data, acquisition=0, processing=view_processing,
-                       stored=streamed.stored if streamed else {})
+                       stored=streamed.stored if streamed else {}, pending=pending)
     report.files = write_file(Path(output), [view], pyramid=streamed, bits=bits, jpeg_quality=jpeg_quality,
                               acquisitions=[acquisition_entry], processing=processing,
                               metadata=metadata, annotations=annotations, viewer=viewer, kept_sources=kept)
@@ -352,8 +428,14 @@ def _earlier_step(steps: list, model_name: str) -> int | None:
     return len(steps) - 1 if steps else None
 
 
-def _maps(acquisition, models, processing, date, ambient, depth: bool) -> list[MapData]:
-    """Albedo and normal (from photometric stereo when fitted, else the first model), ambient and depth."""
+def _maps(acquisition, models, processing, date, ambient, depth: bool, normal: bool = True,
+          normals: dict | None = None) -> list[MapData]:
+    """Albedo and normal (from photometric stereo when fitted, else the first model), ambient and depth.
+
+    Without a photometric-stereo model the first model's normals are computed
+    only when the normal map or depth is asked for (``normals`` may hold them
+    already, by model name).
+    """
     maps = []
     lambertian = next((m for m in models.values() if hasattr(m, "albedo")), None)
     if lambertian is not None:
@@ -364,9 +446,10 @@ def _maps(acquisition, models, processing, date, ambient, depth: bool) -> list[M
                    if isinstance(p.get("parameters"), dict) and p["parameters"].get("model") == name)
         maps += [MapData("albedo", method, lambertian.albedo, processing=step),
                  MapData("normal", method, normals, processing=step)]
-    else:
+    elif normal or depth:
         name, model = next(iter(models.items()))
-        normals = model.normals()
+        normals = (normals or {}).get(name)
+        normals = model.normals() if normals is None else normals
         kind = MODEL_FITTERS[name][0]
         maps.append(MapData("normal", NORMAL_METHODS[kind], normals))
     if ambient is not None:

@@ -175,3 +175,37 @@ def test_encoder_output_passes_the_independent_validator(fitted, tmp_path):
         write_file(path, [view_of(dict(fitted))], bits=16, acquisitions=ACQUISITIONS)
         report = validate_file(path)
         assert report["issues"]["numErrors"] == 0 and report["issues"]["numWarnings"] == 0, report["issues"]["messages"]
+
+
+@pytest.mark.parametrize("bits, jpeg", [(8, None), (16, None), (8, 90)])
+def test_planes_started_before_the_write_give_the_same_file(fitted, tmp_path, bits, jpeg):
+    """An encoder starts each model's planes as soon as it is fitted (start_planes); the file must not change."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from scml.gltf.encode import start_planes
+    models = {name: fitted[name] for name in ("ps", "ptm", "hsh2", "rbf-ycc")}
+    write_file(tmp_path / "direct.glb", [view_of(models)], bits=bits, jpeg_quality=jpeg, acquisitions=ACQUISITIONS)
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        pending = {name: start_planes(pool, model, bits, jpeg) for name, model in models.items()}
+        assert pending["ps"] is None and all(pending[name] for name in ("ptm", "hsh2", "rbf-ycc"))
+        view = view_of(models)
+        view.pending = {name: work for name, work in pending.items() if work}
+        write_file(tmp_path / "early.glb", [view], bits=bits, jpeg_quality=jpeg, acquisitions=ACQUISITIONS)
+    assert (tmp_path / "early.glb").read_bytes() == (tmp_path / "direct.glb").read_bytes()
+    # The comparison can fail: planes started for another bit depth give other bytes.
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        view = view_of(models)
+        view.pending = {"ptm": start_planes(pool, models["ptm"], 24 - bits if jpeg is None else 8, None)}
+        write_file(tmp_path / "other.glb", [view], bits=bits, jpeg_quality=jpeg, acquisitions=ACQUISITIONS)
+    assert (tmp_path / "other.glb").read_bytes() != (tmp_path / "direct.glb").read_bytes()
+
+
+def test_start_planes_refuses_what_the_writer_refuses(fitted):
+    from concurrent.futures import ThreadPoolExecutor
+
+    from scml.gltf.encode import start_planes
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        with pytest.raises(ScmlError, match="--bits"):
+            start_planes(pool, fitted["ptm"], 12)
+        with pytest.raises(ScmlError, match="JPEG quality"):
+            start_planes(pool, fitted["ptm"], 8, 0)

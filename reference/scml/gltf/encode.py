@@ -93,6 +93,7 @@ class ViewContent:
     processing: dict = field(default_factory=dict)
     exact: dict = field(default_factory=dict)  # model id -> (uint8 texels H×W×K, offsets [K], scales [K])
     stored: dict = field(default_factory=dict)  # model id -> [StoredPlane]
+    pending: dict = field(default_factory=dict)  # model id -> planes already being encoded (see start_planes)
     model_bands: dict = field(default_factory=dict)  # model id -> band index (default 0)
 
 
@@ -215,6 +216,29 @@ def _submit_planes(pool, coefficients: np.ndarray, bits: int, jpeg_quality: int 
     """
     groups = channel_groups(coefficients.shape[-1], terms_per_channel)
     return [(group, pool.submit(_plane_image, _channels(coefficients, group), bits, jpeg_quality)) for group in groups]
+
+
+def start_planes(pool, model, bits: int = 8, jpeg_quality: int | None = None) -> list | None:
+    """Start quantising and encoding ``model``'s coefficient planes on ``pool``; None for a model without planes.
+
+    An encoder calls it as soon as a model is fitted, so that its planes
+    compress while the encoder still scores the fit and derives the maps;
+    pass the result in :attr:`ViewContent.pending` with the same ``bits`` and
+    ``jpeg_quality``, and :func:`build` adds the planes as if it had encoded
+    them itself (the same bytes, in the same order).
+    """
+    _check_plane_options(bits, jpeg_quality)
+    _, vector = model_vector(model)
+    if vector is None:
+        return None
+    return _submit_planes(pool, vector, bits, jpeg_quality, terms_per_channel(model))
+
+
+def _check_plane_options(bits: int, jpeg_quality: int | None) -> None:
+    if bits not in (8, 16):
+        raise ScmlError(f"--bits must be 8 or 16, not {bits}")
+    if jpeg_quality is not None and not 1 <= jpeg_quality <= 100:
+        raise ScmlError(f"JPEG quality must be 1-100, not {jpeg_quality}")
 
 
 def _channels(array: np.ndarray, group: list) -> np.ndarray:
@@ -345,10 +369,7 @@ def build(views: list[ViewContent], *, stem: str, binary: bool, bits: int = 8, j
     ``kept_sources`` is a list of (source record, file path): each file is stored unchanged in the
     asset and its record (an ``image`` of a light or an entry of ``sourceFiles``) gets its location.
     """
-    if bits not in (8, 16):
-        raise ScmlError(f"--bits must be 8 or 16, not {bits}")
-    if jpeg_quality is not None and not 1 <= jpeg_quality <= 100:
-        raise ScmlError(f"JPEG quality must be 1-100, not {jpeg_quality}")
+    _check_plane_options(bits, jpeg_quality)
     writer = _Writer(stem, binary)
     explicit_bands = bool(bands) and len(bands) > 1  # SCML-BAND-3
     root_views, sides = [], set()
@@ -362,7 +383,8 @@ def build(views: list[ViewContent], *, stem: str, binary: bool, bits: int = 8, j
         with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
             map_work = [pool.submit(_map_image, data) for data in view.maps]
             vectors = {model_id: model_vector(model) for model_id, model in view.models.items()}
-            plane_work = {model_id: _submit_planes(pool, vector, bits, jpeg_quality, terms_per_channel(view.models[model_id]))
+            plane_work = {model_id: view.pending.get(model_id) or
+                          _submit_planes(pool, vector, bits, jpeg_quality, terms_per_channel(view.models[model_id]))
                           for model_id, (_, vector) in vectors.items()
                           if vector is not None and model_id not in view.stored and model_id not in view.exact}
             maps = _add_maps(writer, map_work)
