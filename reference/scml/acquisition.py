@@ -87,10 +87,16 @@ class Acquisition:
         """
         expected = None
         prefetch = max(1, prefetch)
+        hold = prefetch if hold is None else hold
+        early = self.__dict__.pop("_early_decoding", None)
         slot_bytes = self.image_bytes()
-        if decode_process.available() and len(self.images) > prefetch and slot_bytes * len(self.images) >= PROCESS_DECODE_BYTES:
-            decoded = decode_process.iter_decoded(self.images, slot_bytes, prefetch, prefetch if hold is None else hold,
-                                                  reduce)
+        if self._decodes_in_a_process(prefetch, slot_bytes):
+            if early is not None and early.settings == (tuple(map(str, self.images)), slot_bytes, prefetch, hold, reduce):
+                decoded = iter(early)
+            else:
+                if early is not None:
+                    early.close()
+                decoded = decode_process.iter_decoded(self.images, slot_bytes, prefetch, hold, reduce)
             for index, pixels in enumerate(decoded):
                 if expected is None:
                     expected = (pixels.shape, pixels.dtype)
@@ -101,6 +107,8 @@ class Acquisition:
                                            f"differs from the first image's {describe_texels(*expected)}")
                 yield pixels
             return
+        if early is not None:
+            early.close()
         with ThreadPoolExecutor(max_workers=1) as pool:
             pending = deque(pool.submit(read_pixels, path, reduce) for path in self.images[:prefetch])
             for index, path in enumerate(self.images):
@@ -117,6 +125,33 @@ class Acquisition:
                     raise AcquisitionError(f"{path.name}: {describe_texels(pixels.shape, pixels.dtype)} differs "
                                            f"from the first image's {describe_texels(*expected)}")
                 yield pixels
+
+    def _decodes_in_a_process(self, prefetch: int, slot_bytes: int) -> bool:
+        return (decode_process.available() and len(self.images) > prefetch
+                and slot_bytes * len(self.images) >= PROCESS_DECODE_BYTES)
+
+    def start_decoding(self, prefetch: int, hold: int) -> bool:
+        """Start decoding now, in a child process, for the next :meth:`iter_pixels` with these ``prefetch`` and
+        ``hold``: the first images decode while the caller still imports and prepares.
+
+        Only where :meth:`iter_pixels` would decode in a process; returns
+        whether decoding started.  A later :meth:`iter_pixels` with other
+        settings stops it and starts afresh; :meth:`stop_decoding` stops it
+        when no pass follows.
+        """
+        self.stop_decoding()
+        prefetch = max(1, prefetch)
+        slot_bytes = self.image_bytes()
+        if not self._decodes_in_a_process(prefetch, slot_bytes):
+            return False
+        self._early_decoding = decode_process.Decoding(self.images, slot_bytes, prefetch, hold)
+        return True
+
+    def stop_decoding(self) -> None:
+        """Stop the decoding :meth:`start_decoding` started, if no pass has taken it over."""
+        early = self.__dict__.pop("_early_decoding", None)
+        if early is not None:
+            early.close()
 
     def iter_images(self, linear: bool = False) -> Iterator[np.ndarray]:
         """Yield each image once as float32 H×W×C in [0, 1], converted to linear values when asked."""
@@ -384,6 +419,33 @@ class ArrayAcquisition(Acquisition):
     def iter_pixels(self, prefetch: int = PREFETCH, hold: int | None = None, reduce: int = 1) -> Iterator[np.ndarray]:
         self.shape = self.stack.shape[1:]
         yield from self.stack
+
+    def _decodes_in_a_process(self, prefetch: int, slot_bytes: int) -> bool:
+        return (decode_process.available() and len(self.images) > prefetch
+                and slot_bytes * len(self.images) >= PROCESS_DECODE_BYTES)
+
+    def start_decoding(self, prefetch: int, hold: int) -> bool:
+        """Start decoding now, in a child process, for the next :meth:`iter_pixels` with these ``prefetch`` and
+        ``hold``: the first images decode while the caller still imports and prepares.
+
+        Only where :meth:`iter_pixels` would decode in a process; returns
+        whether decoding started.  A later :meth:`iter_pixels` with other
+        settings stops it and starts afresh; :meth:`stop_decoding` stops it
+        when no pass follows.
+        """
+        self.stop_decoding()
+        prefetch = max(1, prefetch)
+        slot_bytes = self.image_bytes()
+        if not self._decodes_in_a_process(prefetch, slot_bytes):
+            return False
+        self._early_decoding = decode_process.Decoding(self.images, slot_bytes, prefetch, hold)
+        return True
+
+    def stop_decoding(self) -> None:
+        """Stop the decoding :meth:`start_decoding` started, if no pass has taken it over."""
+        early = self.__dict__.pop("_early_decoding", None)
+        if early is not None:
+            early.close()
 
     def iter_images(self, linear: bool = False) -> Iterator[np.ndarray]:
         for image in self.iter_pixels():

@@ -8,6 +8,24 @@ from pathlib import Path
 from .errors import ScmlError
 
 
+def check_output_path(path: Path, suffixes: tuple = (".gltf", ".glb")) -> Path:
+    """Raise :class:`ScmlError` unless ``path`` ends in one of ``suffixes`` and its folder exists and is writable.
+
+    Called before any work, so that a typo in the output path costs nothing.
+    """
+    path = Path(path)
+    if suffixes and path.suffix.lower() not in suffixes:
+        raise ScmlError(f"{path}: the output must end in {' or '.join(suffixes)}")
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise ScmlError(f"{folder}: output folder does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ScmlError(f"{folder}: output folder is not writable")
+    if path.is_dir():
+        raise ScmlError(f"{path}: is a folder, not a file")
+    return path
+
+
 def write_bytes_atomically(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` with the usual permissions (0666 less the umask); one-line ScmlError on failure."""
     from .gltf.encode import current_umask

@@ -279,12 +279,51 @@ def _pyramid_arguments(parser) -> None:
                         help=f"working memory of a pyramid encode in MiB (default {DEFAULT_BUDGET_MIB})")
 
 
+# Models whose encode begins with the shared full-size pass over the photos (PCA-RBF samples at a reduced size
+# first, auto cross-validates first): for these the decoding can start before the fitting code is imported.
+EARLY_DECODE_MODELS = ("ptm", "ptm-lrgb", "hsh1", "hsh2", "hsh3", "ps", "ps-ls")
+
+
 def cmd_encode(args) -> int:
     from .acquisition import open_acquisition
-    from .gltf.encode import check_output_path
-    from .pipeline import dublin_core_packet, encode_acquisition, load_annotations, parse_models
+    from .atomic_write import check_output_path
 
     check_output_path(args.output)
+    acquisition = None
+    if not args.annotations and _early_decodable(args.models):
+        # Importing the writer, the fitters and their compiled kernels takes 1-2 s: the decoder starts first,
+        # on the other core.
+        acquisition = open_acquisition(args.acquisition, signal=args.signal)
+        _start_decoding(acquisition, args)
+    try:
+        return _encode(args, acquisition)
+    finally:
+        if acquisition is not None:
+            acquisition.stop_decoding()
+
+
+def _early_decodable(models: str) -> bool:
+    names = [name.strip() for name in models.split(",") if name.strip()]
+    return bool(names) and all(name in EARLY_DECODE_MODELS for name in names)
+
+
+def _start_decoding(acquisition, args) -> None:
+    """Start the shared pass's decoding (same prefetch and hold as :func:`~scml.fit._streaming.run_pass`)
+    unless the encode will be a pyramid, whose bands decode differently."""
+    from .memory import DEFAULT_BLOCK_BYTES, block_images
+    from .pyramid import PyramidOptions
+    from .pyramid.layout import wants_pyramid
+
+    if wants_pyramid(acquisition, PyramidOptions(args.pyramid, args.tile_size, args.overlap, args.memory_budget)):
+        return
+    hold = block_images(DEFAULT_BLOCK_BYTES, acquisition.image_bytes(), len(acquisition))
+    acquisition.start_decoding(hold, hold)
+
+
+def _encode(args, acquisition) -> int:
+    from .acquisition import open_acquisition
+    from .pipeline import dublin_core_packet, encode_acquisition, load_annotations, parse_models
+
     names = parse_models(args.models)
     if args.jpeg is not None and not 1 <= args.jpeg <= 100:
         raise ScmlError(f"--jpeg quality must be 1-100, not {args.jpeg}")
@@ -295,7 +334,8 @@ def cmd_encode(args) -> int:
         viewer["style"] = args.style
     if args.view_light is not None:
         viewer["lights"] = [[round(float(v), 6) for v in args.view_light]]
-    acquisition = open_acquisition(args.acquisition, signal=args.signal)
+    if acquisition is None:
+        acquisition = open_acquisition(args.acquisition, signal=args.signal)
     maps = () if args.maps.strip() == "none" else tuple(m.strip() for m in args.maps.split(",") if m.strip())
     from .pyramid import PyramidOptions
     pyramid = PyramidOptions(args.pyramid, args.tile_size, args.overlap, args.memory_budget)

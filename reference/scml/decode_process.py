@@ -73,47 +73,75 @@ def iter_decoded(paths: list, slot_bytes: int, prefetch: int, hold: int, reduce:
     caller that keeps more must copy them.  An image larger than
     ``slot_bytes`` raises :class:`AcquisitionError` (all images share the first's size).
     """
-    count = hold + prefetch + 1
-    populate = getattr(mmap, "MAP_POPULATE", 0)  # pages mapped in one call: faulting them singly is slow
-    slots = [mmap.mmap(-1, max(slot_bytes, 1), flags=mmap.MAP_SHARED | mmap.MAP_ANONYMOUS | populate)
-             for _ in range(count)]
-    context = multiprocessing.get_context("fork")
-    requests, replies = context.SimpleQueue(), context.Queue()
-    child = context.Process(target=_worker, args=(requests, replies, slots, slot_bytes), daemon=True)
-    child.start()
-    try:
+    return iter(Decoding(paths, slot_bytes, prefetch, hold, reduce))
+
+
+class Decoding:
+    """A decoding child process started at once: the first images decode while the caller still prepares.
+
+    Iterate it once (see :func:`iter_decoded`); :meth:`close` stops the child
+    whether or not it was iterated (iteration closes it at its end).
+    ``settings`` are the (paths, slot bytes, prefetch, hold, reduce) it was
+    started with, for a caller to check that they are the ones it needs.
+    """
+
+    def __init__(self, paths: list, slot_bytes: int, prefetch: int, hold: int, reduce: int = 1):
+        self.paths = [str(path) for path in paths]
+        self.settings = (tuple(self.paths), slot_bytes, prefetch, hold, reduce)
+        self.slot_bytes, self.prefetch, self.reduce = slot_bytes, prefetch, reduce
+        self.count = hold + prefetch + 1
+        populate = getattr(mmap, "MAP_POPULATE", 0)  # pages mapped in one call: faulting them singly is slow
+        self.slots = [mmap.mmap(-1, max(slot_bytes, 1), flags=mmap.MAP_SHARED | mmap.MAP_ANONYMOUS | populate)
+                      for _ in range(self.count)]
+        context = multiprocessing.get_context("fork")
+        self.requests, self.replies = context.SimpleQueue(), context.Queue()
+        self.child = context.Process(target=_worker, args=(self.requests, self.replies, self.slots, slot_bytes),
+                                     daemon=True)
+        self.child.start()
+        self.closed = False
         # Before the caller holds anything, every slot but one can be filled; afterwards image j may be
         # requested once image j − prefetch is being yielded, which keeps the caller's ``hold`` images intact.
-        requested = min(hold + prefetch, len(paths))
-        for index in range(requested):
-            requests.put((index, str(paths[index]), index % count, reduce))
-        first = None
-        for index, path in enumerate(paths):
-            while requested < min(index + prefetch + 1, len(paths)):
-                requests.put((requested, str(paths[requested]), requested % count, reduce))
-                requested += 1
-            while True:
-                try:
-                    reply = replies.get(timeout=1.0)
-                    break
-                except queue.Empty:
-                    if not child.is_alive():
-                        raise AcquisitionError(f"{Path(path).name}: the decoding process stopped unexpectedly") from None
-            _, error, shape, dtype = reply
-            if error == "size":
-                found = describe_texels(shape, dtype)
-                if first is None:
-                    raise AcquisitionError(f"{Path(path).name}: decoded as {found}, more than the {slot_bytes} bytes "
-                                           "its header announced")
-                raise AcquisitionError(f"{Path(path).name}: {found} differs from the first image's "
-                                       f"{describe_texels(*first)}")
-            if error:
-                raise AcquisitionError(error)
-            dtype = np.dtype(dtype)
-            first = first or (shape, dtype)
-            yield np.frombuffer(slots[index % count], dtype, int(np.prod(shape))).reshape(shape)
-    finally:
-        requests.put(None)
-        child.join(timeout=5)
-        if child.is_alive():
-            child.terminate()
+        self.requested = min(hold + prefetch, len(self.paths))
+        for index in range(self.requested):
+            self.requests.put((index, self.paths[index], index % self.count, reduce))
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        paths, count = self.paths, self.count
+        try:
+            first = None
+            for index, path in enumerate(paths):
+                while self.requested < min(index + self.prefetch + 1, len(paths)):
+                    self.requests.put((self.requested, paths[self.requested], self.requested % count, self.reduce))
+                    self.requested += 1
+                while True:
+                    try:
+                        reply = self.replies.get(timeout=1.0)
+                        break
+                    except queue.Empty:
+                        if not self.child.is_alive():
+                            raise AcquisitionError(f"{Path(path).name}: the decoding process stopped unexpectedly") from None
+                _, error, shape, dtype = reply
+                if error == "size":
+                    found = describe_texels(shape, dtype)
+                    if first is None:
+                        raise AcquisitionError(f"{Path(path).name}: decoded as {found}, more than the "
+                                               f"{self.slot_bytes} bytes its header announced")
+                    raise AcquisitionError(f"{Path(path).name}: {found} differs from the first image's "
+                                           f"{describe_texels(*first)}")
+                if error:
+                    raise AcquisitionError(error)
+                dtype = np.dtype(dtype)
+                first = first or (shape, dtype)
+                yield np.frombuffer(self.slots[index % count], dtype, int(np.prod(shape))).reshape(shape)
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        """Stop the child (it finishes the image it is decoding); the slots stay valid for views already given."""
+        if self.closed:
+            return
+        self.closed = True
+        self.requests.put(None)
+        self.child.join(timeout=5)
+        if self.child.is_alive():
+            self.child.terminate()

@@ -28,3 +28,12 @@ def populated_zeros(shape, dtype=np.float32, shared: bool = False) -> np.ndarray
     kind = mmap.MAP_SHARED if shared else mmap.MAP_PRIVATE
     memory = mmap.mmap(-1, size, flags=kind | mmap.MAP_ANONYMOUS | flags)
     return np.frombuffer(memory, dtype).reshape(shape)
+
+
+DEFAULT_BLOCK_BYTES = 512 * 1024 * 1024
+
+
+def block_images(block_bytes: int, image_bytes: int, lights: int) -> int:
+    """Images per folded block of the shared pass: the decoder holds a block being folded and decodes the next
+    one meanwhile, 2 · block + 1 images in all, within ``block_bytes`` (at least one image per block)."""
+    return max(1, min(lights, (block_bytes // max(image_bytes, 1) - 1) // 2))

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import json
 import os
-import threading
 import time
 import warnings
 from concurrent.futures import ThreadPoolExecutor
@@ -138,7 +137,10 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
         try:
             folds = [f for p in plans.values() for f in p.folds]
             ambient_consumer = ambient_fold(acquisition) if ambient else None
-            kernel = _load_robust_kernel() if any(PS_METHODS.get(name) == "robust" for name in names) else None
+            kernel = None
+            if any(PS_METHODS.get(name) == "robust" for name in names):
+                from .fit._robust_kernel import load_in_background
+                kernel = load_in_background()
             start = time.perf_counter()
             try:
                 run_pass(acquisition, folds + ([ambient_consumer] if ambient_consumer else []),
@@ -170,31 +172,6 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
             spool.close()
     fitted = {name: (models[name], seconds[name], score, caught[name]) for name, score in zip(names, scores)}
     return fitted, ambient_values(ambient_consumer) if ambient_consumer else None
-
-
-def _load_robust_kernel() -> threading.Thread:
-    """A started thread that imports the robust photometric-stereo kernel and runs it once on one pixel.
-
-    Loading its compiled code from numba's cache and starting numba's
-    threads cost 0.4-1.5 s per process; the shared pass leaves the
-    encoder's own process mostly waiting for the decoder meanwhile.  A
-    failure here is left for the fit itself to report.
-    """
-    def load() -> None:
-        try:
-            from .fit._robust_kernel import light_table, robust_band
-            lights = 4
-            directions = np.array([[0.3, 0.1, 0.95], [-0.3, 0.1, 0.95], [0.1, 0.3, 0.95], [0.1, -0.3, 0.95]])
-            texels = np.full((lights, 1, 3), 100, np.uint8)
-            table = np.linspace(0, 1, 256, dtype=np.float32)
-            robust_band(texels, table, np.ones((lights, 3), np.float32), np.ones((1, lights), np.float32),
-                        np.ones((1, lights), np.float32), light_table(directions), np.zeros((1, 3), np.float32),
-                        np.zeros((1, 3), np.float32))
-        except Exception:  # noqa: BLE001 - only a head start: the fit loads the kernel again and reports any error
-            pass
-    thread = threading.Thread(target=load, name="scml-load-robust-ps", daemon=True)
-    thread.start()
-    return thread
 
 
 def load_annotations(path: Path) -> dict:

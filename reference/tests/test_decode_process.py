@@ -79,3 +79,70 @@ def test_the_rbf_sample_pass_reduces_only_images_large_enough():
     assert sample_reduction(Header(8_000_000)) == 4
     assert sample_reduction(Header(2_000_000)) == 2
     assert sample_reduction(Header(2 * PCA_SAMPLE_PIXELS)) == 1
+
+
+def _logged_decodes(monkeypatch, log: Path):
+    """Log every full-size decode to ``log``, from whichever process makes it (the child is forked with the patch)."""
+    import scml.acquisition
+    original = scml.acquisition.read_pixels
+
+    def logging(path, reduce=1):
+        if reduce == 1:
+            with open(log, "a") as stream:
+                stream.write(Path(path).name + "\n")
+        return original(path, reduce)
+    monkeypatch.setattr(scml.acquisition, "read_pixels", logging)
+    monkeypatch.setattr(scml.acquisition, "PROCESS_DECODE_BYTES", 0)
+
+
+@needs_fork
+def test_an_encode_started_early_decodes_each_photo_once_and_writes_the_same_file(tmp_path, monkeypatch, capsys):
+    """`scml encode` starts the decoder before importing the fitters; the file equals one from encode_acquisition."""
+    from scml.acquisition import open_lp
+    from scml.cli import main
+    from scml.pipeline import encode_acquisition
+    from scml.scenes import sphere, synthrti_dome, write_acquisition
+
+    write_acquisition(sphere(size=40, seed=3, specular=0.3), synthrti_dome(), tmp_path, fmt="jpg")
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
+    log = tmp_path / "decodes.txt"
+    _logged_decodes(monkeypatch, log)
+    import scml.fit._streaming
+    import scml.memory
+    for module in (scml.memory, scml.fit._streaming):  # blocks of 4 photos, as on a large stack
+        monkeypatch.setattr(module, "block_images", lambda block_bytes, image_bytes, lights: 4)
+    started = []
+    original_start = decode_process.Decoding.__init__
+
+    def recording(self, *args, **kwargs):
+        started.append(args[1:])
+        original_start(self, *args, **kwargs)
+    monkeypatch.setattr(decode_process.Decoding, "__init__", recording)
+    assert main(["encode", str(tmp_path / "dirs.lp"), "-o", str(tmp_path / "cli.glb"), "--models", "hsh2,ps"]) == 0
+    capsys.readouterr()
+    names = log.read_text().split()
+    lights = len(open_lp(tmp_path / "dirs.lp"))
+    assert sorted(names) == sorted(set(names)) and len(names) == lights  # every photo once
+    assert len(started) == 1  # the early decoder served the pass: no second one was started
+    log.unlink()
+    encode_acquisition(open_lp(tmp_path / "dirs.lp"), tmp_path / "api.glb", ["hsh2", "ps"])
+    assert (tmp_path / "cli.glb").read_bytes() == (tmp_path / "api.glb").read_bytes()
+    assert not multiprocessing.active_children()
+
+
+@needs_fork
+def test_early_decoding_with_other_settings_is_stopped_and_a_pass_decodes_afresh(tmp_path, monkeypatch):
+    from scml.acquisition import Acquisition
+    paths = images(tmp_path, 9)
+    log = tmp_path / "decodes.txt"
+    _logged_decodes(monkeypatch, log)
+    acquisition = Acquisition(np.tile([0.0, 0.0, 1.0], (9, 1)), paths, signal="srgb")
+    assert acquisition.start_decoding(2, 2)
+    got = list(np.array(p) for p in acquisition.iter_pixels(prefetch=3, hold=1))  # not the settings started
+    for path, pixels in zip(paths, got):
+        np.testing.assert_array_equal(pixels, read_pixels(path))
+    assert len(got) == 9 and not multiprocessing.active_children()
+    assert acquisition.start_decoding(2, 2)
+    acquisition.stop_decoding()
+    assert not multiprocessing.active_children()
+    acquisition.stop_decoding()  # stopping twice is harmless

@@ -20,6 +20,8 @@ float64 version that recomputed the products in every sweep.
 """
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 from numba import njit, prange
 
@@ -288,3 +290,26 @@ def _store(lights, values, weights, g, normals, albedo, p):
     if channels == 3:
         albedo[p, 1] = green * inverse
         albedo[p, 2] = blue * inverse
+
+
+def load_in_background() -> threading.Thread:
+    """A started thread that runs :func:`robust_band` once on one pixel of 8-bit texels, so that its compiled code
+    is loaded from numba's cache and numba's worker threads are up by the time the photos are decoded.
+
+    Loading costs 0.4-1.5 s per process, and the fit cannot begin before the
+    last photo is decoded: callers start this, decode, then ``join()`` it.
+    A failure here is left for the fit itself to report.
+    """
+    def load() -> None:
+        try:
+            lights = 4
+            directions = np.array([[0.3, 0.1, 0.95], [-0.3, 0.1, 0.95], [0.1, 0.3, 0.95], [0.1, -0.3, 0.95]])
+            robust_band(np.full((lights, 1, 3), 100, np.uint8), np.linspace(0, 1, 256, dtype=np.float32),
+                        np.ones((lights, 3), np.float32), np.ones((1, lights), np.float32),
+                        np.ones((1, lights), np.float32), light_table(directions), np.zeros((1, 3), np.float32),
+                        np.zeros((1, 3), np.float32))
+        except Exception:  # noqa: BLE001 - only a head start: the fit calls the kernel again and reports any error
+            pass
+    thread = threading.Thread(target=load, name="scml-load-robust-ps", daemon=True)
+    thread.start()
+    return thread

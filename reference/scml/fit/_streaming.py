@@ -24,10 +24,9 @@ from ..acquisition import Acquisition, linear_lookup_table
 from ._convert_kernel import convert, gather_converted
 from ..bases import srgb_to_linear
 from ..errors import FitError, ScmlWarning
-from ..memory import populated_zeros
+from ..memory import DEFAULT_BLOCK_BYTES, block_images, populated_zeros  # noqa: F401 - re-exported
 
 CONDITION_WARNING = 1e3
-DEFAULT_BLOCK_BYTES = 512 * 1024 * 1024
 
 
 def solve_operator(design: np.ndarray, what: str, ridge: float | None = None) -> tuple[np.ndarray, float]:
@@ -50,12 +49,6 @@ def solve_operator(design: np.ndarray, what: str, ridge: float | None = None) ->
     if ridge:
         gram = gram + ridge * np.eye(terms)
     return np.linalg.solve(gram, design.T), condition
-
-
-def block_images(block_bytes: int, image_bytes: int, lights: int) -> int:
-    """Images per folded block: the decoder holds a block being folded and decodes the next one meanwhile,
-    2 · block + 1 images in all, within ``block_bytes`` (at least one image per block)."""
-    return max(1, min(lights, (block_bytes // max(image_bytes, 1) - 1) // 2))
 
 
 class LinearFold:

@@ -24,6 +24,7 @@ import pygltflib as g
 
 from .. import __version__
 from ..bases import linear_to_srgb
+from ..atomic_write import check_output_path  # noqa: F401 - the writer's check, re-exported
 from ..errors import ScmlError
 from ..imageio import encode_jpeg, encode_png
 from ..models import BilinearModel, HSHModel, LambertianModel, PTMModel, RBFModel
@@ -518,24 +519,6 @@ def current_umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
-
-
-def check_output_path(path: Path, suffixes: tuple = (".gltf", ".glb")) -> Path:
-    """Raise :class:`ScmlError` unless ``path`` ends in one of ``suffixes`` and its folder exists and is writable.
-
-    Called before any work, so that a typo in the output path costs nothing.
-    """
-    path = Path(path)
-    if suffixes and path.suffix.lower() not in suffixes:
-        raise ScmlError(f"{path}: the output must end in {' or '.join(suffixes)}")
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise ScmlError(f"{folder}: output folder does not exist")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise ScmlError(f"{folder}: output folder is not writable")
-    if path.is_dir():
-        raise ScmlError(f"{path}: is a folder, not a file")
-    return path
 
 
 def file_sha256(path: Path) -> str:
