@@ -54,6 +54,14 @@ RELIGHT_JOBS = list(RELIGHT_REFERENCE["jobs"])
 REALRTI = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "realrti" / "item1"
 DECODE = ("import sys; from pathlib import Path; from scml.acquisition import open_acquisition\n"
           "for _ in open_acquisition(Path(sys.argv[1])).iter_pixels(): pass\n")
+# The floor on both cores: two processes, each decoding every other photo with the decoder the encoder uses.
+PAIR_FLOOR = "decode on 2 cores"
+DECODE_PAIR = ("import os, sys; from pathlib import Path; from scml.acquisition import read_pixels, open_acquisition\n"
+               "images = open_acquisition(Path(sys.argv[1])).images\n"
+               "child = os.fork()\n"
+               "for path in images[(child == 0)::2]: read_pixels(path)\n"
+               "os._exit(0) if child == 0 else os.waitpid(child, 0)\n")
+BEFORE = " (before)"
 
 
 def upscaled_item1(folder: Path, factor: int = 6) -> Path:
@@ -74,10 +82,10 @@ def upscaled_item1(folder: Path, factor: int = 6) -> Path:
     return folder / "dirs.lp"
 
 
-def timed(command: list[str]) -> dict:
+def timed(command: list[str], env: dict | None = None) -> dict:
     """Wall seconds and peak resident bytes of ``command`` run as a fresh process; raises on failure."""
     start = time.perf_counter()
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
     _, status, usage = os.wait4(process.pid, 0)
     seconds = time.perf_counter() - start
     stdout, stderr = process.stdout.read(), process.stderr.read()
@@ -87,23 +95,33 @@ def timed(command: list[str]) -> dict:
     if process.returncode:
         raise SystemExit(f"{' '.join(command)} failed: {stderr.decode(errors='replace').strip()[-400:]}")
     return {"seconds": seconds, "cpu_seconds": usage.ru_utime + usage.ru_stime, "peak_rss_bytes": usage.ru_maxrss * 1024,
-            "output": stdout.decode(errors="replace")}
+            "output": stdout.decode(errors="replace"), "load_average": os.getloadavg()[0]}
 
 
 def command(job: str, lp: Path, output: Path) -> list[str]:
+    job = job.removesuffix(BEFORE)
+    if job == PAIR_FLOOR:
+        return [sys.executable, "-c", DECODE_PAIR, str(lp)]
     if JOBS[job] is None:
         return [sys.executable, "-c", DECODE, str(lp)]
     scml = Path(sys.executable).with_name("scml")
     return [str(scml), "encode", str(lp), "-o", str(output), *JOBS[job]]
 
 
-def run(lp: Path, jobs: list[str], repeats: int, folder: Path) -> list[dict]:
+def environment(job: str, before: Path | None) -> dict | None:
+    """The job's environment: a "(before)" job imports ``scml`` from ``before`` (a copy of an earlier package)."""
+    if not job.endswith(BEFORE):
+        return None
+    return {**os.environ, "PYTHONPATH": str(before)}
+
+
+def run(lp: Path, jobs: list[str], repeats: int, folder: Path, before: Path | None = None) -> list[dict]:
     runs = {job: [] for job in jobs}
     sizes = {}
     for round_index in range(repeats):
         for job in jobs:
             output = folder / f"{job.split()[0].replace(',', '_')}.glb"
-            result = timed(command(job, lp, output))
+            result = timed(command(job, lp, output), environment(job, before))
             runs[job].append(result)
             if output.exists():
                 sizes[job] = output.stat().st_size
@@ -121,7 +139,10 @@ def run(lp: Path, jobs: list[str], repeats: int, folder: Path) -> list[dict]:
                "peak_rss_bytes": max(run["peak_rss_bytes"] for run in runs[job]),
                "all_seconds": [round(run["seconds"], 3) for run in runs[job]],
                "all_ratios": [round(run["seconds"] / floor_run["seconds"], 3)
-                              for run, floor_run in zip(runs[job], runs[FLOOR])]}
+                              for run, floor_run in zip(runs[job], runs[FLOOR])],
+               "load_averages": [round(run["load_average"], 2) for run in runs[job]]}
+        if PAIR_FLOOR in runs:
+            row["ratio_to_two_core_decode"] = best["seconds"] / min(run["seconds"] for run in runs[PAIR_FLOOR])
         if job in sizes:
             row["file_bytes"] = sizes[job]
         results.append(row)
@@ -137,6 +158,11 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=2, help="rounds of fresh processes; the fastest counts (default 2)")
     parser.add_argument("--jobs", default=";".join(JOBS), help="jobs to run, separated by ';' (the floor always runs)")
     parser.add_argument("--output", type=Path, default=RESULTS / "encode_speed.json")
+    parser.add_argument("--before", type=Path, metavar="FOLDER",
+                        help="a folder holding an earlier copy of the scml package: every encode job also runs with "
+                             "it, in the same rounds, as '<job> (before)'")
+    parser.add_argument("--two-core-floor", action="store_true",
+                        help="also time decoding the photos in two processes at once (the floor on both cores)")
     parser.add_argument("--relight", action="store_true",
                         help="the comparison with Relight: RealRTI item1 upscaled 6x, JPEG planes, no maps "
                              "(writes the reference figures beside ours; default output encode_vs_relight.json)")
@@ -149,6 +175,12 @@ def main(argv=None) -> int:
     if unknown:
         parser.error(f"unknown job {unknown[0]!r}; choose from {'; '.join(JOBS)}")
     jobs = [FLOOR] + [job for job in args.jobs.split(";") if job != FLOOR]
+    if args.before:
+        if not (args.before / "scml" / "__init__.py").is_file():
+            parser.error(f"--before {args.before}: no scml package there")
+        jobs = [FLOOR] + [variant for job in jobs[1:] for variant in (job + BEFORE, job)]
+    if args.two_core_floor:
+        jobs.insert(1, PAIR_FLOOR)
     with tempfile.TemporaryDirectory(prefix="scml-encode-bench-") as folder:
         folder = Path(folder)
         if args.relight and not args.stack:
@@ -172,7 +204,7 @@ def main(argv=None) -> int:
             stack = {"width": args.width, "height": args.height, "lights": args.lights,
                      "megapixels": args.width * args.height / 1e6,
                      "input_bytes": sum(p.stat().st_size for p in (folder / "stack").glob("*.jpg"))}
-        results = run(lp, jobs, args.repeats, folder)
+        results = run(lp, jobs, args.repeats, folder, args.before)
     import numpy
     report = {"benchmark": "encode_speed", "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
               "machine": {"platform": platform.platform(), "python": platform.python_version(),

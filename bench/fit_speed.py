@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import resource
 import subprocess
@@ -27,6 +28,7 @@ import numpy as np
 
 RESULTS = Path(__file__).resolve().parent / "results"
 JOBS = ("decode", "ptm", "hsh2", "hsh3", "rbf18", "ps-ls", "ps")
+BEFORE = " (before)"
 
 
 def make_stack(folder: Path, width: int, height: int, lights: int) -> Path:
@@ -106,6 +108,9 @@ def main(argv=None) -> int:
     parser.add_argument("--jobs", default=",".join(JOBS),
                         help="comma-separated jobs to run (default all); the decode floor always runs first")
     parser.add_argument("--stack", type=Path, help="an existing light file to benchmark instead of rendering the stack")
+    parser.add_argument("--before", type=Path, metavar="FOLDER",
+                        help="a folder holding an earlier copy of the scml package: every fit job also runs with it, "
+                             "right before the current one, as '<job> (before)'")
     parser.add_argument("--job", choices=JOBS, help=argparse.SUPPRESS)
     parser.add_argument("--lp", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -116,16 +121,24 @@ def main(argv=None) -> int:
     unknown = [job for job in jobs if job not in JOBS]
     if unknown:
         parser.error(f"unknown job {unknown[0]!r}; choose from {', '.join(JOBS)}")
+    if args.before:
+        if not (args.before / "scml" / "__init__.py").is_file():
+            parser.error(f"--before {args.before}: no scml package there")
+        jobs = jobs[:1] + [variant for job in jobs[1:] for variant in (job + BEFORE, job)]
     with tempfile.TemporaryDirectory(prefix="scml-bench-") as folder:
         lp = args.stack or make_stack(Path(folder), args.width, args.height, args.lights)
         input_bytes = sum(p.stat().st_size for p in Path(lp).parent.glob("*.jpg"))
         results = []
         for job in jobs:
             # Best of --repeats fresh processes, the floor included: this VM's timings vary by ±30 % from run to run.
-            runs = [json.loads(subprocess.run([sys.executable, __file__, "--job", job, "--lp", str(lp)],
-                                              capture_output=True, text=True, check=True).stdout)
+            env = {**os.environ, "PYTHONPATH": str(args.before)} if job.endswith(BEFORE) else None
+            runs = [json.loads(subprocess.run([sys.executable, __file__, "--job", job.removesuffix(BEFORE), "--lp", str(lp)],
+                                              capture_output=True, text=True, check=True, env=env).stdout)
                     for _ in range(args.repeats)]
+            for run in runs:
+                run["job"] = job
             best = min(runs, key=lambda run: run["seconds"])
+            best["load_average"] = round(os.getloadavg()[0], 2)
             best["all_seconds"] = [round(run["seconds"], 3) for run in runs]
             results.append(best)
             print(f"{job:<8} {results[-1]['seconds']:7.2f} s  peak {results[-1]['peak_rss_bytes'] / 2**20:7.0f} MiB",
@@ -137,7 +150,8 @@ def main(argv=None) -> int:
     import numpy
     report = {"benchmark": "fit_speed", "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
               "machine": {"platform": platform.platform(), "python": platform.python_version(),
-                          "numpy": numpy.__version__, "cpus": __import__("os").cpu_count()},
+                          "numpy": numpy.__version__, "cpus": os.cpu_count(),
+                          "load_average_at_end": list(os.getloadavg())},
               "stack": {"width": args.width, "height": args.height, "lights": args.lights,
                         "megapixels": args.width * args.height / 1e6, "jpeg_bytes": input_bytes},
               "results": results}
