@@ -241,7 +241,9 @@ def fit_speed_section(results: dict) -> list[str]:
     lines += ["", "Robust photometric stereo runs per pixel (least squares, L1 reweighting, then refinement on the "
               "samples consistent with the Lambertian prediction), compiled with numba, in float32 with a per-light "
               "table of the light components' products, so that each step over a pixel's samples is a few "
-              "vectorised multiply-adds; a step whose samples repeat ends its stage without a solve.  The ps-robust "
+              "vectorised multiply-adds; a step whose samples repeat ends its stage without a solve.  Its compiled "
+              "code loads from numba's cache on a thread while the photos decode.  Rows marked (before) ran the "
+              "package as it was before that, right before the current run of the same job.  The ps-robust "
               f"rows of the per-scene tables above are from the `scml bench` run of {results['date']}, which "
               "predates this kernel (robust PS then took 36-236 times the decode floor)."]
     return lines
@@ -261,11 +263,26 @@ def encode_section() -> list[str]:
              f"`bench/encode_speed.py` ({bench['date']}, {size}, {bench['machine']['cpus']} cores shared with other "
              f"work, load average at the end {load}): the whole `scml encode` command as a fresh process, best of "
              f"{len(bench['results'][0]['all_seconds'])} rounds, against the floor of a fresh process that only decodes "
-             "the photos, measured in the same rounds.  Default maps (normal, albedo, ambient) unless the job says otherwise.", "",
-             "| job | seconds | × decode floor | ratio in each round | CPU s | CPU × floor | peak MiB | file MiB |",
-             "|---|---|---|---|---|---|---|---|"]
+             "the photos, measured in the same rounds.  Default maps (normal, albedo, ambient) unless the job says otherwise.  "
+             "Rows marked (before) ran the package as it was before the overlap described below, in the same rounds; "
+             "\"decode on 2 cores\" splits the photos between two decoding processes, the floor for a command that "
+             "could keep both cores busy from start to end.", "",
+             *([figure("encode-speed", "scml encode time over the decode floor per model, before and after"), ""]
+               if (EVIDENCE / "encode-speed.png").exists() else []),
+             "| job | seconds | × decode floor | × 2-core floor | ratio in each round | load in each round | CPU s | CPU × floor | peak MiB | file MiB |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     lines += _encode_rows(bench)
-    lines += ["", "Each photo is decoded once per encode: one shared pass feeds every fit, the ambient map and a spool "
+    lines += ["", "The floor is one core's work: the encoder decodes in a child process and fits, scores and writes in "
+              "its own, so on two cores it can come close to the floor only if its own work overlaps the decoding and "
+              "keeps both cores busy afterwards.  `scml encode` therefore starts the decoder before it imports the "
+              "fitters and their compiled kernels (1-2 s; for PTM, HSH and photometric stereo, whose encode begins with "
+              "the shared pass), loads the robust photometric-stereo kernel on a thread while the photos decode, and, "
+              "as soon as a model is fitted, starts compressing its planes and computing the first model's normals "
+              "while the fit PSNR is scored: the file is byte-for-byte the one written step after step "
+              "(`reference/tests/test_codec.py`, `test_decode_process.py`).  What is left after the pass is CPU work "
+              "on both cores: for PTM the fit PSNR (16 lights), the normals and eight PNGs of about 24 MB each "
+              "before deflation, whose libdeflate level 6 costs most (see below; other levels would change the bytes).", "",
+              "Each photo is decoded once per encode: one shared pass feeds every fit, the ambient map and a spool "
               "of the photos the fit PSNR (and photometric stereo) read back; only PCA-RBF adds a sampling pass at a "
               "quarter of the photos' size.  PNG planes are deflated by libdeflate at level 6, on every core: on the "
               "eight 8-megapixel images of a PTM encode it wrote 0.8 % fewer bytes than zlib's level 6 in a third of "
@@ -306,6 +323,29 @@ def encode_charts(folder: Path) -> list:
     """The encode charts of the Performance page, from the committed encode benchmarks (those that exist)."""
     from scml.benchmark import _grid, _save
     paths = []
+    path = folder / "encode_speed.json"
+    if path.exists():
+        bench = json.loads(path.read_text())
+        rows = {r["job"]: r for r in bench["results"]}
+        jobs = [job for job in rows if job not in ("decode", "decode on 2 cores") and not job.endswith(" (before)")]
+        if jobs:
+            figure, (axis,) = _grid(1, 1, 0.45 * len(jobs) + 1.2)
+            positions = list(range(len(jobs)))
+            before = [rows.get(f"{job} (before)", {}).get("ratio_to_decode", 0.0) for job in jobs]
+            if any(before):
+                axis.barh([p + 0.2 for p in positions], before, height=0.4, color="C1", label="before (same rounds)")
+            axis.barh([p - 0.2 if any(before) else p for p in positions], [rows[job]["ratio_to_decode"] for job in jobs],
+                      height=0.4, color="C0", label="scml encode (this run)")
+            if "decode on 2 cores" in rows:
+                axis.axvline(rows["decode on 2 cores"]["ratio_to_decode"], color="grey", linestyle="--", linewidth=0.8,
+                             label="decode on 2 cores")
+            axis.set_yticks(positions, [f"--models {job}" for job in jobs])
+            axis.invert_yaxis()
+            axis.axvline(1.0, color="black", linewidth=0.8)
+            axis.set_xlabel("encode time / time to decode the photos on one core (×)")
+            axis.legend(loc="lower right", frameon=False)
+            axis.grid(axis="x", alpha=0.3)
+            paths += _save(figure, folder, "encode-speed")
     path = folder / "encode_vs_relight.json"
     if path.exists():
         bench = json.loads(path.read_text())
@@ -333,8 +373,10 @@ def _encode_rows(bench: dict) -> list[str]:
         rounds = ", ".join(f"{r:.2f}" for r in row["all_ratios"])
         file_size = f"{row['file_bytes'] / 2**20:.1f}" if "file_bytes" in row else "-"
         cpu = (f"{row['cpu_seconds']:.1f} | {row['cpu_ratio_to_decode']:.2f}" if "cpu_seconds" in row else "- | -")
-        lines.append(f"| {row['job']} | {row['seconds']:.2f} | {row['ratio_to_decode']:.2f} | {rounds} | {cpu} | "
-                     f"{row['peak_rss_bytes'] / 2**20:.0f} | {file_size} |")
+        two_core = f"{row['ratio_to_two_core_decode']:.2f}" if "ratio_to_two_core_decode" in row else "-"
+        loads = ", ".join(f"{v:.1f}" for v in row.get("load_averages", [])) or "-"
+        lines.append(f"| {row['job']} | {row['seconds']:.2f} | {row['ratio_to_decode']:.2f} | {two_core} | {rounds} | "
+                     f"{loads} | {cpu} | {row['peak_rss_bytes'] / 2**20:.0f} | {file_size} |")
     return lines
 
 

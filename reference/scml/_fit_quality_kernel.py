@@ -59,3 +59,26 @@ def add_squared_errors(relit, texels, slots, scale, encode, table, errors):
                 difference = _display(relit[p, j, c], encode, table) - texels[slot, p, c] * scale[j, c]
                 total += difference * difference
         errors[j] += total
+
+
+@njit(**FAST)
+def add_lambertian_squared_errors(normal, albedo, lights, texels, slots, scale, encode, table, errors):
+    """:func:`add_squared_errors` for a Lambertian model relit in the loop: output albedo · max(0, n·l).
+
+    ``normal`` P × 3 and ``albedo`` P × C float32 (the band's pixels);
+    ``lights`` float32 J × 3, the unit scored lights; the other arguments as
+    in :func:`add_squared_errors`.  The shading is summed in float32, as the
+    model's ``relight`` does; the comparison is the same clamped, encoded
+    value against the scaled texel.
+    """
+    pixels, channels = albedo.shape
+    for j in range(lights.shape[0]):
+        slot = slots[j]
+        lx, ly, lz = lights[j, 0], lights[j, 1], lights[j, 2]
+        total = 0.0
+        for p in range(pixels):
+            shading = max(normal[p, 0] * lx + normal[p, 1] * ly + normal[p, 2] * lz, np.float32(0.0))
+            for c in range(channels):
+                difference = _display(albedo[p, c] * shading, encode, table) - texels[slot, p, c] * scale[j, c]
+                total += difference * difference
+        errors[j] += total

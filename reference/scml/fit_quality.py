@@ -5,8 +5,10 @@ so no photo is decoded a second time.  Work goes a band of rows at a time
 (the models are sliced, never copied) on every core.  Models linear in
 their coefficients (PTM ``rgb``, HSH, RBF, bilinear) are relit at every
 scored light by one matrix product per band and compared with the texels
-in a compiled loop (:mod:`scml._fit_quality_kernel`); others are relit
-light by light.
+in a compiled loop (:mod:`scml._fit_quality_kernel`); Lambertian models
+(photometric stereo) are relit inside such a loop, which also replaces the
+power function of the sRGB encoding by the interpolated table; the others
+(PTM ``lrgb``) are relit light by light.
 """
 from __future__ import annotations
 
@@ -18,7 +20,8 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from .acquisition import Acquisition, to_float
-from ._fit_quality_kernel import add_squared_errors, oetf_table
+from ._fit_quality_kernel import add_lambertian_squared_errors, add_squared_errors, oetf_table
+from .errors import FitError
 from .bases import RGB_FROM_YCC, RGB_FROM_YCOCG, hsh_basis, linear_to_srgb, ptm_basis, unit
 from .horizon import raise_to_horizon
 from .models import BilinearModel, HSHModel, LambertianModel, PTMModel, RBFModel
@@ -45,33 +48,45 @@ def fit_psnrs(models: list, acquisition: Acquisition, spool, workers: int | None
     """
     lights = [light for light in psnr_lights(len(acquisition)) if light in spool]
     directions = raise_to_horizon(acquisition.directions)  # models are evaluated above the horizon only
-    texels = spool.texels()
     slots = [spool.lights.index(light) for light in lights]
-    height, width, channels = texels.shape[1:]
+    if spool.shape is None:
+        raise FitError("the acquisition has no images")
+    height, width, channels = spool.shape
+    dtype = np.dtype(spool.dtype)
     rows = max(1, BAND_VALUES // max(1, width * channels))
     bands = [(top, min(height, top + rows)) for top in range(0, height, rows)]
 
     forms = [linear_form(model, directions[lights]) for model in models]
+    # Lambertian models are relit inside the compiled comparison too: albedo · max(0, n·l), then the same encoding.
+    lambertian = np.stack([unit(directions[light]) for light in lights]).astype(np.float32) if lights else None
     encode = [model.signal == "linear" and acquisition.signal == "srgb" for model in models]
-    scale = np.stack([_texel_scale(acquisition, light, texels.dtype, channels) for light in lights]) if lights else None
-    slot_array = np.asarray(slots, np.int64)
+    scale = np.stack([_texel_scale(acquisition, light, dtype, channels) for light in lights]) if lights else None
+    # Each band reads the scored lights' rows from the spool (see ImageSpool.read_rows): band slot j is light j.
+    slot_array = np.arange(len(lights), dtype=np.int64)
     oetf = oetf_table()
 
     def band_errors(band) -> np.ndarray:
         top, bottom = band
         errors = np.zeros((len(models), len(lights)))
+        rows_read = spool.read_rows(slots, top, bottom)
+        band_texels = rows_read.reshape(len(slots), -1, channels)
         for row, (model, form) in enumerate(zip(models, forms)):
+            if form is None and isinstance(model, LambertianModel) and lights:
+                add_lambertian_squared_errors(
+                    np.ascontiguousarray(model.normal[top:bottom].reshape(-1, 3), np.float32),
+                    np.ascontiguousarray(model.albedo[top:bottom].reshape(-1, channels), np.float32),
+                    lambertian, band_texels, slot_array, scale, encode[row], oetf, errors[row])
+                continue
             if form is None:
                 continue
             # One GEMM relights the band at every scored light; the compiled loop compares with the texels.
             relit = _relit_band(form, _rows(model, top, bottom).coefficients, len(lights), channels)
-            band_texels = np.asarray(texels[:, top:bottom]).reshape(len(texels), -1, channels)
             add_squared_errors(relit, band_texels, slot_array, scale, encode[row], oetf, errors[row])
-        generic = [row for row, form in enumerate(forms) if form is None]
-        for column, (light, slot) in enumerate(zip(lights, slots)):
+        generic = [row for row, form in enumerate(forms) if form is None and not isinstance(models[row], LambertianModel)]
+        for column, light in enumerate(lights):
             if not generic:
                 break
-            photo = _photo(acquisition, light, np.asarray(texels[slot, top:bottom]))
+            photo = _photo(acquisition, light, rows_read[column])
             for row in generic:
                 relit = _rows(models[row], top, bottom).relight(directions[light])
                 if encode[row]:

@@ -72,7 +72,7 @@ def test_fit_psnr_from_the_spool_equals_the_direct_definition(photos):
     acquisition = open_lp(photos)
     models = [fit_ptm(acquisition), fit_ptm(acquisition, "lrgb"), fit_hsh(acquisition, 3),
               fit_rbf(acquisition, 8, linear=True), fit_rbf(acquisition, 6, color_model="ycc"),
-              fit_lambertian(acquisition, "ls")]
+              fit_lambertian(acquisition, "ls"), fit_lambertian(acquisition, "robust")]
     lights = psnr_lights(len(acquisition))
     spool = ImageSpool(lights)
     run_pass(acquisition, spool=spool)
@@ -149,3 +149,18 @@ def test_robust_ps_reads_the_spool_in_place_and_gives_the_normals_of_a_direct_fi
         spool.close()
     np.testing.assert_array_equal(from_spool.normal, direct.normal)
     np.testing.assert_array_equal(from_spool.albedo, direct.albedo)
+
+
+def test_spool_rows_read_back_equal_the_spooled_photos(photos):
+    """The fit PSNR reads bands of rows from the spool file (not its memory map): the same texels."""
+    acquisition = open_lp(photos)
+    spool = ImageSpool([0, 5, 9])
+    try:
+        run_pass(acquisition, spool=spool)
+        photos_read = [p for i, p in enumerate(acquisition.iter_pixels()) if i in (0, 5, 9)]
+        band = spool.read_rows([2, 0], 7, 19)
+        np.testing.assert_array_equal(band[0], photos_read[2][7:19])
+        np.testing.assert_array_equal(band[1], photos_read[0][7:19])
+        assert spool.read_rows([1], 35, 99).shape[1] == photos_read[1].shape[0] - 35  # clipped at the bottom
+    finally:
+        spool.close()

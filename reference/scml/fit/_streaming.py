@@ -133,6 +133,31 @@ class ImageSpool:
             self._texels = np.memmap(self._file, dtype=self.dtype, mode="r", shape=(len(self.lights),) + self.shape)
         return self._texels
 
+    def read_rows(self, slots, top: int, bottom: int) -> np.ndarray:
+        """Texels J×r×W×C of image rows [top, bottom) of the spool ``slots``, read into a new array.
+
+        Plain reads rather than the memory map of :meth:`texels`: the pages
+        read stay in the page cache, out of the process's resident memory.
+        """
+        if self._file is None:
+            raise FitError("the acquisition has no images")
+        height, width, channels = self.shape
+        rows = max(0, min(bottom, height) - top)
+        band = np.empty((len(slots), rows, width, channels), self.dtype)
+        row_bytes = width * channels * self.dtype.itemsize
+        descriptor = self._file.fileno()
+        for index, slot in enumerate(slots):
+            offset = int(slot) * height * row_bytes + top * row_bytes
+            if hasattr(os, "preadv"):
+                got = os.preadv(descriptor, [memoryview(band[index]).cast("B")], offset)
+            else:
+                data = os.pread(descriptor, rows * row_bytes, offset)
+                got = len(data)
+                band[index] = np.frombuffer(data, self.dtype).reshape(band[index].shape)
+            if got != rows * row_bytes:
+                raise FitError(f"the photo spool was cut short (slot {slot}, rows {top}-{bottom})")
+        return band
+
     def acquisition(self, source: Acquisition) -> Acquisition:
         """``source`` with its images read from this spool (every light must be spooled)."""
         if self.lights != list(range(len(source))):
