@@ -282,6 +282,18 @@ def encode_section() -> list[str]:
               "(`reference/tests/test_codec.py`, `test_decode_process.py`).  What is left after the pass is CPU work "
               "on both cores: for PTM the fit PSNR (16 lights), the normals and eight PNGs of about 24 MB each "
               "before deflation, whose libdeflate level 6 costs most (see below; other levels would change the bytes).", "",
+              "Where the time went before that change (`bench/encode_profile.py`, timers around the pipeline's "
+              "phases, on this stack on 2026-12-16 at load averages of 4-15, so the seconds are stretched; CPU "
+              "seconds of the encoder's process, decoding child apart): `--models ptm` imports 1.2, shared pass 6.8 "
+              "(folds 5.2, the rest mostly spooling the 16 scored photos) beside 4.4 of decoding, fit PSNR 5.2, "
+              "normals 1.3, writing 9.8 (eight PNGs, libdeflate 1.2-1.4 s each); `hsh2` pass 10.3 (folds 8.3) beside "
+              "5.9 of decoding, fit PSNR 5.6, normals 2.3, writing 13.7; `rbf` sampling pass, PCA and fit PSNR 20.3, "
+              "pass 12.0 beside 5.1, normals 12.3 on one thread, writing 10.9; `hsh2,ps` pass 9.4 beside 4.8, robust "
+              "photometric stereo and the fit PSNR 47.8, writing 13.2.  The fit PSNR of a photometric-stereo model "
+              "relit each scored light with numpy and encoded it to sRGB with a power function; it is now relit "
+              "inside the compiled comparison with the interpolated encoding table (2.9 → 0.5 CPU s on a 1-megapixel "
+              "stack, the PSNR within 4e-6 dB), and the scored photos' rows are read from the spool file rather than "
+              "mapped, so they do not count in the encoder's resident memory.", "",
               "Each photo is decoded once per encode: one shared pass feeds every fit, the ambient map and a spool "
               "of the photos the fit PSNR (and photometric stereo) read back; only PCA-RBF adds a sampling pass at a "
               "quarter of the photos' size.  PNG planes are deflated by libdeflate at level 6, on every core: on the "
