@@ -227,7 +227,10 @@ def fit_speed_section(results: dict) -> list[str]:
     stack = bench["stack"]
     lines = ["", "## Large-stack fits", "",
              f"`bench/fit_speed.py` ({bench['date']}, {stack['width']}×{stack['height']} × {stack['lights']} JPEG, "
-             f"{bench['machine']['cpus']} cores shared with other work): each fit called on the photos in a fresh "
+             f"{bench['machine']['cpus']} cores shared with other work"
+             + (f", load average at the end {', '.join(f'{v:.1f}' for v in bench['machine']['load_average_at_end'])}"
+                if bench["machine"].get("load_average_at_end") else "")
+             + "): each fit called on the photos in a fresh "
              "process (robust photometric stereo includes importing numba and loading its compiled kernel), best of "
              f"{len(bench['results'][0]['all_seconds'])} runs, against the floor of a fresh process that only decodes "
              "the photos, measured in the same run.", "",
@@ -355,7 +358,9 @@ def encode_charts(folder: Path) -> list:
             axis.invert_yaxis()
             axis.axvline(1.0, color="black", linewidth=0.8)
             axis.set_xlabel("encode time / time to decode the photos on one core (×)")
-            axis.legend(loc="lower right", frameon=False)
+            widest = max([rows[job]["ratio_to_decode"] for job in jobs] + before)
+            axis.set_xlim(0, widest * 1.6)  # room on the right for the legend, beside the short bars at the top
+            axis.legend(loc="upper right", frameon=False)
             axis.grid(axis="x", alpha=0.3)
             paths += _save(figure, folder, "encode-speed")
     path = folder / "encode_vs_relight.json"
