@@ -113,10 +113,10 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
     plus the model's own work.  ``light_falloff`` is the photometric-stereo
     fits' falloff correction (see :func:`~scml.fit.fit_lambertian`).
 
-    ``on_fitted(name, model)`` is called as soon as each model exists, before
-    the fit PSNR is measured: an encoder starts writing the model there, so
-    that its planes compress while the scoring runs (the models of the shared
-    pass come first, then photometric stereo).  While the pass decodes, the
+    ``on_fitted(name, model)`` is called for each model before the fit PSNR
+    is measured, once every model is fitted (robust photometric stereo needs
+    both cores to itself): an encoder starts writing the models there, so
+    that their planes compress while the scoring runs.  While the pass decodes, the
     robust photometric-stereo kernel is loaded on a thread when it will be
     needed, so that its compiled code is ready when the pass ends.
     """
@@ -164,6 +164,9 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
                             fitted_models[name] = MODEL_FITTERS[name][1](spooled)
                 caught[name] += [str(w.message) for w in recorded]
                 seconds[name] += time.perf_counter() - start + (shared if name in plans else 0.0)
+            # Only once every fit is done: robust PS splits its pixels evenly between the cores, so planes
+            # compressing beside it would hold back one half while the other core waits.
+            for name in fitted_models:
                 if on_fitted is not None:
                     on_fitted(name, fitted_models[name])
             models = {name: fitted_models[name] for name in names}
