@@ -276,15 +276,17 @@ def _encode_fitted(acquisition, output, names, report, streamed, bits, jpeg_qual
                    acquisition_properties, light_falloff) -> EncodeReport:
     """The rest of :func:`encode_acquisition`: fit (unless ``streamed`` did), record the steps, write the file.
 
-    Each model's planes start compressing, and the normals of the first model
-    (when they make the normal map) start computing, as soon as that model is
-    fitted: the fit PSNR is measured meanwhile, so no core waits for another
-    step to finish.
+    Each model's planes start compressing (and PTM's normals, when they make
+    the normal map, start computing) once the models are fitted, while the
+    fit PSNR is measured, so that the second core does not wait for it.
     """
     workers = max(2, os.cpu_count() or 1)
     with ThreadPoolExecutor(max_workers=workers) as planes, ThreadPoolExecutor(max_workers=1) as derived:
         pending, normals = {}, {}
-        wants_normals = ("normal" in maps or "depth" in maps) and not any(n in PS_METHODS for n in names)
+        # PTM normals are elementwise work on their own threads; HSH and PCA normals are BLAS products, whose
+        # threads contended with the scoring's (rbf 20 -> 46 s in one measured round): those stay after the scoring.
+        wants_normals = (("normal" in maps or "depth" in maps) and not any(n in PS_METHODS for n in names)
+                         and MODEL_FITTERS[names[0]][0] == "ptm")
 
         def on_fitted(name, model) -> None:
             pending[name] = start_planes(planes, model, bits, jpeg_quality)
