@@ -152,6 +152,7 @@ def build_parser() -> argparse.ArgumentParser:
     importer.add_argument("--no-maps", action="store_true",
                           help="do not derive normal, albedo and ambient maps (faster; generic viewers then show grey); "
                                "PLD files hold these maps, so nothing is derived for them either way")
+    _pyramid_arguments(importer, "import")
 
     export = sub.add_parser("export", help="write an EXT_scml model back as a PTM, RTI, Relight web folder or PLD file",
                             epilog="examples:\n  scml export tablet.glb --to ptm -o tablet.ptm\n"
@@ -265,18 +266,21 @@ def _read_json(path: Path, what: str):
         raise ScmlError(f"{path}: cannot read {what} ({error})") from None
 
 
-def _pyramid_arguments(parser) -> None:
+def _pyramid_arguments(parser, command: str = "encode") -> None:
+    """The pyramid options that ``scml encode`` and ``scml import`` share."""
     from .pyramid.geometry import AUTO_THRESHOLD, DEFAULT_BUDGET_MIB, DEFAULT_OVERLAP, DEFAULT_TILE_SIZE
 
+    extra = ("; PTM, RTI, Relight and WebRTIViewer sources (PLD and pixel+ are always flat)" if command == "import" else "")
     parser.add_argument("--pyramid", choices=("auto", "always", "never"), default="auto",
                         help=f"write the view as a streamed DeepZoom pyramid: auto (default) when its larger side "
-                             f"exceeds {AUTO_THRESHOLD} px, always, or never")
+                             f"exceeds {AUTO_THRESHOLD} px, always, or never{extra}")
     parser.add_argument("--tile-size", type=int, default=DEFAULT_TILE_SIZE, metavar="PX",
                         help=f"pyramid tile size without overlap (default {DEFAULT_TILE_SIZE})")
     parser.add_argument("--overlap", type=int, default=DEFAULT_OVERLAP, metavar="PX",
                         help=f"pyramid tile overlap on each side (default {DEFAULT_OVERLAP})")
     parser.add_argument("--memory-budget", type=int, default=DEFAULT_BUDGET_MIB, metavar="MIB",
-                        help=f"working memory of a pyramid encode in MiB (default {DEFAULT_BUDGET_MIB})")
+                        help=f"working memory of a pyramid {command} in MiB (default {DEFAULT_BUDGET_MIB})"
+                             + ("; the decoded legacy planes come on top" if command == "import" else ""))
 
 
 def cmd_encode(args) -> int:
@@ -512,11 +516,16 @@ def cmd_demo(args) -> int:
 
 def cmd_import(args) -> int:
     from .gltf.encode import check_output_path
-    from .legacy.importer import import_file
+    from .legacy.importer import import_with_report
+    from .pyramid import PyramidOptions
     check_output_path(args.output)
-    files = import_file(args.source, args.output, maps=not args.no_maps)
+    options = PyramidOptions(args.pyramid, args.tile_size, args.overlap, args.memory_budget)
+    files, pyramid = import_with_report(args.source, args.output, maps=not args.no_maps, pyramid=options)
     size = sum(path.stat().st_size for path in files)
     print(f"wrote {args.output} ({len(files)} file{'s' if len(files) > 1 else ''}, {size / 1024:.1f} KiB) from {args.source}")
+    if pyramid:
+        print(f"wrote {pyramid['folder']}/ ({pyramid['files']} tile and descriptor files, "
+              f"{pyramid['bytes'] / 1024:.1f} KiB of tiles)")
     return 0
 
 

@@ -103,9 +103,14 @@ def expected_coarser(finer: np.ndarray, semantic: str | None) -> np.ndarray:
         length = np.linalg.norm(mean, axis=-1, keepdims=True)
         mean = np.where(length > 0, mean / np.where(length > 0, length, 1), [0, 0, 1])
         return np.floor((mean + 1) * 127.5 + 0.5)
+    texel_mean = np.floor(two_by_two_mean(finer) + 0.5)
     if semantic in ("albedo", "ambient"):
-        return np.floor(np.asarray(linear_to_srgb(two_by_two_mean(srgb_decode(finer / 255.0)))) * 255 + 0.5)
-    return np.floor(two_by_two_mean(finer) + 0.5)
+        curve = np.floor(np.asarray(linear_to_srgb(two_by_two_mean(srgb_decode(finer / 255.0)))) * 255 + 0.5)
+        # on the sRGB curve's linear segment (texels <= 10) the linear mean is the display mean: its exact ties
+        # (a texel sum of 2 mod 4) go to the larger texel, which floating point would decide either way
+        linear = two_by_two_mean((finer <= 10).astype(np.float64)) == 1
+        return np.where(linear, texel_mean, curve)
+    return texel_mean
 
 
 @pytest.fixture(scope="module")

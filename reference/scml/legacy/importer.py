@@ -41,6 +41,8 @@ class Imported:
     lights: np.ndarray | None = None
     pixel_size: float | None = None
     maps: list = field(default_factory=list)  # maps the source itself holds (a Relight DEM's depth)
+    plane_texels: list | None = None  # [PlaneTexels] of ``stored`` when it was made from decoded texels (Relight)
+    source_pyramid: object = None  # a Relight DeepZoom or tarzoom source whose tiles a pyramid import carries
 
     @property
     def channels(self) -> int:
@@ -133,6 +135,22 @@ def planes_from_textures(textures: list, sources: list, mapping: list, offsets, 
     return planes, kept
 
 
+def relight_plane_texels(textures: list, mapping: list, offsets, scales) -> list:
+    """:class:`~scml.legacy.pyramid_import.PlaneTexels` of Relight textures, grouped as :func:`planes_from_textures`
+    groups them (texture j holds positions 3j..3j+2; a texture with fewer in use becomes grey planes)."""
+    from .pyramid_import import PlaneTexels
+    planes, count = [], len(mapping)
+    for j, texels in enumerate(textures):
+        positions = [p for p in range(3 * j, 3 * j + 3) if p < count]
+        if len(positions) == 3:
+            planes.append(PlaneTexels(texels, [mapping[p] for p in positions], [float(offsets[p]) for p in positions],
+                                      [float(scales[p]) for p in positions]))
+        else:
+            planes.extend(PlaneTexels(texels[..., c:c + 1], [mapping[p]], [float(offsets[p])], [float(scales[p])])
+                          for c, p in enumerate(positions))
+    return planes
+
+
 def vector_from_planes(width: int, height: int, count: int, textures: list, mapping: list, offsets, scales) -> np.ndarray:
     """H×W×count float32 coefficient vector in the spec's order, value = offset + scale · t / 255 (SCML-QUANT-1)."""
     vector = np.empty((height, width, count), np.float32)
@@ -215,12 +233,13 @@ def _relight(source: Path) -> Imported:
         else:
             model = BilinearModel(vector, basis, components, int(rf.info["resolution"]), color_model, "srgb")
     planes, kept = planes_from_textures(rf.planes, rf.jpegs, mapping, offsets, scale)
+    texel_planes = relight_plane_texels(rf.planes, mapping, offsets, scale)
     header = {key: value for key, value in rf.info.items() if key not in ("lights", "basis")}
     header["layout"] = rf.layout
     header["planesKeptAsJpeg"] = kept
     pixel = rf.info.get("pixelSizeInMM")
     return Imported(rf.width, rf.height, kind, model, f"Relight {kind}/{space}, {rf.layout} planes", header,
-                    stored=planes, lights=lights if len(lights) else None,
+                    stored=planes, lights=lights if len(lights) else None, plane_texels=texel_planes,
                     pixel_size=pixel / 1000.0 if isinstance(pixel, (int, float)) and pixel > 0 else None)
 
 
@@ -243,43 +262,83 @@ def _webrti(source: Path) -> Imported:
 READERS = {"ptm": _ptm, "rti": _rti, "relight": _relight, "webrti": _webrti}
 
 
-def import_file(source: Path, output: Path, maps: bool = True) -> list[Path]:
+def import_file(source: Path, output: Path, maps: bool = True, pyramid=None) -> list[Path]:
     """Convert a legacy file or folder ``source`` to ``output`` (.gltf or .glb); returns the files written.
 
     With ``maps`` (the default) normal, albedo and ambient maps are derived
     from the model, so generic glTF viewers show the albedo with the normal map.
+    ``pyramid`` (a :class:`~scml.pyramid.PyramidOptions`) writes the view as a
+    pyramid view when it applies to the view's size (see
+    :mod:`scml.legacy.pyramid_import`); PLD and pixel+ sources are never
+    written as pyramids.
     """
+    return import_with_report(source, output, maps, pyramid)[0]
+
+
+def import_with_report(source: Path, output: Path, maps: bool = True, pyramid=None) -> tuple[list[Path], dict | None]:
+    """:func:`import_file`, and what the pyramid holds (``files``, ``bytes``, ``folder``) or None when flat."""
     source = Path(source)
     kind = detect(source)
+    if kind in ("pld", "pixelplus", "pixelplus-zip") and pyramid is not None and pyramid.mode == "always":
+        raise ScmlError(f"{source}: PLD and pixel+ imports are not written as pyramids yet; use --pyramid auto or never")
     if kind == "pld":  # its normals, albedo and ambient are the data: nothing to derive
         from .pld_convert import import_pld
-        return import_pld(source, output)
+        return import_pld(source, output), None
     if kind == "pixelplus":
         from .pixelplus import import_pixelplus
-        return import_pixelplus(source, output)
+        return import_pixelplus(source, output), None
     if kind == "pixelplus-zip":
         from .pixelplus_zip import import_pixelplus_zip
-        return import_pixelplus_zip(source, output)
+        return import_pixelplus_zip(source, output), None
     from ..gltf.encode import ViewContent, write_file
     from .derive import derivation_step, derived_maps
     imported = READERS[kind](source)
     model = imported.model
     processing = [{"software": "scml", "version": __version__, "operation": "import",
                    "source": f"{source.name} ({imported.source_format})", "parameters": imported.parameters}]
+    streamed = None
+    if pyramid is not None and pyramid.applies(imported.width, imported.height) and \
+            (model is not None or pyramid.mode == "always"):
+        streamed = _pyramid(imported, source, output, maps, pyramid)
     derived = list(imported.maps)
     if maps and model is not None:
         processing.append({"software": "scml", "version": __version__, "operation": "derive",
                            "parameters": derivation_step(model)})
-        derived = derived_maps(model, processing=1)
+        derived = streamed.maps if streamed is not None else derived_maps(model, processing=1)
     acquisitions = None
     view_acquisition = None
     if imported.lights is not None:
         unit = imported.lights / np.linalg.norm(imported.lights, axis=1, keepdims=True)
         acquisitions = [{"lights": [{"direction": [float(v) for v in light]} for light in unit]}]
         view_acquisition = 0
+    stored = streamed.stored if streamed is not None else {imported.model_id: imported.stored} if imported.stored else {}
+    exact = {imported.model_id: imported.exact} if imported.exact is not None and streamed is None else {}
     view = ViewContent(imported.width, imported.height, models={imported.model_id: model} if model is not None else {},
                        maps=derived, processing={imported.model_id: 0}, acquisition=view_acquisition, pixel_size=imported.pixel_size,
-                       stored={imported.model_id: imported.stored} if imported.stored else {},
-                       exact={imported.model_id: imported.exact} if imported.exact is not None else {})
+                       stored=stored, exact=exact)
     bands = [{"name": "luminance", "channels": 1}] if imported.channels == 1 else None
-    return write_file(Path(output), [view], processing=processing, acquisitions=acquisitions, bands=bands)
+    try:
+        files = write_file(Path(output), [view], pyramid=streamed, processing=processing, acquisitions=acquisitions,
+                           bands=bands)
+    finally:
+        if streamed is not None:
+            streamed.cleanup()
+    report = None if streamed is None else {"files": streamed.files, "bytes": streamed.bytes,
+                                            "folder": streamed.final_name}
+    return files, report
+
+
+def _pyramid(imported: Imported, source: Path, output: Path, maps: bool, options):
+    """The pyramid of an imported view (see :mod:`scml.legacy.pyramid_import`)."""
+    from .pyramid_import import exact_plane_texels, pyramid_import
+    if imported.model is None:
+        raise ScmlError(f"{source}: a Relight DEM holds a depth map only, which is not written as a pyramid; "
+                        f"use --pyramid never")
+    if imported.exact is not None:
+        planes = exact_plane_texels(*imported.exact, imported.model)
+    elif imported.plane_texels is not None:
+        planes = imported.plane_texels
+    else:
+        raise ScmlError(f"{source}: this import has no plane texels to tile (internal)")
+    return pyramid_import(imported.width, imported.height, imported.model_id, imported.model, planes, maps, output,
+                          options)

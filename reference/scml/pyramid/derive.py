@@ -67,24 +67,47 @@ def halve_normals(texels: np.ndarray) -> np.ndarray:
     return np.clip(np.floor((mean + 1.0) / 2.0 * levels + 0.5), 0, levels).astype(texels.dtype)
 
 
+# Texels at or below this decode on the sRGB curve's linear segment (t / 255 <= 0.04045): a mean of such texels is
+# a mean of display values, and its nearest texel (ties upwards) is exact integer arithmetic, where floating point
+# would put the frequent exact ties (sum = 2 mod 4) on either side.
+SRGB_LINEAR_TEXELS = {np.dtype(np.uint8): 10, np.dtype(np.uint16): 2650}
+
+
 @lru_cache(maxsize=4)
 def _srgb_tables(dtype) -> tuple[np.ndarray, np.ndarray]:
-    """(linear value of each texel, the linear values half-way between neighbouring texels' display values)."""
+    """(linear value of each texel, the linear values half-way between neighbouring texels' display values), float64."""
     levels = np.iinfo(dtype).max
 
     def decode(v):
         return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
     texels = np.arange(levels + 1, dtype=np.float64) / levels
     midpoints = (np.arange(1, levels + 1, dtype=np.float64) - 0.5) / levels
-    return decode(texels).astype(np.float32), decode(midpoints).astype(np.float32)
+    return decode(texels), decode(midpoints)
 
 
 def halve_srgb(texels: np.ndarray) -> np.ndarray:
     """sRGB albedo and ambient maps (offset 0, scale 1): the mean linear value, sRGB-encoded again.
 
     The nearest display texel of a linear mean is the number of half-way points at or below it, since
-    the sRGB transfer is increasing: a table search instead of a power per value.
+    the sRGB transfer is increasing: a table search instead of a power per value.  Pixels whose finer
+    texels all lie on the linear segment take the integer mean texel (:func:`halve_texels`), exactly.
     """
-    values, midpoints = _srgb_tables(np.dtype(texels.dtype))
+    dtype = np.dtype(texels.dtype)
+    values, midpoints = _srgb_tables(dtype)
     sums, counts = _sums(np.take(values, texels))
-    return np.searchsorted(midpoints, sums / counts.astype(np.float32), side="right").astype(texels.dtype)
+    out = np.searchsorted(midpoints, sums / counts, side="right").astype(texels.dtype)
+    linear = _block_max(texels) <= SRGB_LINEAR_TEXELS[dtype]
+    if linear.any():
+        out[linear] = halve_texels(texels)[linear]
+    return out
+
+
+def _block_max(texels: np.ndarray) -> np.ndarray:
+    """The largest of the finer texels under each coarser pixel (same layout as :func:`_sums`)."""
+    rows, width = texels.shape[:2]
+    peaks = np.zeros((-(-rows // 2), -(-width // 2)) + texels.shape[2:], texels.dtype)
+    for dy in (0, 1):
+        for dx in (0, 1):
+            part = texels[dy::2, dx::2]
+            np.maximum(peaks[:part.shape[0], :part.shape[1]], part, out=peaks[:part.shape[0], :part.shape[1]])
+    return peaks
