@@ -22,7 +22,7 @@ import numpy as np
 
 from ..bases import linear_to_srgb
 from ..errors import ScmlError
-from ..gltf.encode import MapData, StoredPlane, channel_groups, terms_per_channel
+from ..gltf.encode import MapData, StoredPlane, _channels, channel_groups, terms_per_channel
 from ..imageio import encode_png
 from ..progress import progress_bar
 from ..pyramid.derive import halve_normals, halve_srgb, halve_texels
@@ -30,10 +30,10 @@ from ..pyramid.geometry import BASE_LIMIT, PyramidOptions, base_level
 from ..pyramid.stream import MiB, StreamedView, pyramid_folder_name
 from ..pyramid.tiler import IN_FLIGHT_TILES, PyramidWriter, TileSink
 
-# Working bytes per pixel of a band besides the planes: the derived maps' pass relights 9 virtual lights
-# (float32, up to 3 channels, with a linearised copy), keeps ambient, albedo and normals as float32 and
-# their texels, and the band's plane texels are copied once into contiguous groups.
-DERIVE_BYTES_PER_PIXEL = 2 * 9 * 3 * 4 + 3 * 3 * 4 + 3 * 3 + 64
+# Working bytes per pixel of a band besides the planes' texels: the derived maps' pass (9 virtual relightings
+# with their linearised copies, the normals' solve, the three float32 maps) peaked at 459 bytes per pixel on an
+# RGB PTM band (tracemalloc), and each map's texels follow.
+DERIVE_BYTES_PER_PIXEL = 480 + 3 * 3
 
 
 @dataclass
@@ -49,7 +49,8 @@ class PlaneTexels:
 def exact_plane_texels(texels: np.ndarray, offsets: list, scales: list, model) -> list[PlaneTexels]:
     """The planes of an exact transfer (PTM, RTI: H x W x K texels), grouped as the flat writer groups them."""
     groups = channel_groups(texels.shape[-1], terms_per_channel(model))
-    return [PlaneTexels(texels[..., group] if len(group) == 3 else texels[..., group[:1]], list(group),
+    # _channels: a strided view for evenly spaced groups (PTM rgb, HSH), no copy of the planes
+    return [PlaneTexels(_channels(texels, group) if len(group) == 3 else texels[..., group[0]:group[0] + 1], list(group),
                         [float(offsets[i]) for i in group], [float(scales[i]) for i in group]) for group in groups]
 
 
