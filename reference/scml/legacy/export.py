@@ -205,6 +205,12 @@ def export_relight(source: Path, output: Path, model_id: str | None = None, jpeg
     if model.coefficients.ndim == 4 and model.coefficients.shape[2] != 3:
         raise ScmlError(f"{source}: Relight folders hold 3 colour channels; this model has {model.coefficients.shape[2]}")
     kind, space, mapping, extra = _relight_mapping(entry)
+    if isinstance(view.get("pyramid"), dict) and not lossless and jpeg_quality is None:
+        from .relight_tiles_export import export_relight_tiles
+        layout, suffix, scale, bias, files = export_relight_tiles(source, decoded, entry, view, mapping)
+        info = _relight_info(decoded, entry, view, model, kind, space, extra, mapping, scale, bias, suffix)
+        _write_folder(Path(output), info, files)
+        return {"layout": layout, "format": suffix, "quality": None, "planePsnr": math.inf, "copied": True}
     height, width = view["height"], view["width"]
     count = len(mapping)
     texels, offsets, scales = _vector(planes, count, height, width)
@@ -236,6 +242,17 @@ def export_relight(source: Path, output: Path, model_id: str | None = None, jpeg
             worst = min(worst, _texel_psnr(pixels, decode_image(data)))
             files[f"plane_{j}.jpg"] = data
     suffix = "png" if lossless else "jpg"
+    info = _relight_info(decoded, entry, view, model, kind, space, extra, mapping, scale, bias, suffix)
+    _write_folder(Path(output), info, files)
+    return {"layout": "deepzoom" if lossless else "image", "format": suffix, "quality": quality, "planePsnr": worst,
+            "copied": copy}
+
+
+def _relight_info(decoded, entry: dict, view: dict, model, kind: str, space: str, extra: dict, mapping: list,
+                  scale: list, bias: list, suffix: str) -> dict:
+    """Relight's info.json for a model: size, format, type, colour space, lights, materials and basis."""
+    width, height = view["width"], view["height"]
+    count = len(mapping)
     lights = decoded.root.get("acquisitions", [{}])[view.get("acquisition", 0)].get("lights", []) \
         if "acquisition" in view else []
     info = {"width": width, "height": height, "format": suffix, "type": kind, "colorspace": space, **extra}
@@ -253,9 +270,7 @@ def export_relight(source: Path, output: Path, model_id: str | None = None, jpeg
     info["materials"] = [material]
     if view.get("pixelSize"):
         info["pixelSizeInMM"] = view["pixelSize"] * 1000.0
-    _write_folder(Path(output), info, files)
-    return {"layout": "deepzoom" if lossless else "image", "format": suffix, "quality": quality, "planePsnr": worst,
-            "copied": copy}
+    return info
 
 
 def _texel_psnr(exact: np.ndarray, decoded: np.ndarray) -> float:

@@ -135,16 +135,17 @@ def planes_from_textures(textures: list, sources: list, mapping: list, offsets, 
     return planes, kept
 
 
-def relight_plane_texels(textures: list, mapping: list, offsets, scales) -> list:
+def relight_plane_texels(textures: list, mapping: list, offsets, scales, tiles=None) -> list:
     """:class:`~scml.legacy.pyramid_import.PlaneTexels` of Relight textures, grouped as :func:`planes_from_textures`
-    groups them (texture j holds positions 3j..3j+2; a texture with fewer in use becomes grey planes)."""
+    groups them (texture j holds positions 3j..3j+2; a texture with fewer in use becomes grey planes).
+    ``tiles`` (a :class:`~scml.legacy.relight.TiledPlanes`) is where a 3-coefficient texture's tiles are."""
     from .pyramid_import import PlaneTexels
     planes, count = [], len(mapping)
     for j, texels in enumerate(textures):
         positions = [p for p in range(3 * j, 3 * j + 3) if p < count]
         if len(positions) == 3:
             planes.append(PlaneTexels(texels, [mapping[p] for p in positions], [float(offsets[p]) for p in positions],
-                                      [float(scales[p]) for p in positions]))
+                                      [float(scales[p]) for p in positions], None if tiles is None else (tiles, j)))
         else:
             planes.extend(PlaneTexels(texels[..., c:c + 1], [mapping[p]], [float(offsets[p])], [float(scales[p])])
                           for c, p in enumerate(positions))
@@ -233,13 +234,16 @@ def _relight(source: Path) -> Imported:
         else:
             model = BilinearModel(vector, basis, components, int(rf.info["resolution"]), color_model, "srgb")
     planes, kept = planes_from_textures(rf.planes, rf.jpegs, mapping, offsets, scale)
-    texel_planes = relight_plane_texels(rf.planes, mapping, offsets, scale)
+    texel_planes = relight_plane_texels(rf.planes, mapping, offsets, scale, rf.tiles)
     header = {key: value for key, value in rf.info.items() if key not in ("lights", "basis")}
     header["layout"] = rf.layout
+    if rf.tiles is not None:
+        header["tiles"] = rf.tiles.record()
     header["planesKeptAsJpeg"] = kept
     pixel = rf.info.get("pixelSizeInMM")
     return Imported(rf.width, rf.height, kind, model, f"Relight {kind}/{space}, {rf.layout} planes", header,
                     stored=planes, lights=lights if len(lights) else None, plane_texels=texel_planes,
+                    source_pyramid=rf.tiles,
                     pixel_size=pixel / 1000.0 if isinstance(pixel, (int, float)) and pixel > 0 else None)
 
 
@@ -297,7 +301,8 @@ def import_with_report(source: Path, output: Path, maps: bool = True, pyramid=No
     processing = [{"software": "scml", "version": __version__, "operation": "import",
                    "source": f"{source.name} ({imported.source_format})", "parameters": imported.parameters}]
     streamed = None
-    if pyramid is not None and pyramid.applies(imported.width, imported.height) and \
+    tiled = imported.source_pyramid is not None and pyramid is not None and pyramid.mode == "auto"
+    if pyramid is not None and (pyramid.applies(imported.width, imported.height) or tiled) and \
             (model is not None or pyramid.mode == "always"):
         streamed = _pyramid(imported, source, output, maps, pyramid)
     derived = list(imported.maps)
@@ -340,5 +345,14 @@ def _pyramid(imported: Imported, source: Path, output: Path, maps: bool, options
         planes = imported.plane_texels
     else:
         raise ScmlError(f"{source}: this import has no plane texels to tile (internal)")
-    return pyramid_import(imported.width, imported.height, imported.model_id, imported.model, planes, maps, output,
-                          options)
+    tiles = imported.source_pyramid
+    if tiles is not None:  # a Relight pyramid keeps its own tile grid, so that its tiles can be carried
+        from dataclasses import replace
+        from .relight_pyramid import check_levels
+        check_levels(tiles, imported.width, imported.height, str(source))
+        options = replace(options, tile_size=tiles.tile_size, overlap=tiles.overlap)
+    streamed = pyramid_import(imported.width, imported.height, imported.model_id, imported.model, planes, maps,
+                              output, options)
+    if tiles is not None:
+        imported.parameters["pyramid"] = streamed.carry
+    return streamed

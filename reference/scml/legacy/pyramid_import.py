@@ -23,12 +23,13 @@ import numpy as np
 from ..bases import linear_to_srgb
 from ..errors import ScmlError
 from ..gltf.encode import MapData, StoredPlane, _channels, channel_groups, terms_per_channel
-from ..imageio import encode_png
+from ..imageio import encode_jpeg, encode_png
 from ..progress import progress_bar
 from ..pyramid.derive import halve_normals, halve_srgb, halve_texels
 from ..pyramid.geometry import BASE_LIMIT, PyramidOptions, base_level
 from ..pyramid.stream import MiB, StreamedView, pyramid_folder_name
 from ..pyramid.tiler import IN_FLIGHT_TILES, PyramidWriter, TileSink
+from .relight_pyramid import DERIVED_JPEG_QUALITY, CarriedImage, carry_equal_png_tiles, carry_jpeg_plane
 
 # Working bytes per pixel of a band besides the planes' texels: the derived maps' pass (9 virtual relightings
 # with their linearised copies, the normals' solve, the three float32 maps) peaked at 459 bytes per pixel on an
@@ -44,6 +45,7 @@ class PlaneTexels:
     coefficients: list
     offset: list
     scale: list
+    source: tuple | None = None  # (TiledPlanes, texture index): the Relight tiles this plane's texels came from
 
 
 def exact_plane_texels(texels: np.ndarray, offsets: list, scales: list, model) -> list[PlaneTexels]:
@@ -115,8 +117,17 @@ def pyramid_import(width: int, height: int, model_id: str, model, planes: list[P
             writers.append(made)
             return made
 
-        plane_writers = [writer(f"v0-{model_id}-{i}", plane.texels.shape[-1], halve_texels)
-                         for i, plane in enumerate(planes)]
+        names = [f"v0-{model_id}-{i}" for i in range(len(planes))]
+        carried, refusals = {}, []
+        for i, plane in enumerate(planes):
+            if plane.source is not None and plane.source[0].suffix == "jpg" and plane.texels.shape[-1] == 3:
+                result = carry_jpeg_plane(*plane.source, folder, names[i], width, height, level, plane.texels)
+                if isinstance(result, CarriedImage):
+                    carried[i] = result
+                else:
+                    refusals.append(f"plane {plane.source[1]}: {result}")
+        plane_writers = {i: writer(names[i], plane.texels.shape[-1], halve_texels)
+                         for i, plane in enumerate(planes) if i not in carried}
         map_kinds = ("normal", "albedo", "ambient") if derive_maps and model is not None else ()
         map_writers = {m: writer(f"v0-{m}", 3 if m == "normal" else model_channels(model),
                                  halve_normals if m == "normal" else halve_srgb, srgb=m != "normal")
@@ -125,8 +136,8 @@ def pyramid_import(width: int, height: int, model_id: str, model, planes: list[P
         with progress_bar(height, "tile (rows)") as bar:
             for top in range(0, height, rows):
                 bottom = min(height, top + rows)
-                for plane, made in zip(planes, plane_writers):
-                    made.add_rows(np.ascontiguousarray(plane.texels[top:bottom]))
+                for i, made in plane_writers.items():
+                    made.add_rows(np.ascontiguousarray(planes[i].texels[top:bottom]))
                 if map_kinds:
                     derived = derived_maps(replace(model, coefficients=model.coefficients[top:bottom]), map_processing)
                     for semantic, made in map_writers.items():
@@ -135,21 +146,31 @@ def pyramid_import(width: int, height: int, model_id: str, model, planes: list[P
         for made in writers:
             made.finish()
         sink.close()
-        stored = {model_id: [StoredPlane(encode_png(made.base), "image/png", plane.coefficients, plane.offset,
-                                         plane.scale) for plane, made in zip(planes, plane_writers)]}
+        png_carried = sum(carry_equal_png_tiles(*planes[i].source, folder, names[i], width, height)
+                          for i in plane_writers if planes[i].source is not None and planes[i].source[0].suffix == "png")
+        stored = {model_id: [StoredPlane(encode_jpeg(carried[i].base, DERIVED_JPEG_QUALITY), "image/jpeg",
+                                         plane.coefficients, plane.offset, plane.scale) if i in carried else
+                             StoredPlane(encode_png(plane_writers[i].base), "image/png", plane.coefficients,
+                                         plane.offset, plane.scale) for i, plane in enumerate(planes)]}
         methods = {"normal": None, "albedo": "photometricStereo", "ambient": "lightAverage"}
         if map_kinds:
             from .derive import NORMAL_METHODS
             methods["normal"] = NORMAL_METHODS[type(model)]
         maps = [MapData(m, methods[m], None, processing=map_processing, texels=map_writers[m].base) for m in map_kinds]
         quoted = urllib.parse.quote(final_name)
-        return StreamedView(
+        streamed = StreamedView(
             fitted={}, clipped={}, stored=stored, maps=maps,
             pyramid={"tileSize": options.tile_size, "overlap": options.overlap, "baseLevel": level},
-            plane_uris={model_id: [f"{quoted}/{w.name}" for w in plane_writers]},
+            plane_uris={model_id: [f"{quoted}/{name}" for name in names]},
             map_uris=[f"{quoted}/{map_writers[m].name}" for m in map_kinds], folder=folder, final_name=final_name,
-            files=sink.files + len(writers), bytes=sink.bytes, band_rows=rows,
+            files=sink.files + len(writers) + sum(c.files for c in carried.values()),
+            bytes=sink.bytes + sum(c.bytes for c in carried.values()), band_rows=rows,
             seconds={"tiles": time.perf_counter() - started})
+        # what became of a Relight source's tiles, for the import's processing step
+        streamed.carry = {"tilesCarried": sum(c.carried for c in carried.values()) + png_carried,
+                          "tilesDerived": sum(c.derived for c in carried.values()),
+                          **({"reencoded": refusals} if refusals else {})}
+        return streamed
     except BaseException:
         for made in writers:
             made.close()

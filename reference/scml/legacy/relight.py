@@ -29,6 +29,39 @@ MAX_INDEX_BYTES = 1 << 22
 
 
 @dataclass
+class TiledPlanes:
+    """The tiles of a Relight DeepZoom or tarzoom folder, as stored: levels 0 (one tile) to ``levels`` - 1 (full).
+
+    ``fetch(plane, level, column, row)`` returns a tile's bytes unchanged; ``index`` holds the index fields
+    (tarzoom's ``.tzi`` without ``offsets``) that an export writes back.
+    """
+
+    layout: str  # "deepzoom", "tarzoom" or "itarzoom"
+    tile_size: int
+    overlap: int
+    levels: int
+    suffix: str  # "jpg" or "png"
+    fetch: object
+    index: dict = field(default_factory=dict)
+
+    def record(self) -> dict:
+        """What an import records of the layout, so that an export can write it back."""
+        return {"layout": self.layout, "tileSize": self.tile_size, "overlap": self.overlap, "levels": self.levels,
+                "format": self.suffix, **({"index": self.index} if self.index else {})}
+
+
+def inside(folder: Path, path: Path) -> Path:
+    """``path`` if it resolves (symbolic links followed) inside ``folder``; a one-line error otherwise."""
+    try:
+        resolved, root = path.resolve(strict=False), folder.resolve(strict=False)
+    except (OSError, RuntimeError) as error:
+        raise ScmlError(f"{path}: cannot resolve ({error})") from None
+    if resolved != root and root not in resolved.parents:
+        raise ScmlError(f"{path}: refusing a file outside the Relight folder {folder} (symbolic link?)")
+    return path
+
+
+@dataclass
 class RelightFolder:
     """One Relight web-format output, planes decoded to H×W×3 uint8 (top row first)."""
 
@@ -43,6 +76,7 @@ class RelightFolder:
     planes: list
     jpegs: list = field(default_factory=list)  # the source bytes of each plane when it is a single image, else None
     basis: np.ndarray | None = None  # raw uint8 basis (rbf, bilinear)
+    tiles: "TiledPlanes | None" = None  # the DeepZoom or tarzoom pyramid the planes came from
 
     @property
     def lights(self) -> np.ndarray:
@@ -182,13 +216,19 @@ def _assemble(width: int, height: int, tile: int, overlap: int, fetch, name: str
             w, h = min(tile, width - x0), min(tile, height - y0)
             left, top = (overlap if column else 0), (overlap if row else 0)
             pixels = fetch(column, row)
-            if pixels.shape[0] < top + h or pixels.shape[1] < left + w:
-                raise ScmlError(f"{name}: tile {column},{row} is {pixels.shape[1]}×{pixels.shape[0]}, too small")
+            # DeepZoom's tile: the core plus ``overlap`` pixels on every side that has a neighbour
+            expected = (min(height, y0 + tile + overlap) - max(0, y0 - overlap),
+                        min(width, x0 + tile + overlap) - max(0, x0 - overlap))
+            if pixels.shape[:2] != expected:
+                raise ScmlError(f"{name}: tile {column},{row} of the finest level is {pixels.shape[1]}×{pixels.shape[0]}, "
+                                f"not {expected[1]}×{expected[0]}")
             out[y0:y0 + h, x0:x0 + w] = pixels[top:top + h, left:left + w]
     return out
 
 
-def _deepzoom(path: Path, size: tuple[int, int]) -> np.ndarray:
+def _deepzoom(path: Path, size: tuple[int, int]) -> tuple[np.ndarray, TiledPlanes]:
+    """(the finest level assembled, the pyramid's tiles) of one DeepZoom plane ``plane_j.dzi``."""
+    inside(path.parent, path)
     try:
         if path.stat().st_size > MAX_INDEX_BYTES:
             raise ScmlError(f"{path}: too large for a DeepZoom descriptor")
@@ -210,20 +250,29 @@ def _deepzoom(path: Path, size: tuple[int, int]) -> np.ndarray:
         raise ScmlError(f"{path}: implausible TileSize {tile}, Overlap {overlap} or Format {suffix!r}")
     # Standard DeepZoom numbers levels up to ceil(log2(max side)); Relight stops at one tile, so the finest level
     # is the highest-numbered folder either way.
-    files = path.with_name(f"{path.stem}_files")
+    files = inside(path.parent, path.with_name(f"{path.stem}_files"))
     try:
         levels = [int(child.name) for child in files.iterdir() if child.name.isdigit() and child.is_dir()]
     except OSError:
         levels = []
     if not levels:
         raise ScmlError(f"{files}: missing DeepZoom tile folders")
-    folder = files / str(max(levels))
-    return _assemble(width, height, tile, overlap,
-                     lambda c, r: _decode(_read_bytes(folder / f"{c}_{r}.{suffix}"), str(folder / f"{c}_{r}.{suffix}"), None),
-                     str(path))
+    folder = path.parent
+
+    def fetch(plane: int, level: int, column: int, row: int) -> bytes:
+        return _read_bytes(inside(folder, files / str(level) / f"{column}_{row}.{suffix}"))
+
+    tiles = TiledPlanes("deepzoom", tile, overlap, max(levels) + 1, suffix.lower(), fetch)
+    return _assemble(width, height, tile, overlap, lambda c, r: _decode(fetch(0, max(levels), c, r),
+                                                                       str(files / str(max(levels)) / f"{c}_{r}.{suffix}"),
+                                                                       None), str(path)), tiles
 
 
-def _tarzoom(index_path: Path, blob_path: Path, size: tuple[int, int], plane: int = 0, stride: int = 1) -> np.ndarray:
+def _tarzoom(index_path: Path, blob_path: Path, size: tuple[int, int], plane: int = 0,
+             stride: int = 1) -> tuple[np.ndarray, TiledPlanes]:
+    """(the finest level of ``plane`` assembled, the pyramid's tiles) of a tarzoom ``.tzi``/``.tzb`` pair."""
+    folder = index_path.parent
+    inside(folder, index_path)
     index = _read_json(index_path)
     name = str(index_path)
     width, height = _positive_int(index, "width", name), _positive_int(index, "height", name)
@@ -234,26 +283,41 @@ def _tarzoom(index_path: Path, blob_path: Path, size: tuple[int, int], plane: in
     overlap = index.get("overlap", 0)
     if not isinstance(overlap, int) or not 0 <= overlap < tile:
         raise ScmlError(f"{name}: implausible overlap {overlap!r}")
-    counts = [math.ceil(w / tile) * math.ceil(h / tile) for w, h in _level_sizes(width, height, levels)]
+    suffix = index.get("format", "jpg")
+    if suffix not in ("jpg", "png"):
+        raise ScmlError(f"{name}: tile format {suffix!r} is neither jpg nor png")
+    sizes = _level_sizes(width, height, levels)
+    counts = [math.ceil(w / tile) * math.ceil(h / tile) for w, h in sizes]
     offsets = index.get("offsets")
     expected = sum(counts) * stride + 1
-    if not (isinstance(offsets, list) and len(offsets) == expected and all(isinstance(v, int) for v in offsets)
+    if not (isinstance(offsets, list) and len(offsets) == expected
+            and all(isinstance(v, int) and not isinstance(v, bool) for v in offsets)
             and all(a <= b for a, b in zip(offsets, offsets[1:])) and offsets[0] >= 0):
         raise ScmlError(f"{name}: 'offsets' must be {expected} increasing byte offsets for {sum(counts)} tiles")
+    inside(folder, blob_path)
     try:
         blob_size = blob_path.stat().st_size
     except FileNotFoundError:
         raise ScmlError(f"{blob_path}: missing tarzoom blob (the .tzi index needs its .tzb)") from None
     if offsets[-1] > blob_size:
         raise ScmlError(f"{blob_path}: {blob_size} bytes, but the index points up to byte {offsets[-1]} (truncated?)")
-    first = sum(counts[:-1])
-    columns = math.ceil(width / tile)
+    firsts = [sum(counts[:level]) for level in range(levels)]
+
+    def fetch(which: int, level: int, column: int, row: int) -> bytes:
+        columns = math.ceil(sizes[level][0] / tile)
+        position = (firsts[level] + row * columns + column) * stride + which
+        with open(blob_path, "rb") as blob:
+            blob.seek(offsets[position])
+            return blob.read(offsets[position + 1] - offsets[position])
+
+    tiles = TiledPlanes("itarzoom" if stride > 1 or "stride" in index else "tarzoom", tile, overlap, levels, suffix,
+                        fetch, {k: v for k, v in index.items() if k != "offsets"})
     with open(blob_path, "rb") as blob:
-        def fetch(column: int, row: int) -> np.ndarray:
-            position = (first + row * columns + column) * stride + plane
+        def decoded(column: int, row: int) -> np.ndarray:
+            position = (firsts[-1] + row * math.ceil(width / tile) + column) * stride + plane
             blob.seek(offsets[position])
             return _decode(blob.read(offsets[position + 1] - offsets[position]), f"{blob_path} tile {column},{row}", None)
-        return _assemble(width, height, tile, overlap, fetch, name)
+        return _assemble(width, height, tile, overlap, decoded, name), tiles
 
 
 def read_relight(path: Path) -> RelightFolder:
@@ -266,26 +330,32 @@ def read_relight(path: Path) -> RelightFolder:
     suffix = "png" if info.get("format") == "png" else "jpg"
     count = math.ceil(nplanes / 3)
     size = (width, height)
-    planes, jpegs = [], []
+    planes, jpegs, tiled = [], [], None
     if (folder / f"plane_0.{suffix}").is_file():
         layout = "image"
         for j in range(count):
-            data = _read_bytes(folder / f"plane_{j}.{suffix}")
+            data = _read_bytes(inside(folder, folder / f"plane_{j}.{suffix}"))
             planes.append(_decode(data, str(folder / f"plane_{j}.{suffix}"), size))
             jpegs.append(data)
     elif (folder / "plane_0.dzi").is_file():
         layout = "deepzoom"
-        planes = [_deepzoom(folder / f"plane_{j}.dzi", size) for j in range(count)]
+        read = [_deepzoom(folder / f"plane_{j}.dzi", size) for j in range(count)]
+        planes = [texels for texels, _ in read]
+        tiled = _per_plane([tiles for _, tiles in read])
     elif (folder / "plane_0.tzi").is_file():
         layout = "tarzoom"
-        planes = [_tarzoom(folder / f"plane_{j}.tzi", folder / f"plane_{j}.tzb", size) for j in range(count)]
+        read = [_tarzoom(folder / f"plane_{j}.tzi", folder / f"plane_{j}.tzb", size) for j in range(count)]
+        planes = [texels for texels, _ in read]
+        tiled = _per_plane([tiles for _, tiles in read])
     elif (folder / "planes.tzi").is_file():
         layout = "itarzoom"
         index = _read_json(folder / "planes.tzi")
         stride = index.get("stride", count)
         if stride != count:
             raise ScmlError(f"{folder / 'planes.tzi'}: stride {stride!r} does not match {count} planes")
-        planes = [_tarzoom(folder / "planes.tzi", folder / "planes.tzb", size, j, stride) for j in range(count)]
+        read = [_tarzoom(folder / "planes.tzi", folder / "planes.tzb", size, j, stride) for j in range(count)]
+        planes = [texels for texels, _ in read]
+        tiled = read[0][1]
     else:
         raise ScmlError(f"{folder}: no coefficient planes (plane_0.{suffix}, plane_0.dzi, plane_0.tzi or planes.tzi)")
     basis = None
@@ -304,7 +374,20 @@ def read_relight(path: Path) -> RelightFolder:
             raise ScmlError(f"{folder}: basis has {basis.size} values, expected (nplanes + 1) · {dimensions} · 3 = "
                             f"{(nplanes + 1) * dimensions * 3}")
     return RelightFolder(folder, info, width, height, kind, colorspace, nplanes, layout, planes,
-                         jpegs or [None] * count, basis)
+                         jpegs or [None] * count, basis, tiled)
+
+
+def _per_plane(each: list[TiledPlanes]) -> TiledPlanes:
+    """One :class:`TiledPlanes` for per-plane pyramids (``plane_j.dzi`` or ``plane_j.tzi``), which must agree."""
+    first = each[0]
+    for j, tiles in enumerate(each):
+        if (tiles.tile_size, tiles.overlap, tiles.levels, tiles.suffix) != \
+                (first.tile_size, first.overlap, first.levels, first.suffix):
+            raise ScmlError(f"plane {j}'s pyramid ({tiles.tile_size} px tiles, overlap {tiles.overlap}, {tiles.levels} "
+                            f"levels, {tiles.suffix}) differs from plane 0's")
+    fetchers = [tiles.fetch for tiles in each]
+    return TiledPlanes(first.layout, first.tile_size, first.overlap, first.levels, first.suffix,
+                       lambda plane, level, column, row: fetchers[plane](0, level, column, row), first.index)
 
 
 @dataclass
