@@ -551,7 +551,9 @@ def cmd_export(args) -> int:
         export_pld(args.file, args.output, "zlib" if args.to == "zun" else "bzip2")
     else:
         written = export.export_relight(args.file, args.output, args.model, args.jpeg_quality, args.lossless)
-        if written["layout"] == "deepzoom":
+        if written.get("detail"):
+            detail = written["detail"]
+        elif written["layout"] == "deepzoom":
             detail = "exact PNG DeepZoom planes; OpenLIME layout 'deepzoom'"
         elif written["copied"]:
             detail = "the file's JPEG planes copied unchanged; OpenLIME layout 'image'"

@@ -236,9 +236,7 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
     if wants_pyramid(acquisition, pyramid):
         if jpeg_quality:
             raise ScmlError("pyramid tiles are PNG: leave out --jpeg, or encode without a pyramid (--pyramid never)")
-        if light_falloff != "none":
-            raise ScmlError("--light-falloff is not available for pyramid encodes yet: leave it out, or use --pyramid never")
-        streamed = stream_encode(acquisition, names, maps, output, pyramid, bits)
+        streamed = stream_encode(acquisition, names, maps, output, pyramid, bits, light_falloff)
     try:
         return _encode_fitted(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata, annotations,
                               viewer, maps, image_records, file_records, kept, date, processing, models,

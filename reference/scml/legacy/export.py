@@ -210,8 +210,12 @@ def export_relight(source: Path, output: Path, model_id: str | None = None, jpeg
         layout, suffix, scale, bias, files = export_relight_tiles(source, decoded, entry, view, mapping)
         info = _relight_info(decoded, entry, view, model, kind, space, extra, mapping, scale, bias, suffix)
         _write_folder(Path(output), info, files)
-        return {"layout": layout, "format": suffix, "quality": None, "planePsnr": math.inf, "copied": True}
+        return {"layout": layout, "format": suffix, "quality": None, "planePsnr": math.inf, "copied": True,
+                "detail": f"the pyramid's {suffix.upper()} tiles copied unchanged; OpenLIME layout {layout!r}"}
     height, width = view["height"], view["width"]
+    if planes and planes[0].texels.shape[:2] != (height, width):
+        raise ScmlError(f"{source}: a pyramid view whose material holds a reduced base level; export its tiles "
+                        f"(leave out --lossless and --jpeg-quality)")
     count = len(mapping)
     texels, offsets, scales = _vector(planes, count, height, width)
     groups = [mapping[3 * j:3 * j + 3] for j in range((count + 2) // 3)]

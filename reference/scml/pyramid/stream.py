@@ -128,7 +128,7 @@ def fixed_bytes(lights: int, width: int, channels: int, itemsize: int, options: 
 
 
 def stream_encode(acquisition: Acquisition, names: list[str], maps: tuple, output: Path, options: PyramidOptions,
-                  bits: int = 8) -> StreamedView:
+                  bits: int = 8, light_falloff: str = "none") -> StreamedView:
     """Fit ``names`` to ``acquisition`` band by band and write every plane's and map's pyramid.
 
     ``maps`` is a subset of ("normal", "albedo", "ambient"); the depth map
@@ -136,6 +136,9 @@ def stream_encode(acquisition: Acquisition, names: list[str], maps: tuple, outpu
     is the coefficient planes' texel depth.  The tiles are written into a
     temporary folder beside ``output``; the caller renames it (see
     :func:`scml.gltf.encode.write_file`) or calls :meth:`StreamedView.cleanup`.
+    ``light_falloff`` ``"plane"`` divides each light's falloff out before
+    robust photometric stereo (``ps``), the planes estimated from the
+    pre-pass's reduced stack (see :mod:`scml.fit.ps_falloff`).
     """
     if "depth" in maps:
         raise ScmlError("the depth map integrates the whole view at once and is not streamed: "
@@ -150,12 +153,15 @@ def stream_encode(acquisition: Acquisition, names: list[str], maps: tuple, outpu
         raise ScmlError(f"the base level's larger side must be 1-{BASE_LIMIT} px, not {options.base_target}")
     if options.budget_mib < 16:
         raise ScmlError(f"--memory-budget must be at least 16 MiB, not {options.budget_mib}")
+    if light_falloff == "plane" and "ps-ls" in names:
+        raise ScmlError("--light-falloff plane in a pyramid encode applies to robust photometric stereo (ps), "
+                        "not ps-ls: use --models ps, or --pyramid never")
     reader = BandReader(acquisition)
     height, width, channels = reader.shape
     lights = len(acquisition)
     budget = options.budget_mib * MiB
     started = time.perf_counter()
-    prepass = _prepass(acquisition, reader, names, budget, bits)
+    prepass = _prepass(acquisition, reader, names, budget, bits, light_falloff == "plane" and "ps" in names)
     seconds = {"prepass": time.perf_counter() - started}
     coefficient_count = sum(sum(len(g) for g in groups) for groups, _ in prepass.ranges.values())
     per_pixel = bytes_per_pixel(lights, channels, reader.dtype.itemsize, coefficient_count + 3 * channels + 9)
@@ -205,7 +211,8 @@ def stream_encode(acquisition: Acquisition, names: list[str], maps: tuple, outpu
                 band_acquisition = TexelAcquisition(acquisition, band)
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")  # the pre-pass reported the fits' warnings once
-                    models, ambient = _fit_band(band_acquisition, names, prepass, "ambient" in map_kinds)
+                    models, ambient = _fit_band(band_acquisition, names, prepass, "ambient" in map_kinds,
+                                                gains=(top, height))
                 sampled = np.arange(-top % stride, len(band[0]), stride)
                 for name, model in models.items():
                     _add_errors(errors[name], model, band_acquisition, prepass.psnr_lights, directions, sampled)
@@ -269,6 +276,7 @@ class _Prepass:
     condition: dict
     models: dict
     vector_ranges: dict = field(default_factory=dict)  # model name -> (offsets [K], scales [K]) over its vector
+    falloff: object = None  # the LightFalloff divided out before robust PS, or None
 
 
 def _reduction(height: int, width: int, per_pixel: int, budget: int) -> int:
@@ -279,7 +287,33 @@ def _reduction(height: int, width: int, per_pixel: int, budget: int) -> int:
     return factor
 
 
-def _prepass(acquisition: Acquisition, reader: BandReader, names: list[str], budget: int, bits: int) -> _Prepass:
+class _ReducedStack:
+    """The reduced stack (N x h x W x C texels) read as :func:`~scml.fit.ps_falloff.estimate_falloff` reads a
+    texel stack: its shape and bands of rows."""
+
+    def __init__(self, texels: np.ndarray):
+        self.texels, self.shape, self.dtype = texels, texels.shape, texels.dtype
+
+    def read_band(self, top: int, rows: int, buffer: np.ndarray) -> np.ndarray:
+        return self.texels[:, top:top + rows]
+
+
+def _reduced_falloff(reduced: TexelAcquisition, factor: int, mask: np.ndarray | None):
+    """Each light's falloff plane estimated from the reduced stack: the plane is in image coordinates from -1 to 1,
+    so the reduced image gives the full one's (to within a reduced pixel's offset of its centre)."""
+    from ..fit.photometric_stereo import _light_scale, _texel_table
+    from ..fit.ps_falloff import estimate_falloff
+    texels = reduced.texels
+    srgb = reduced.signal == "srgb"
+    table = None if texels.dtype == np.float32 else _texel_table(texels.dtype, srgb)
+    if mask is not None:
+        mask = np.asarray(mask)[::factor, ::factor][:texels.shape[1], :texels.shape[2]]
+    return estimate_falloff(_ReducedStack(texels), table, srgb, _light_scale(reduced, len(texels), texels.shape[3]),
+                            mask)
+
+
+def _prepass(acquisition: Acquisition, reader: BandReader, names: list[str], budget: int, bits: int,
+             correct_falloff: bool = False) -> _Prepass:
     height, width, channels = reader.shape
     per_pixel = bytes_per_pixel(len(acquisition), channels, reader.dtype.itemsize, 40 * len(names)) // 2
     factor = _reduction(height, width, per_pixel, budget)
@@ -295,9 +329,14 @@ def _prepass(acquisition: Acquisition, reader: BandReader, names: list[str], bud
                 solve_operator(acquisition.directions, "photometric stereo")
         caught[name] = list(dict.fromkeys(str(w.message) for w in recorded))
         seconds[name] = time.perf_counter() - start
+    falloff = _reduced_falloff(reduced, factor, getattr(acquisition, "mask", None)) if correct_falloff else None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        models, _ = _fit_band(reduced, names, _Prepass({}, plans, caught, seconds, [], {}, {}), False, first=True)
+        models, _ = _fit_band(reduced, names, _Prepass({}, plans, caught, seconds, [], {}, {}, falloff=falloff), False,
+                              first=True)
+    for name, model in models.items():
+        if PHOTOMETRIC_STEREO.get(name) == "robust":
+            model.falloff = falloff  # the processing step records it
     ranges = {}
     for name, model in models.items():
         _, vector = model_vector(model)
@@ -313,7 +352,7 @@ def _prepass(acquisition: Acquisition, reader: BandReader, names: list[str], bud
             offsets[group], scales[group] = offset, scale
         vector_ranges[name] = (offsets, scales)
     return _Prepass(ranges, plans, caught, seconds, psnr_lights(len(acquisition)),
-                    {n: m.condition for n, m in models.items()}, models, vector_ranges)
+                    {n: m.condition for n, m in models.items()}, models, vector_ranges, falloff)
 
 
 def _range(values: np.ndarray, exact: bool) -> tuple[list, list]:
@@ -367,10 +406,11 @@ def quantize_fixed(values: np.ndarray, offset, scale, bits: int) -> tuple[np.nda
 
 
 def _fit_band(band: TexelAcquisition, names: list[str], prepass: _Prepass, ambient: bool,
-              first: bool = False) -> tuple[dict, np.ndarray | None]:
+              first: bool = False, gains: tuple | None = None) -> tuple[dict, np.ndarray | None]:
     """({name: model of the band's rows}, the band's ambient map or None): every fit in one pass over the band.
 
-    ``first``: the pre-pass itself, whose plans were made for this very acquisition.
+    ``first``: the pre-pass itself, whose plans were made for this very acquisition.  ``gains``: (top row,
+    view height) of the band, for the falloff of ``prepass`` (the pre-pass's own stack is a whole image).
     """
     plans: dict[str, FitPlan] = {}
     for name in names:
@@ -393,12 +433,14 @@ def _fit_band(band: TexelAcquisition, names: list[str], prepass: _Prepass, ambie
         models[name] = _from_scaled_normals(fold.values(), condition)
     for name in names:
         if PHOTOMETRIC_STEREO.get(name) == "robust":
-            models[name] = _robust_band(band)
+            models[name] = _robust_band(band, prepass.falloff, *(gains or (0, band.texels.shape[1])))
     return {name: models[name] for name in names}, ambient_values(ambient_consumer) if ambient_consumer else None
 
 
-def _robust_band(band: TexelAcquisition) -> LambertianModel:
-    """Robust photometric stereo of a band's pixels (the kernel of :func:`~scml.fit.photometric_stereo.fit_lambertian`)."""
+def _robust_band(band: TexelAcquisition, falloff=None, top: int = 0, height: int | None = None) -> LambertianModel:
+    """Robust photometric stereo of a band's pixels (the kernel of :func:`~scml.fit.photometric_stereo.fit_lambertian`),
+    with ``falloff`` (a :class:`~scml.fit.ps_falloff.LightFalloff` or None) divided out of rows ``top`` onwards of a
+    view ``height`` rows high."""
     from ..bases import srgb_to_linear
     from ..fit._robust_kernel import light_table, robust_band, robust_band_values
 
@@ -411,8 +453,10 @@ def _robust_band(band: TexelAcquisition) -> LambertianModel:
     scale = _light_scale(band, lights, channels)
     srgb = band.signal == "srgb"
     table = light_table(directions)
-    # No falloff correction in a pyramid encode (the encoder refuses --light-falloff with one): unit gains.
-    row_gain, column_gain = np.ones((rows, lights), np.float32), np.ones((width, lights), np.float32)
+    if falloff is not None:
+        row_gain, column_gain = falloff.gains(top, rows, height or rows, width)
+    else:
+        row_gain, column_gain = np.ones((rows, lights), np.float32), np.ones((width, lights), np.float32)
     if flat.dtype == np.float32:
         values = srgb_to_linear(flat).astype(np.float32) if srgb else flat
         robust_band_values(values, scale, row_gain, column_gain, table, normal.reshape(-1, 3),
