@@ -141,7 +141,7 @@ def unsubsampled(tmp_path_factory):
 @pytest.mark.parametrize("name", list(FOLDERS))
 def test_unsubsampled_tiles_are_carried_unchanged_and_export_back_byte_for_byte(unsubsampled, tmp_path, name):
     source = unsubsampled[name]
-    scml("import", source, "-o", tmp_path / "coin.gltf")
+    scml("import", source, "-o", tmp_path / "coin.gltf", "--pyramid", "always")
     document = json.loads((tmp_path / "coin.gltf").read_text())
     view = document["extensions"]["EXT_scml"]["views"][0]
     assert view["pyramid"] == {"tileSize": 256, "overlap": 0, "baseLevel": 10}
@@ -172,7 +172,7 @@ def test_unsubsampled_tiles_are_carried_unchanged_and_export_back_byte_for_byte(
 @needs_openlime
 @pytest.mark.parametrize("name", list(FOLDERS))
 def test_subsampled_tiles_are_refused_by_scml_quant_9_and_their_planes_become_exact_png_pyramids(tmp_path, name):
-    scml("import", OPENLIME / name, "-o", tmp_path / "coin.gltf")
+    scml("import", OPENLIME / name, "-o", tmp_path / "coin.gltf", "--pyramid", "always")
     document = json.loads((tmp_path / "coin.gltf").read_text())
     record = import_step(document)["pyramid"]
     assert record["tilesCarried"] == 0 and all("SCML-QUANT-9" in reason for reason in record["reencoded"])
@@ -229,7 +229,7 @@ def png_deepzoom(tmp_path_factory):
 
 
 def test_png_tiles_the_spec_derives_alike_are_carried_and_export_back_byte_for_byte(png_deepzoom, tmp_path):
-    scml("import", png_deepzoom, "-o", tmp_path / "s.gltf")
+    scml("import", png_deepzoom, "-o", tmp_path / "s.gltf", "--pyramid", "always")
     document = json.loads((tmp_path / "s.gltf").read_text())
     tiles = source_tiles(png_deepzoom)
     assert import_step(document)["pyramid"]["tilesCarried"] == len(tiles) == 6 * (16 + 4 + 1)
@@ -260,7 +260,7 @@ def to_tarzoom(deepzoom: Path, target: Path) -> Path:
 def fails_cleanly(source: Path, tmp_path: Path, needle: str) -> None:
     output = tmp_path / "out" / "bad.gltf"
     output.parent.mkdir(exist_ok=True)
-    result = scml("import", source, "-o", output, check=False)
+    result = scml("import", source, "-o", output, "--pyramid", "always", check=False)
     assert result.returncode == 1, result.stderr
     assert result.stderr.count("\n") == 1 and result.stderr.startswith("scml: error:") and needle in result.stderr, \
         result.stderr
@@ -271,9 +271,12 @@ def test_bad_relight_pyramids_fail_in_one_line_with_no_output(png_deepzoom, tmp_
     missing = shutil.copytree(png_deepzoom, tmp_path / "missing")
     (missing / "plane_3_files/2/1_2.png").unlink()
     fails_cleanly(missing, tmp_path, "missing")
-    coarse = shutil.copytree(png_deepzoom, tmp_path / "coarse")
+    coarse = shutil.copytree(png_deepzoom, tmp_path / "coarse")  # a coarser tile is not data: it is derived
     (coarse / "plane_1_files/0/0_0.png").unlink()
-    fails_cleanly(coarse, tmp_path, "missing")
+    scml("import", coarse, "-o", tmp_path / "coarse.gltf", "--pyramid", "always")
+    document = json.loads((tmp_path / "coarse.gltf").read_text())
+    assert import_step(document)["pyramid"]["tilesCarried"] == 6 * 21 - 1
+    assert (tmp_path / "coarse_pyramid/v0-ptm-1_files/5/0_0.png").is_file()
     wrong = shutil.copytree(png_deepzoom, tmp_path / "wrong")
     Image.new("RGB", (31, 32)).save(wrong / "plane_2_files/2/3_3.png")
     fails_cleanly(wrong, tmp_path, "not 32×32")
@@ -288,7 +291,7 @@ def test_bad_relight_pyramids_fail_in_one_line_with_no_output(png_deepzoom, tmp_
     (named / "plane_0.dzi").write_text(descriptor)
     fails_cleanly(named, tmp_path, "Format")
     tarzoom = to_tarzoom(png_deepzoom, tmp_path / "tarzoom")
-    scml("import", tarzoom, "-o", tmp_path / "fine.gltf")  # the well-formed tarzoom imports
+    scml("import", tarzoom, "-o", tmp_path / "fine.gltf", "--pyramid", "always")  # the well-formed tarzoom imports
     past = shutil.copytree(tarzoom, tmp_path / "past")
     index = json.loads((past / "plane_4.tzi").read_text())
     index["offsets"][-1] += 10
@@ -303,3 +306,38 @@ def test_bad_relight_pyramids_fail_in_one_line_with_no_output(png_deepzoom, tmp_
     shutil.move(blob_link / "plane_0.tzb", tmp_path / "plane_0.tzb")
     (blob_link / "plane_0.tzb").symlink_to(tmp_path / "plane_0.tzb")
     fails_cleanly(blob_link, tmp_path, "outside")
+
+
+from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.data())
+def test_corrupted_tarzoom_indexes_and_blobs_fail_in_one_error_or_import(png_deepzoom, tmp_path_factory, data):
+    """Any change of a .tzi's numbers or a .tzb's bytes ends in a ScmlError or a file, never another exception."""
+    from scml.errors import ScmlError
+    from scml.legacy.importer import import_with_report
+    from scml.pyramid import PyramidOptions
+    folder = tmp_path_factory.mktemp("fuzz")
+    tarzoom = to_tarzoom(png_deepzoom, folder / "tarzoom")
+    plane = data.draw(st.integers(0, 5))
+    index = json.loads((tarzoom / f"plane_{plane}.tzi").read_text())
+    key = data.draw(st.sampled_from(["offsets", "nlevels", "tilesize", "overlap", "width", "format", "blob"]))
+    if key == "offsets":
+        position = data.draw(st.integers(0, len(index["offsets"]) - 1))
+        index["offsets"][position] = data.draw(st.integers(-5, 10 ** 7))
+    elif key == "format":
+        index["format"] = data.draw(st.sampled_from(["jpg", "png", "gif", "", "../png"]))
+    elif key == "blob":
+        blob = bytearray((tarzoom / f"plane_{plane}.tzb").read_bytes())
+        at = data.draw(st.integers(0, len(blob) - 1))
+        blob[at:at + 8] = data.draw(st.binary(min_size=1, max_size=8))
+        (tarzoom / f"plane_{plane}.tzb").write_bytes(bytes(blob))
+    else:
+        index[key] = data.draw(st.one_of(st.integers(-3, 5000), st.none(), st.text(max_size=3)))
+    (tarzoom / f"plane_{plane}.tzi").write_text(json.dumps(index))
+    try:
+        import_with_report(tarzoom, folder / "out.gltf", maps=False, pyramid=PyramidOptions("always"))
+    except ScmlError:
+        assert not (folder / "out.gltf").exists() and not (folder / "out_pyramid").exists()
+    assert not list(folder.glob(".out*"))  # no temporary file or folder is left behind

@@ -301,8 +301,7 @@ def import_with_report(source: Path, output: Path, maps: bool = True, pyramid=No
     processing = [{"software": "scml", "version": __version__, "operation": "import",
                    "source": f"{source.name} ({imported.source_format})", "parameters": imported.parameters}]
     streamed = None
-    tiled = imported.source_pyramid is not None and pyramid is not None and pyramid.mode == "auto"
-    if pyramid is not None and (pyramid.applies(imported.width, imported.height) or tiled) and \
+    if pyramid is not None and pyramid.applies(imported.width, imported.height) and \
             (model is not None or pyramid.mode == "always"):
         streamed = _pyramid(imported, source, output, maps, pyramid)
     derived = list(imported.maps)

@@ -169,7 +169,9 @@ def pyramid_import(width: int, height: int, model_id: str, model, planes: list[P
         # what became of a Relight source's tiles, for the import's processing step
         streamed.carry = {"tilesCarried": sum(c.carried for c in carried.values()) + png_carried,
                           "tilesDerived": sum(c.derived for c in carried.values()),
-                          **({"reencoded": refusals} if refusals else {})}
+                          **({"reencoded": refusals} if refusals else {}),
+                          **({"derivedLevels": notes} if (notes := [f"plane {planes[i].source[1]}: {c.note}"
+                                                                      for i, c in carried.items() if c.note]) else {})}
         return streamed
     except BaseException:
         for made in writers:

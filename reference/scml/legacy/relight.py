@@ -366,7 +366,7 @@ def read_relight(path: Path) -> RelightFolder:
                 raise ScmlError(f"{info_path}: 'basis' must hold integers 0-255")
             basis = np.asarray(values, np.uint8)
         elif (folder / "materials.bin").is_file():
-            basis = np.frombuffer(_read_bytes(folder / "materials.bin"), np.uint8)
+            basis = np.frombuffer(_read_bytes(inside(folder, folder / "materials.bin")), np.uint8)
         else:
             raise ScmlError(f"{folder}: {kind} with {colorspace} needs a basis ('basis' in info.json or materials.bin)")
         dimensions = len(info["lights"]) // 3 if kind == "rbf" else _positive_int(info, "resolution", str(info_path), 64) ** 2
@@ -417,7 +417,7 @@ def read_dem(path: Path) -> RelightDEM:
     if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in (low, high, cell)) \
             or not cell > 0 or high < low:
         raise ScmlError(f"{name}: a DEM needs finite 'min' ≤ 'max' and a positive 'cellsize'")
-    pixels = _decode(_read_bytes(folder / "elevation.png"), str(folder / "elevation.png"), (width, height)).astype(np.float64)
+    pixels = _decode(_read_bytes(inside(folder, folder / "elevation.png")), str(folder / "elevation.png"), (width, height)).astype(np.float64)
     elevation = low + (high - low) * (pixels[..., 0] * 256 + pixels[..., 1]) / 65535.0
     header = {key: info[key] for key in ("width", "height", "format", "type", "cellsize", "min", "max") if key in info}
     return RelightDEM(width, height, elevation, float(cell), header)

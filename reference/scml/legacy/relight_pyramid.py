@@ -43,6 +43,7 @@ class CarriedImage:
     derived: int
     files: int
     bytes: int
+    note: str | None = None  # why the coarsest Relight levels were derived rather than carried, if they were
 
 
 def jpeg_refusal(data: bytes) -> str | None:
@@ -122,18 +123,23 @@ def carry_jpeg_plane(tiles, texture: int, folder: Path, name: str, width: int, h
     tile_size, overlap = tiles.tile_size, tiles.overlap
     files_folder = folder / f"{name}_files"
     carried = written_bytes = 0
-    lowest = top + 1
+    lowest, note = top + 1, None
     for relight_level in range(tiles.levels - 1, -1, -1):
         level = spec_level(tiles, width, height, relight_level)
         level_w, level_h = level_size(width, height, level)
         batch = []
         for row in range(tile_count(level_h, tile_size)):
             for column in range(tile_count(level_w, tile_size)):
-                data = tiles.fetch(texture, relight_level, column, row)
-                refusal = jpeg_refusal(data)
                 x0, x1 = tile_span(column, level_w, tile_size, overlap)
                 y0, y1 = tile_span(row, level_h, tile_size, overlap)
-                size = tile_size_of(data, f"{name} tile {relight_level}/{column}_{row}")
+                try:
+                    data = tiles.fetch(texture, relight_level, column, row)
+                    refusal = jpeg_refusal(data)
+                    size = tile_size_of(data, f"{name} tile {relight_level}/{column}_{row}")
+                except ScmlError as error:
+                    if level == top:  # the finest level is the data: a missing or broken tile is an error
+                        raise
+                    refusal, size = f"unreadable ({error})", None  # a coarser level is derived instead
                 if refusal is None and size != (x1 - x0, y1 - y0):
                     refusal = (f"Relight's level {relight_level} tile {column}_{row} is {size[0]}×{size[1]}, where "
                                f"level {level} of the spec has {x1 - x0}×{y1 - y0}")
@@ -141,6 +147,7 @@ def carry_jpeg_plane(tiles, texture: int, folder: Path, name: str, width: int, h
                     if level == top:
                         shutil.rmtree(files_folder, ignore_errors=True)
                         return f"tile {relight_level}/{column}_{row}: {refusal}"
+                    note = f"levels {level} and below derived: Relight's tile {relight_level}/{column}_{row}: {refusal}"
                     batch = None
                     break
                 batch.append((column, row, data))
@@ -182,7 +189,7 @@ def carry_jpeg_plane(tiles, texture: int, folder: Path, name: str, width: int, h
                 derived += 1
                 written_bytes += len(data)
     (folder / f"{name}.dzi").write_bytes(dzi_descriptor(width, height, tile_size, overlap, "jpg"))
-    return CarriedImage(base, carried, derived, carried + derived + 1, written_bytes)
+    return CarriedImage(base, carried, derived, carried + derived + 1, written_bytes, note)
 
 
 def carry_equal_png_tiles(tiles, texture: int, folder: Path, name: str, width: int, height: int) -> int:
@@ -195,7 +202,10 @@ def carry_equal_png_tiles(tiles, texture: int, folder: Path, name: str, width: i
         for row in range(tile_count(level_h, tile_size := tiles.tile_size)):
             for column in range(tile_count(level_w, tile_size)):
                 path = folder / f"{name}_files" / str(level) / f"{column}_{row}.png"
-                data = tiles.fetch(texture, relight_level, column, row)
+                try:
+                    data = tiles.fetch(texture, relight_level, column, row)
+                except ScmlError:
+                    continue  # a missing coarser tile: the derived one stays (the finest ones were read already)
                 if data[:8] != b"\x89PNG\r\n\x1a\n" or any(chunk in data for chunk in (b"gAMA", b"sRGB", b"iCCP", b"cHRM")):
                     continue
                 try:
