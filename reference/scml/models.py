@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -241,6 +241,7 @@ class RBFModel(_PCAModel):
     color_model: str = "rgb"
     signal: str = "srgb"
     condition: float = float("nan")
+    fit_record: dict = field(default_factory=dict)  # the fit's choices, for its processing step
 
     def weights(self, direction) -> np.ndarray:
         from .bases import rbf_weights

@@ -24,7 +24,7 @@ def low_rank_stack(n_lights, k, seed=0):
 def test_rbf_reproduces_data_in_its_span_at_the_capture_lights():
     directions = synthrti_dome()
     stack = low_rank_stack(len(directions), 3)
-    model = fit_rbf(ArrayAcquisition(directions, stack), components=3, sigma=0.02)
+    model = fit_rbf(ArrayAcquisition(directions, stack), components=3, sigma=0.02, smooth=False)
     for i in (0, 17, 48):
         np.testing.assert_allclose(model.relight(directions[i]), np.clip(stack[i], 0, 1), atol=1e-4)
 
@@ -32,7 +32,7 @@ def test_rbf_reproduces_data_in_its_span_at_the_capture_lights():
 def test_rbf_ycc_reproduces_data_in_its_span():
     directions = synthrti_dome()
     stack = low_rank_stack(len(directions), 2, seed=1)
-    model = fit_rbf(ArrayAcquisition(directions, stack), components=6, color_model="ycc", sigma=0.02)
+    model = fit_rbf(ArrayAcquisition(directions, stack), components=6, color_model="ycc", sigma=0.02, smooth=False)
     assert model.components == [6, 2, 2]
     np.testing.assert_allclose(model.relight(directions[5]), np.clip(stack[5], 0, 1), atol=2e-3)
 
@@ -89,7 +89,7 @@ def test_rbf_chooses_a_wide_kernel_for_smooth_shading_and_records_it():
     scene = sphere(size=24, seed=5)
     directions = synthrti_dome()
     acquisition = ArrayAcquisition(directions, np.clip(scene.render(directions), 0, 1))
-    model = fit_rbf(acquisition, components=6)
+    model = fit_rbf(acquisition, components=6, smooth=False)
     chord = median_nearest_chord(directions)
     assert any(model.sigma == pytest.approx(f * chord) for f in SIGMA_FACTORS)
     # Lambertian shading varies slowly with the light: the narrowest kernel would interpolate it worst.

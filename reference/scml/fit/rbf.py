@@ -8,6 +8,7 @@ blending the per-light basis with Gaussian kernel weights (SCML-RBF-1).
 from __future__ import annotations
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ..acquisition import Acquisition, to_float
 from ..bases import YCC_FROM_RGB, median_nearest_chord, rbf_weights
@@ -15,12 +16,16 @@ from ..horizon import raise_to_horizon
 from ..models import RBFModel
 from ..progress import progress_bar
 from ._streaming import DEFAULT_BLOCK_BYTES, FitPlan, MixedFold, run_plans
+from .smoothing import SPACES, Smoother, choose_smoothing, virtual_directions
 
 PCA_SAMPLE_PIXELS = 200_000
-COVARIANCE_BATCH = 8
 # σ candidates of the per-scene choice, as factors of the median nearest-light chord.
 SIGMA_FACTORS = (0.35, 0.45, 0.6, 0.75, 0.9, 1.1, 1.4, 1.8, 2.4)
 SIGMA_FACTOR = 0.6
+# σ candidates of a smooth basis, as factors of the median nearest-light chord: wide enough for the blend to carry
+# smooth functions, narrow enough to stay well conditioned.
+RESAMPLING_FACTORS = (1.0, 1.25, 1.5, 2.0, 2.5)
+SMOOTHING_SAMPLE_PIXELS = 4000  # pixels of the leave-one-light-out choice of the smoothing
 
 
 def default_sigma(directions: np.ndarray) -> float:
@@ -61,18 +66,29 @@ def cross_validated_sigma(directions: np.ndarray, means: np.ndarray, covariance:
 
 
 def fit_rbf(acquisition: Acquisition, components: int = 18, color_model: str = "rgb", sigma: float | None = None,
-            linear: bool = False, budget_bytes: int = DEFAULT_BLOCK_BYTES, seed: int = 0) -> RBFModel:
+            linear: bool | None = False, budget_bytes: int = DEFAULT_BLOCK_BYTES, seed: int = 0,
+            smooth: bool = True) -> RBFModel:
     """Fit a PCA-RBF model with ``components`` (k ≥ 1) principal components.
 
     ``color_model``: ``"rgb"`` (one PCA of 3N-vectors) or ``"ycc"`` (PCAs of
-    Y with k and of Cb, Cr with max(1, k // 3) components each).  ``sigma``
-    (chord units of unit vectors) is by default chosen per scene by
-    :func:`cross_validated_sigma` from the sample the PCA uses.  Against the
-    fixed :func:`default_sigma` (rank 18, linear fit, ``bench/realrti.py``)
-    held-out PSNR on the RealRTI items changed by +0.61 dB on average
-    (−1.12 on item5 to +2.29 on item6); on the five SynthRTI scenes it chose
-    0.6 and the figures are unchanged.
-    ``linear`` fits on linear values (output signal ``linear``).
+    Y with k and of Cb, Cr with max(1, k // 3) components each).
+    ``linear`` fits on linear values (output signal ``linear``), ``False`` on
+    the stored values, ``None`` chooses per scene (see below).
+
+    With ``smooth`` (the default) the basis stored at the kernel centres is
+    not the principal components as measured at the capture lights but
+    values whose kernel blend (SCML-RBF-1) reproduces, over about a thousand virtual
+    directions spread across the lights' part of the hemisphere, a ridge fit
+    of hemispherical harmonics to each component (:mod:`scml.fit.smoothing`):
+    the harmonics' order and ridge weight, and with ``linear=None`` the
+    fitting space, are chosen by leave-one-light-out cross-validation, and
+    σ (unless given) is the candidate whose blend reproduces the smooth
+    functions best.  On the ten RealRTI items (``bench/realrti.py``, rank
+    27) this raised held-out PSNR by 3.6 dB on average over the
+    measured-component basis.  Without ``smooth`` the basis is the measured
+    components, which the blend reproduces exactly at the lights when σ is
+    small, and σ defaults to :func:`cross_validated_sigma`.
+    The choices are in the model's ``fit_record`` for the processing step.
 
     Two passes over the images and no stack: the first keeps a fixed random
     sample of pixels (up to 200 000; large JPEGs are decoded at reduced size
@@ -82,17 +98,23 @@ def fit_rbf(acquisition: Acquisition, components: int = 18, color_model: str = "
     bounds the decoded images held in the second pass.
     """
     with progress_bar(2 * len(acquisition), "fit PCA-RBF") as bar:
-        plan = rbf_plan(acquisition, components, color_model, sigma, linear, seed, bar)
+        plan = rbf_plan(acquisition, components, color_model, sigma, linear, seed, bar, smooth)
         return run_plans(acquisition, [plan], progress=bar, block_bytes=budget_bytes)[0]
 
 
 def rbf_plan(acquisition: Acquisition, components: int = 18, color_model: str = "rgb", sigma: float | None = None,
-             linear: bool = False, seed: int = 0, progress=None) -> FitPlan:
+             linear: bool | None = False, seed: int = 0, progress=None, smooth: bool = True) -> FitPlan:
     """The PCA-RBF fit as a consumer of the shared pass (see :func:`fit_rbf`).
 
-    The sampling pass (reduced-size decodes, the PCA) runs here, before the
-    shared pass; the projection is the plan's :class:`MixedFold`.
+    The sampling pass (reduced-size decodes, the PCA and the choices) runs
+    here, before the shared pass; the projection is the plan's :class:`MixedFold`.
     """
+    # Single-threaded BLAS: on the shared 2-core machine a threaded GEMM beside the decoder ran 16 times slower.
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _rbf_plan(acquisition, components, color_model, sigma, linear, seed, progress, smooth)
+
+
+def _rbf_plan(acquisition, components, color_model, sigma, linear, seed, progress, smooth) -> FitPlan:
     if color_model not in ("rgb", "ycc"):
         raise ValueError(f"RBF colour model must be 'rgb' or 'ycc', not {color_model!r}")
     if components < 1:
@@ -100,24 +122,44 @@ def rbf_plan(acquisition: Acquisition, components: int = 18, color_model: str = 
     # The kernel centres are stored lights, so a light below the horizon becomes one just above it.
     directions = raise_to_horizon(acquisition.directions)
     n = len(directions)
-    convert = linear and acquisition.signal == "srgb"
     scale = _intensity_scale(acquisition, n)
-    light_means, covariance = _sample_moments(acquisition, convert, seed, progress)
+    texels = _sample_texels(acquisition, seed, progress)
+    record = {}
+    choice = None
+    if smooth:
+        sample = to_float(texels[:, :, :SMOOTHING_SAMPLE_PIXELS]).transpose(0, 2, 1) * scale[:, None, :]
+        if acquisition.signal == "srgb" and linear is not None:
+            spaces = ("linear",) if linear else ("srgb",)
+        else:
+            spaces = SPACES
+        choice = choose_smoothing(directions, sample, acquisition.signal, spaces=spaces)
+        linear = choice.space == "linear"
+        record.update(choice.record())
+    convert = bool(linear) and acquisition.signal == "srgb"
+    light_means, covariance = _moments(texels, convert)
     light_means *= scale
     covariance *= np.outer(scale.reshape(-1), scale.reshape(-1))
-    if sigma is None:
-        sigma, _ = cross_validated_sigma(directions, light_means, covariance)
-    sigma = float(sigma)
     groups = _groups(color_model, components)
-    means, bases = [], []
+    means, bases, variances = [], [], []
     for (k, _), (mean, group_covariance) in zip(groups, _group_moments(light_means, covariance, color_model)):
         values, eigenvectors = np.linalg.eigh(group_covariance)
         order = np.argsort(values)[::-1][:min(k, len(values))]
         means.append(mean)
         bases.append(eigenvectors[:, order].T)
+        variances.append(np.maximum(values[order], 0.0))
     weights, offset = _projection(means, bases, n, color_model)
     weights *= scale[:, :, None]
     fold = MixedFold(weights, convert)
+    if smooth:
+        smoother = Smoother(directions, choice.order, choice.ridge)
+        sigma, resample, fidelity = resampling(directions, smoother, means, bases, variances, n, sigma)
+        means = [resample_values(resample, m, n) for m in means]
+        bases = [resample_values(resample, b, n) for b in bases]
+        record["basisResampling"] = {"virtualDirections": fidelity["virtual"], "sigmaFactor": fidelity["factor"],
+                                     "relativeResidual": round(fidelity["residual"], 6)}
+    elif sigma is None:
+        sigma, _ = cross_validated_sigma(directions, light_means, covariance)
+    sigma = float(sigma)
     basis = _layout(means, bases, n, color_model)
     counts = [b.shape[0] for b in bases]
     signal = "linear" if linear or acquisition.signal == "linear" else "srgb"
@@ -127,8 +169,50 @@ def rbf_plan(acquisition: Acquisition, components: int = 18, color_model: str = 
         coefficients -= offset.astype(np.float32)
         height, width = acquisition.shape[:2]
         return RBFModel(coefficients.reshape(height, width, -1), basis, counts, directions, sigma,
-                        color_model=color_model, signal=signal)
+                        color_model=color_model, signal=signal, fit_record=record)
     return FitPlan(f"PCA-RBF {components}", finish, mixed=[fold])
+
+
+def resample_values(operator: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    """Apply the N×N light ``operator`` to per-light ``values``: rows of N·3 (rgb) or N (ycc) numbers, or one such vector."""
+    flat = np.atleast_2d(values)
+    per_light = flat.reshape(len(flat), n, -1)
+    out = np.einsum("ij,rjc->ric", operator, per_light).reshape(flat.shape)
+    return out if values.ndim > 1 else out[0]
+
+
+def resampling(directions: np.ndarray, smoother: Smoother, means: list, bases: list, variances: list, n: int,
+               sigma: float | None = None, factors=RESAMPLING_FACTORS) -> tuple[float, np.ndarray, dict]:
+    """(σ, N×N operator, fidelity) storing at the centres the values whose blend follows the smooth fits.
+
+    The operator maps per-light values v to centre values b minimising
+    Σ_virtual (Φ b − S v)² + ε ‖b‖² over virtual directions, Φ the decoder's
+    kernel weights there and S the smoother; ε (10⁻⁶ of the mean diagonal
+    of ΦᵀΦ) keeps b bounded.  Unless ``sigma`` is given, the factor of the
+    median nearest-light chord whose blend reproduces the smooth mean and
+    components (weighted by their variances) with the least relative residual wins.
+    """
+    virtual = virtual_directions(directions)
+    targets = smoother.operator(virtual)  # V×N
+    chord = median_nearest_chord(directions)
+    vectors = []
+    for mean, basis, variance in zip(means, bases, variances):
+        vectors.append(mean.reshape(n, -1))
+        vectors += [component.reshape(n, -1) * np.sqrt(v) for component, v in zip(basis, variance)]
+    stacked = np.concatenate(vectors, axis=1)  # N × (all weighted per-light columns)
+    smooth = targets @ stacked
+    candidates = [sigma / chord] if sigma is not None else list(factors)
+    best = None
+    for factor in candidates:
+        blend = np.stack([rbf_weights(v, directions, factor * chord) for v in virtual])  # V×N
+        gram = blend.T @ blend
+        ridge = 1e-6 * np.trace(gram) / n
+        operator = np.linalg.solve(gram + ridge * np.eye(n), blend.T @ targets)
+        residual = float(np.linalg.norm(blend @ operator @ stacked - smooth) / max(np.linalg.norm(smooth), 1e-12))
+        if best is None or residual < best[2]:
+            best = (factor, operator, residual)
+    factor, operator, residual = best
+    return factor * chord, operator, {"virtual": len(virtual), "factor": round(float(factor), 4), "residual": residual}
 
 
 def _intensity_scale(acquisition: Acquisition, n: int) -> np.ndarray:
@@ -139,39 +223,33 @@ def _intensity_scale(acquisition: Acquisition, n: int) -> np.ndarray:
     return (1.0 / np.broadcast_to(intensities, (n, 3))).astype(np.float32)
 
 
-def _sample_moments(acquisition: Acquisition, convert: bool, seed: int, bar) -> tuple[np.ndarray, np.ndarray]:
-    """(N×3 means, 3N×3N covariance) of a fixed random sample of pixels' responses, from one pass over the images.
-
-    Each image's samples are centred on their own mean as they arrive and
-    their covariance with every earlier light is added at once, so the PCA's
-    work overlaps the decoding and no cancellation of large raw moments occurs.
-    """
-    centred = means = covariance = None
-    lights = len(acquisition)
+def _sample_texels(acquisition: Acquisition, seed: int, bar) -> np.ndarray:
+    """N×3×P integer texels of a fixed random sample of P pixels (up to 200 000), from one pass over the images."""
+    texels = None
     for light, pixels in enumerate(acquisition.iter_pixels(reduce=sample_reduction(acquisition))):
         flat = pixels.reshape(-1, pixels.shape[-1])
         if flat.shape[1] != 3:
             raise ValueError("PCA-RBF needs 3-channel images")
-        if centred is None:
+        if texels is None:
             count = min(PCA_SAMPLE_PIXELS, len(flat))
-            index = np.sort(np.random.default_rng(seed).choice(len(flat), size=count, replace=False))
-            centred = np.empty((3 * lights, count), np.float32)  # rows (light, channel)
-            means = np.empty((lights, 3))
-            covariance = np.empty((3 * lights, 3 * lights))
-        values = to_float(flat[index], linear=convert).astype(np.float64)
-        means[light] = values.mean(axis=0)
-        centred[3 * light:3 * light + 3] = (values - means[light]).T
-        if (light + 1) % COVARIANCE_BATCH == 0 or light + 1 == lights:
-            # The new lights' covariance with every light so far: one product per batch keeps it compute-bound.
-            rows = slice(3 * (light + 1 - ((light % COVARIANCE_BATCH) + 1)), 3 * light + 3)
-            block = (centred[:rows.stop] @ centred[rows].T).astype(np.float64) / centred.shape[1]
-            covariance[:rows.stop, rows] = block
-            covariance[rows, :rows.stop] = block.T
+            index = np.random.default_rng(seed).choice(len(flat), size=count, replace=False)
+            texels = np.empty((len(acquisition), 3, count), flat.dtype)
+        texels[light] = flat[index].T
         if bar is not None:
             bar.update(1)
-    if centred is None:
+    if texels is None:
         raise ValueError("the acquisition has no images")
-    return means, covariance
+    return texels
+
+
+def _moments(texels: np.ndarray, convert: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(N×3 means, 3N×3N covariance, rows (light, channel)) of the sampled texels as floats, linearised when ``convert``."""
+    lights, _, count = texels.shape
+    values = to_float(texels.reshape(3 * lights, count), linear=convert)
+    means = values.mean(axis=1, dtype=np.float64)
+    values -= means[:, None].astype(np.float32)
+    covariance = (values @ values.T).astype(np.float64) / count
+    return means.reshape(lights, 3), covariance
 
 
 def sample_reduction(acquisition: Acquisition) -> int:
