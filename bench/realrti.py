@@ -112,8 +112,8 @@ def measure(setting: str, train, directions, photos, folder: Path) -> dict:
         name = setting
         if setting == "auto":
             choice = choose_model(train)
-            name = "rbf18" if choice.model == "rbf" else choice.model  # auto's RBF is the encoder's (k = 18)
-            row.update({"chosen": name, "crossValidated": {k: round(v, 3) for k, v in choice.scores.items()}})
+            name = "rbf27" if choice.model == "rbf" else choice.model  # auto's RBF is the encoder's (k = 27)
+            row.update({"chosen": name, "leaveOneLightOut": {k: round(v, 3) for k, v in choice.scores.items()}})
         model = fitter(name)(train)
         row["fit_seconds"] = time.perf_counter() - start
     height, width = train.shape[:2]
@@ -124,6 +124,7 @@ def measure(setting: str, train, directions, photos, folder: Path) -> dict:
     row["coefficients_per_pixel"] = int(np.prod(model.coefficients.shape[2:]))
     if hasattr(model, "sigma"):
         row["sigma"] = float(model.sigma)
+        row["fit_record"] = model.fit_record
     decoded = next(iter(read_file(path).views[0].models.values()))
     row["psnr"], row["ssim"] = held_out_scores(decoded, directions, photos)
     return row

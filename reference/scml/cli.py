@@ -83,6 +83,9 @@ def build_parser() -> argparse.ArgumentParser:
     encode.add_argument("-o", "--output", type=Path, required=True, help="output .gltf (external files) or .glb")
     encode.add_argument("--models", default="hsh2,ps",
                         help="comma-separated: ptm, ptm-lrgb, hsh1, hsh2, hsh3, rbf, rbf-ycc, ps, ps-ls, auto (default: hsh2,ps)")
+    encode.add_argument("--budget", type=float, metavar="BYTES_PER_PIXEL",
+                        help="with --models auto: the most values per pixel the chosen model may store (bytes per "
+                             "pixel at 8-bit planes: ps 6, hsh1 12, ptm 18, hsh2 27, rbf 27, hsh3 48)")
     encode.add_argument("--bits", type=int, choices=(8, 16), default=8, help="bits per coefficient texel (default 8)")
     encode.add_argument("--jpeg", type=int, metavar="QUALITY", help="store coefficient planes as JPEG of this quality (1-100)")
     encode.add_argument("--signal", choices=("srgb", "linear"), help="signal space of the input images (default: from the file type)")
@@ -260,6 +263,8 @@ def cmd_encode(args) -> int:
 
     check_output_path(args.output)
     names = parse_models(args.models)
+    if args.budget is not None and (args.budget <= 0 or "auto" not in names):
+        raise ScmlError("--budget needs --models auto and a positive number of bytes per pixel")
     if args.jpeg is not None and not 1 <= args.jpeg <= 100:
         raise ScmlError(f"--jpeg quality must be 1-100, not {args.jpeg}")
     metadata = dublin_core_packet(_read_json(args.metadata, "metadata")) if args.metadata else None
@@ -273,10 +278,11 @@ def cmd_encode(args) -> int:
     maps = () if args.maps.strip() == "none" else tuple(m.strip() for m in args.maps.split(",") if m.strip())
     report = encode_acquisition(acquisition, args.output, names, bits=args.bits, jpeg_quality=args.jpeg,
                                 metadata=metadata, annotations=annotations, viewer=viewer or None, maps=maps,
-                                record_sources=not args.no_sources, keep_sources=args.keep_sources)
+                                record_sources=not args.no_sources, keep_sources=args.keep_sources,
+                                auto_budget=args.budget)
     if report.auto:
         scores = ", ".join(f"{k} {v:.2f}" for k, v in report.auto["scores"].items())
-        print(f"auto: chose {report.auto['chosen']} (cross-validated PSNR dB: {scores})")
+        print(f"auto: chose {report.auto['chosen']} (leave-one-light-out PSNR dB: {scores})")
     for name, row in report.models.items():
         print(f"{name:<10} fit {row['seconds']:6.2f} s   PSNR on fitting lights {row['fitPsnr']:6.2f} dB")
     size = sum(path.stat().st_size for path in report.files)

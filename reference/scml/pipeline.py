@@ -34,8 +34,8 @@ MODEL_FITTERS = {
     "hsh1": ("hsh", lambda a: fit_hsh(a, 1)),
     "hsh2": ("hsh", lambda a: fit_hsh(a, 2)),
     "hsh3": ("hsh", lambda a: fit_hsh(a, 3)),
-    "rbf": ("rbf", lambda a: fit_rbf(a, 18, linear=True)),
-    "rbf-ycc": ("rbf", lambda a: fit_rbf(a, 18, color_model="ycc", linear=True)),
+    "rbf": ("rbf", lambda a: fit_rbf(a, 27, linear=None)),
+    "rbf-ycc": ("rbf", lambda a: fit_rbf(a, 18, color_model="ycc", linear=None)),
     "ps": ("lambertian", lambda a: fit_lambertian(a, "robust")),
     "ps-ls": ("lambertian", lambda a: fit_lambertian(a, "ls")),
 }
@@ -47,8 +47,8 @@ MODEL_PLANS = {
     "hsh1": lambda a, bar: hsh_plan(a, 1),
     "hsh2": lambda a, bar: hsh_plan(a, 2),
     "hsh3": lambda a, bar: hsh_plan(a, 3),
-    "rbf": lambda a, bar: rbf_plan(a, 18, linear=True, progress=bar),
-    "rbf-ycc": lambda a, bar: rbf_plan(a, 18, color_model="ycc", linear=True, progress=bar),
+    "rbf": lambda a, bar: rbf_plan(a, 27, linear=None, progress=bar),
+    "rbf-ycc": lambda a, bar: rbf_plan(a, 18, color_model="ycc", linear=None, progress=bar),
 }
 AUTO_NAMES = {"ps": "ps", "hsh1": "hsh1", "ptm": "ptm", "hsh2": "hsh2", "hsh3": "hsh3", "rbf": "rbf"}
 NORMAL_METHODS = {"ptm": "ptmMaximum", "hsh": "hshThreeLight", "rbf": "rbfPhotometricStereo"}
@@ -183,7 +183,8 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
                        annotations: dict | None = None, viewer: dict | None = None,
                        maps: tuple = DEFAULT_MAPS, record_sources: bool = True, keep_sources: bool = False,
                        earlier_processing: list | None = None,
-                       acquisition_properties: dict | None = None) -> EncodeReport:
+                       acquisition_properties: dict | None = None,
+                       auto_budget: float | None = None) -> EncodeReport:
     """Fit ``model_names`` to ``acquisition`` and write ``output`` with ``maps``, provenance and metadata.
 
     ``maps`` is a subset of ("normal", "albedo", "ambient", "depth"); albedo
@@ -193,7 +194,9 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
     the asset (SCML-ACQ-5).  ``earlier_processing`` (a refit) are the steps
     of the file refitted: they are kept, and each new fit step names the
     earlier step of its model in ``previous``; ``acquisition_properties``
-    (dome, camera, name) are written with the lights.
+    (dome, camera, name) are written with the lights.  ``auto_budget``
+    bounds the bytes per pixel of the model ``auto`` chooses (see
+    :func:`~scml.fit.auto.choose_model`).
     """
     unknown = [m for m in maps if m not in MAP_NAMES]
     if unknown:
@@ -208,8 +211,10 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
     report = EncodeReport()
     names = list(model_names)
     if "auto" in names:
-        choice = choose_model(acquisition)
+        choice = choose_model(acquisition, budget=auto_budget)
         report.auto = {"chosen": AUTO_NAMES[choice.model], "scores": choice.scores, "toleranceDb": choice.tolerance_db}
+        if auto_budget is not None:
+            report.auto["budgetBytesPerPixel"] = auto_budget
         names = [AUTO_NAMES[choice.model] if n == "auto" else n for n in names]
         names = list(dict.fromkeys(names))
     date = processing_date(acquisition) if earlier_processing is None else processing_date(None)
@@ -222,7 +227,7 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
         if np.isfinite(model.condition):
             parameters["conditionNumber"] = round(float(model.condition), 6)
         if name.startswith("rbf"):
-            parameters.update({"components": model.components, "sigma": round(model.sigma, 6)})
+            parameters.update({"components": model.components, "sigma": round(model.sigma, 6), **model.fit_record})
         parameters.update(fit_record(acquisition.directions, MODEL_FITTERS[name][0]))
         if caught:
             parameters["warnings"] = caught
