@@ -97,10 +97,16 @@ def choosing(results: dict) -> str:
     if real.exists():
         lines += real_captures(json.loads(real.read_text()))
     lines += ["", "## The parsimony rule behind `--models auto`", "",
-              "`auto` scores photometric stereo, HSH orders 1-3, PTM and PCA-RBF by 5-fold leave-lights-out cross-validation "
-              "on a sample of 20 000 pixels and keeps the smallest candidate whose held-out PSNR is within 0.5 dB of the "
-              "best (size: the values each pixel stores, PS 6, HSH1 12, PTM 18, RBF 18, HSH2 27, HSH3 48). A matte scene "
-              "gets photometric stereo, a glossy one never PTM (tests in `reference/tests/test_auto.py`).", ""]
+              "`auto` scores photometric stereo, HSH orders 1-3, PTM and a 27-component PCA-RBF by exact "
+              "leave-one-light-out prediction on a sample of 4 000 pixels, as a viewer shows it (8-bit sRGB): each "
+              "light is predicted by the model fitted to all the others (in closed form for the least-squares models; "
+              "for the RBF, the score of its basis smoothing). Leaving out every light once spreads the validation "
+              "lights exactly as the acquisition's. It keeps the smallest candidate whose score is within 0.2 dB of the "
+              "best (size: the values each pixel stores, PS 6, HSH1 12, PTM 18, HSH2 27, RBF 27, HSH3 48). "
+              "`--budget BYTES_PER_PIXEL` leaves out the candidates larger than that, for example `--budget 18` for "
+              "files no larger than a PTM's. The RealRTI table above shows what the rule chose and how close that is "
+              "to the best held-out model of no larger size (tests in `reference/tests/test_auto.py` and "
+              "`reference/tests/test_smoothing.py`).", ""]
     return "\n".join(lines)
 
 
@@ -121,6 +127,19 @@ def real_captures(real: dict) -> list:
         lines.append(f"| {item} | " + " | ".join(f"{relight[k]:.2f}" if k in relight else "-" for k in ("ptm", "hsh", "rbf27"))
                      + " | " + " | ".join(f"{rows[s]['psnr']:.2f}" if s in rows else "-" for s in settings)
                      + f" | {rows['auto']['chosen'] if 'auto' in rows else '-'} |")
+    lines += ["", "Best of ours no larger than Relight's best (coefficients per pixel at 8-bit planes) against Relight's best, "
+              "and `auto` against the best held-out setting of no larger size:", "",
+              "| item | Relight best | dB | ours (setting, coefficients/px) | dB | margin dB | auto − best no larger, dB |",
+              "|---|---|---|---|---|---|---|"]
+    for item, entry in real["items"].items():
+        summary = entry["summary"]
+        relight, ours = summary.get("relight_best"), summary.get("ours_best_no_larger")
+        if not relight or not ours:
+            continue
+        size = next(r["coefficients_per_pixel"] for r in entry["rows"] if r["setting"] == ours["setting"])
+        gap = summary.get("auto_vs_best_no_larger", {}).get("gap_db")
+        lines.append(f"| {item} | {relight['model']} | {relight['psnr']:.2f} | {ours['setting']}, {size} | "
+                     f"{ours['psnr']:.2f} | {ours['margin_db']:+.2f} | " + ("-" if gap is None else f"{gap:+.2f}") + " |")
     return lines + [""]
 
 

@@ -40,7 +40,8 @@ DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
 
 
 def methods(quick: bool) -> dict:
-    """Method name -> fitter. RBF at several k and σ (factors of the median nearest-neighbour chord)."""
+    """Method name -> fitter. RBF at several k and σ (factors of the median nearest-neighbour chord, the basis as
+    measured at the lights), and ``rbf27`` as ``scml encode --models rbf`` fits it (basis and σ chosen per scene)."""
     table = {
         "ptm": lambda a: fit_ptm(a), "ptm-lrgb": lambda a: fit_ptm(a, "lrgb"),
         "hsh1": lambda a: fit_hsh(a, 1), "hsh2": lambda a: fit_hsh(a, 2), "hsh3": lambda a: fit_hsh(a, 3),
@@ -49,7 +50,9 @@ def methods(quick: bool) -> dict:
     for k in ((18,) if quick else (9, 18, 27)):
         for factor in ((0.6,) if quick else (0.5, 0.75)):
             table[f"rbf{k}-s{factor}"] = (lambda a, k=k, f=factor:
-                                         fit_rbf(a, k, sigma=f * median_nearest_chord(a.directions), linear=True))
+                                         fit_rbf(a, k, sigma=f * median_nearest_chord(a.directions), linear=True,
+                                                 smooth=False))
+    table["rbf27"] = lambda a: fit_rbf(a, 27, linear=None)
     return table
 
 

@@ -16,11 +16,11 @@ from ..horizon import raise_to_horizon
 from ..models import RBFModel
 from ..progress import progress_bar
 from ._streaming import DEFAULT_BLOCK_BYTES, FitPlan, MixedFold, run_plans
-from .smoothing import SPACES, Smoother, choose_smoothing, virtual_directions
+from .smoothing import MEASURED_SIGMA_FACTORS, SPACES, Smoother, choose_smoothing, virtual_directions
 
 PCA_SAMPLE_PIXELS = 200_000
 # σ candidates of the per-scene choice, as factors of the median nearest-light chord.
-SIGMA_FACTORS = (0.35, 0.45, 0.6, 0.75, 0.9, 1.1, 1.4, 1.8, 2.4)
+SIGMA_FACTORS = MEASURED_SIGMA_FACTORS
 SIGMA_FACTOR = 0.6
 # σ candidates of a smooth basis, as factors of the median nearest-light chord: wide enough for the blend to carry
 # smooth functions, narrow enough to stay well conditioned.
@@ -83,7 +83,10 @@ def fit_rbf(acquisition: Acquisition, components: int = 18, color_model: str = "
     the harmonics' order and ridge weight, and with ``linear=None`` the
     fitting space, are chosen by leave-one-light-out cross-validation, and
     σ (unless given) is the candidate whose blend reproduces the smooth
-    functions best.  On the ten RealRTI items (``bench/realrti.py``, rank
+    functions best.  The measured components, blended at each σ of
+    :data:`SIGMA_FACTORS`, compete in the same cross-validation and are kept
+    where they predict the left-out lights better (SynthRTI Multi/Object1,
+    whose cast shadows no smooth function follows).  On the ten RealRTI items (``bench/realrti.py``, rank
     27) this raised held-out PSNR by 3.6 dB on average over the
     measured-component basis.  Without ``smooth`` the basis is the measured
     components, which the blend reproduces exactly at the lights when σ is
@@ -150,6 +153,10 @@ def _rbf_plan(acquisition, components, color_model, sigma, linear, seed, progres
     weights, offset = _projection(means, bases, n, color_model)
     weights *= scale[:, :, None]
     fold = MixedFold(weights, convert)
+    if choice is not None and choice.measured:
+        smooth = False  # cross-validation preferred the components as measured (no smooth function follows them)
+        if sigma is None:
+            sigma = choice.sigma_factor * median_nearest_chord(directions)
     if smooth:
         smoother = Smoother(directions, choice.order, choice.ridge)
         sigma, resample, fidelity = resampling(directions, smoother, means, bases, variances, n, sigma)

@@ -22,9 +22,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.special import lpmv
 
-from ..bases import HSH_THETA_CLAMP, srgb_to_linear
+from ..bases import HSH_THETA_CLAMP, median_nearest_chord, srgb_to_linear
 
 ORDERS = (4, 5, 6, 7, 8)
+# σ candidates of the measured basis (the components as measured, blended by the decoder's kernel), as factors of
+# the median nearest-light chord: the alternative that wins where no smooth function follows the data (cast shadows).
+MEASURED_SIGMA_FACTORS = (0.35, 0.45, 0.6, 0.75, 0.9, 1.1, 1.4, 1.8, 2.4)
 RIDGES = (0.01, 0.03, 0.1, 0.3, 1.0)
 SPACES = ("srgb", "linear")
 _COS_CLAMP = math.cos(HSH_THETA_CLAMP)
@@ -92,18 +95,41 @@ class Smoother:
 
 @dataclass
 class SmoothingChoice:
-    """The chosen order, ridge and fitting space, and every candidate's leave-one-light-out PSNR in dB."""
+    """The chosen basis and fitting space, and every candidate's leave-one-light-out PSNR in dB.
+
+    ``order`` and ``ridge`` are those of the harmonics when ``measured`` is
+    false; when it is true the basis is the components as measured and
+    ``sigma_factor`` the kernel width (× the median nearest-light chord).
+    Scores are keyed (space, order, ridge) and (space, "measured", factor).
+    """
 
     order: int
     ridge: float
     space: str
     scores: dict
+    measured: bool = False
+    sigma_factor: float = 0.0
 
     def record(self) -> dict:
         """The processing-step parameter recording the choice."""
+        if self.measured:
+            best = self.scores[(self.space, "measured", self.sigma_factor)]
+            return {"basisSmoothing": {"family": "none (components as measured)", "sigmaFactor": self.sigma_factor,
+                                       "fitSpace": self.space, "leaveOneLightOutPsnr": round(best, 3)}}
         best = self.scores[(self.space, self.order, self.ridge)]
         return {"basisSmoothing": {"family": "hemisphericalHarmonics", "order": self.order, "ridge": self.ridge,
                                    "fitSpace": self.space, "leaveOneLightOutPsnr": round(best, 3)}}
+
+
+def blend_leave_one_out(directions: np.ndarray, sigma: float) -> np.ndarray:
+    """N×N matrix predicting each light from the others by the decoder's kernel blend (SCML-RBF-1), zero diagonal."""
+    from ..bases import rbf_weights
+    n = len(directions)
+    blend = np.zeros((n, n))
+    for light in range(n):
+        others = np.delete(np.arange(n), light)
+        blend[light, others] = rbf_weights(directions[light], directions[others], sigma)
+    return blend
 
 
 def display_levels(values: np.ndarray, space: str) -> np.ndarray:
@@ -128,13 +154,14 @@ def display_psnr(levels: np.ndarray, truth: np.ndarray) -> float:
 
 
 def choose_smoothing(directions: np.ndarray, sample: np.ndarray, signal: str, orders=ORDERS, ridges=RIDGES,
-                     spaces=SPACES) -> SmoothingChoice:
+                     spaces=SPACES, measured_factors=MEASURED_SIGMA_FACTORS) -> SmoothingChoice:
     """The smoothing whose leave-one-light-out prediction of ``sample`` is best as displayed.
 
     ``directions``: unit N×3 lights; ``sample``: N×P×3 values in ``signal``
     (``srgb`` or ``linear``, 0-1) of P pixels.  A linear input is fitted
     in linear values only; an sRGB one in each of ``spaces``, scored as sRGB
-    8-bit levels.
+    8-bit levels.  Besides the harmonics, the measured basis blended at each
+    of ``measured_factors`` competes (none when empty).
     """
     sample = np.asarray(sample, np.float32)
     if signal == "linear":
@@ -150,7 +177,15 @@ def choose_smoothing(directions: np.ndarray, sample: np.ndarray, signal: str, or
             for space in spaces:
                 predicted = display_levels(smoother.leave_one_out(values[space]), space)
                 scores[(space, order, ridge)] = display_psnr(predicted, truth)
+    chord = median_nearest_chord(directions)
+    for factor in measured_factors:
+        blend = blend_leave_one_out(directions, factor * chord).astype(np.float32)
+        for space in spaces:
+            predicted = display_levels(np.tensordot(blend, values[space], axes=(1, 0)), space)
+            scores[(space, "measured", factor)] = display_psnr(predicted, truth)
     space, order, ridge = max(scores, key=scores.get)
+    if order == "measured":
+        return SmoothingChoice(0, 0.0, space, scores, measured=True, sigma_factor=ridge)
     return SmoothingChoice(order, ridge, space, scores)
 
 
