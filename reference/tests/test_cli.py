@@ -69,6 +69,22 @@ def test_encode_auto_reports_the_candidates(photos, tmp_path, capsys):
     assert "auto: chose" in text and "hsh3" in text
 
 
+def test_encode_auto_within_a_budget_records_it(photos, tmp_path, capsys):
+    code, text, err = run(capsys, "encode", photos, "-o", tmp_path / "b.gltf", "--models", "auto", "--budget", "18")
+    assert code == 0, err
+    assert "auto: chose" in text and "hsh2" not in text and "hsh3" not in text  # only ps, hsh1 and ptm were scored
+    fits = [s for s in json.loads((tmp_path / "b.gltf").read_text())["extensions"]["EXT_scml"]["processing"]
+            if s["operation"] == "fit"]
+    assert set(fits[0]["parameters"]["autoScores"]) == {"ps", "hsh1", "ptm"}
+
+
+@pytest.mark.parametrize("models, budget", [("hsh2", "18"), ("auto", "0"), ("auto", "-3")])
+def test_a_budget_without_auto_or_not_positive_is_refused(photos, tmp_path, capsys, models, budget):
+    code, _, err = run(capsys, "encode", photos, "-o", tmp_path / "c.glb", "--models", models, "--budget", budget)
+    assert code == 1 and err.count("\n") == 1 and "--budget" in err
+    assert no_output_left(tmp_path, "c")
+
+
 def test_encode_is_deterministic(photos, tmp_path, capsys):
     for name in ("a.glb", "b.glb"):
         assert run(capsys, "encode", photos, "-o", tmp_path / name, "--models", "hsh2")[0] == 0

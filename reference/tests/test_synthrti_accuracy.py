@@ -54,7 +54,8 @@ def scores(scene):
     directions, truth = held_out(scene)
     models = {"ptm": lambda: fit_ptm(dome), "hsh9": lambda: fit_hsh(dome, 2),
               "hsh16_linear": lambda: fit_hsh(dome, 3, linear=True),
-              "rbf27_linear": lambda: fit_rbf(dome, 27, linear=True)}
+              "rbf27": lambda: fit_rbf(dome, 27, linear=None),
+              "rbf27_measured_linear": lambda: fit_rbf(dome, 27, linear=True, smooth=False)}
     result = {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ScmlWarning)
@@ -76,7 +77,8 @@ def test_best_model_beats_the_best_relight_figure_on_every_scene_by_1_5_db_on_av
 
 @pytest.mark.parametrize("scene", SCENES)
 def test_pca_rbf_beats_relights_rbf(scene):
-    assert scores(scene)["rbf27_linear"] > RELIGHT_RBF[scene]
+    assert scores(scene)["rbf27"] > RELIGHT_RBF[scene]  # as `scml encode --models rbf` fits it
+    assert scores(scene)["rbf27_measured_linear"] > RELIGHT_RBF[scene]
 
 
 @pytest.mark.parametrize("scene", SCENES)
