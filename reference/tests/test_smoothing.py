@@ -117,3 +117,13 @@ def test_auto_respects_the_budget_and_refuses_an_impossible_one():
     assert unbounded.scores[unbounded.model] >= bounded.scores[bounded.model]
     with pytest.raises(FitError, match="budget of 5 bytes per pixel"):
         choose_model(acquisition, budget=5)
+
+
+def test_the_vectorised_kernel_weights_are_the_spec_weights():
+    from scml.bases import rbf_weights
+    from scml.fit.rbf import kernel_weight_matrix
+    centres = synthrti_dome()
+    lights = virtual_directions(centres)[::7]
+    for sigma in (1e-4, 0.2, 0.7):  # 1e-4: every weight under the cutoff, the nearest centre alone
+        expected = np.stack([rbf_weights(light, centres, sigma) for light in lights])
+        np.testing.assert_allclose(kernel_weight_matrix(lights, centres, sigma), expected, atol=1e-12)

@@ -11,7 +11,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from ..acquisition import Acquisition, to_float
-from ..bases import YCC_FROM_RGB, median_nearest_chord, rbf_weights
+from ..bases import RBF_DEFAULT_CUTOFF, YCC_FROM_RGB, median_nearest_chord, rbf_weights
 from ..horizon import raise_to_horizon
 from ..models import RBFModel
 from ..progress import progress_bar
@@ -180,6 +180,19 @@ def _rbf_plan(acquisition, components, color_model, sigma, linear, seed, progres
     return FitPlan(f"PCA-RBF {components}", finish, mixed=[fold])
 
 
+def kernel_weight_matrix(lights: np.ndarray, centres: np.ndarray, sigma: float,
+                         cutoff: float = RBF_DEFAULT_CUTOFF) -> np.ndarray:
+    """M×N kernel weights ŵ at M unit ``lights`` over N unit ``centres``: :func:`~scml.bases.rbf_weights` row by row."""
+    distances = np.sum((lights[:, None, :] - centres[None, :, :]) ** 2, axis=2)
+    raw = np.exp(-(distances - distances.min(axis=1, keepdims=True)) / (sigma * sigma))
+    weights = raw / raw.sum(axis=1, keepdims=True)
+    weights = np.where(weights > cutoff, weights, 0.0)
+    totals = weights.sum(axis=1, keepdims=True)
+    nearest = np.zeros_like(weights)
+    nearest[np.arange(len(lights)), np.argmin(distances, axis=1)] = 1.0
+    return np.where(totals > 0, weights / np.where(totals > 0, totals, 1.0), nearest)
+
+
 def resample_values(operator: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
     """Apply the N×N light ``operator`` to per-light ``values``: rows of N·3 (rgb) or N (ycc) numbers, or one such vector."""
     flat = np.atleast_2d(values)
@@ -211,7 +224,7 @@ def resampling(directions: np.ndarray, smoother: Smoother, means: list, bases: l
     candidates = [sigma / chord] if sigma is not None else list(factors)
     best = None
     for factor in candidates:
-        blend = np.stack([rbf_weights(v, directions, factor * chord) for v in virtual])  # V×N
+        blend = kernel_weight_matrix(virtual, directions, factor * chord)  # V×N
         gram = blend.T @ blend
         ridge = 1e-6 * np.trace(gram) / n
         operator = np.linalg.solve(gram + ridge * np.eye(n), blend.T @ targets)
