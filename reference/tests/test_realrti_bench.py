@@ -58,6 +58,10 @@ def test_one_item_measures_like_relight_at_equal_model(tmp_path):
     # The same 9-term HSH as Relight's, on the same split and 8-bit comparison, must score what Relight's does.
     assert rows["hsh2"]["psnr"] == pytest.approx(realrti.RELIGHT_PSNR["item2"]["hsh"], abs=0.5)
     assert rows["hsh2"]["coefficients_per_pixel"] == 27 and rows["rbf27"]["coefficients_per_pixel"] == 27
+    # Issue 21: our 27-component RBF no worse than Relight's, and here better than Relight's best model of its size.
+    assert rows["rbf27"]["psnr"] > realrti.RELIGHT_PSNR["item2"]["rbf27"]
+    assert rows["rbf27"]["psnr"] > max(realrti.RELIGHT_PSNR["item2"].values())
+    assert rows["rbf27"]["fit_record"]["basisSmoothing"]["fitSpace"] in ("srgb", "linear")
     assert all(0 < r["ssim"] <= 1 and r["bytes_per_pixel"] > 0 for r in rows.values())
     for suffix in ("png", "svg"):
         assert (tmp_path / f"realrti.{suffix}").stat().st_size > 1000
