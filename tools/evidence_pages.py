@@ -118,6 +118,12 @@ def real_captures(real: dict) -> list:
              f"{real['machine']['platform']}). {real['split']}; the held-out photographs and the relit file are compared "
              "as 8-bit sRGB. Relight's columns are the figures measured for issue 21 (Relight CLI built from source, "
              "`-I srgb`, relit by Relight); size in the chart is coefficient bytes per pixel at 8-bit planes.", "",
+             "`rbf18` and `rbf27` are PCA-RBF as `scml encode --models rbf` fits it: the basis stored at the kernel "
+             "centres is resampled from ridge-fitted hemispherical harmonics of each principal component, whose "
+             "order, ridge weight and fitting space (sRGB or linear values) leave-one-light-out cross-validation "
+             "picks per scene, the measured components competing; `rbf27-measured` stores the components as "
+             "measured at the lights, fitted on linear values (the earlier fit). The fit step of the file records "
+             "the choice (`basisSmoothing`, `basisResampling`).", "",
              figure("realrti", "Held-out PSNR against bytes per pixel on each RealRTI item, Relight hollow"), "",
              "| item | Relight PTM | Relight HSH | Relight RBF27 | " + " | ".join(settings) + " | auto chose |",
              "|---|---|---|---|" + "---|" * len(settings) + "---|"]

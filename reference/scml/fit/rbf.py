@@ -87,7 +87,7 @@ def fit_rbf(acquisition: Acquisition, components: int = 18, color_model: str = "
     :data:`SIGMA_FACTORS`, compete in the same cross-validation and are kept
     where they predict the left-out lights better (SynthRTI Multi/Object1,
     whose cast shadows no smooth function follows).  On the ten RealRTI items (``bench/realrti.py``, rank
-    27) this raised held-out PSNR by 3.6 dB on average over the
+    27) this raised held-out PSNR by 5.4 dB on average (2.0 to 11.6) over the
     measured-component basis.  Without ``smooth`` the basis is the measured
     components, which the blend reproduces exactly at the lights when σ is
     small, and σ defaults to :func:`cross_validated_sigma`.
