@@ -51,8 +51,8 @@ RELIGHT_PSNR = {
 # Coefficients per pixel of Relight's models (RGB planes: PTM 6 terms, HSH 9 terms, RBF 27 components).
 RELIGHT_COEFFICIENTS = {"ptm": 18, "hsh": 27, "rbf27": 27}
 # rbf18 and rbf27 store a smoothed basis fitted in the space cross-validation picks, as `scml encode --models rbf`
-# does; rbf27-measured stores the components as measured at the lights, fitted on linear values (the earlier fit).
-SETTINGS = ("ptm", "hsh1", "hsh2", "hsh3", "rbf18", "rbf27", "rbf27-measured", "auto")
+# does; rbf27-raw stores the components as measured at the lights, fitted on linear values (the earlier fit).
+SETTINGS = ("ptm", "hsh1", "hsh2", "hsh3", "rbf18", "rbf27", "rbf27-raw", "auto")
 QUICK_SETTINGS = ("hsh2", "rbf27", "auto")
 
 
@@ -62,7 +62,7 @@ def fitter(setting: str):
     table = {"ptm": lambda a: fit_ptm(a, "rgb"), "hsh1": lambda a: fit_hsh(a, 1), "hsh2": lambda a: fit_hsh(a, 2),
              "hsh3": lambda a: fit_hsh(a, 3), "rbf18": lambda a: fit_rbf(a, 18, linear=None),
              "rbf27": lambda a: fit_rbf(a, 27, linear=None),
-             "rbf27-measured": lambda a: fit_rbf(a, 27, linear=True, smooth=False)}
+             "rbf27-raw": lambda a: fit_rbf(a, 27, linear=True, smooth=False)}
     return table[setting]
 
 

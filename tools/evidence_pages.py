@@ -121,7 +121,7 @@ def real_captures(real: dict) -> list:
              "`rbf18` and `rbf27` are PCA-RBF as `scml encode --models rbf` fits it: the basis stored at the kernel "
              "centres is resampled from ridge-fitted hemispherical harmonics of each principal component, whose "
              "order, ridge weight and fitting space (sRGB or linear values) leave-one-light-out cross-validation "
-             "picks per scene, the measured components competing; `rbf27-measured` stores the components as "
+             "picks per scene, the measured components competing; `rbf27-raw` stores the components as "
              "measured at the lights, fitted on linear values (the earlier fit). The fit step of the file records "
              "the choice (`basisSmoothing`, `basisResampling`).", "",
              figure("realrti", "Held-out PSNR against bytes per pixel on each RealRTI item, Relight hollow"), "",
@@ -133,9 +133,10 @@ def real_captures(real: dict) -> list:
         lines.append(f"| {item} | " + " | ".join(f"{relight[k]:.2f}" if k in relight else "-" for k in ("ptm", "hsh", "rbf27"))
                      + " | " + " | ".join(f"{rows[s]['psnr']:.2f}" if s in rows else "-" for s in settings)
                      + f" | {rows['auto']['chosen'] if 'auto' in rows else '-'} |")
-    lines += ["", "Best of ours no larger than Relight's best (coefficients per pixel at 8-bit planes) against Relight's best, "
-              "and `auto` against the best held-out setting of no larger size:", "",
-              "| item | Relight best | dB | ours (setting, coefficients/px) | dB | margin dB | auto − best no larger, dB |",
+    lines += ["", "Our best setting no larger than Relight's best model (in coefficients per pixel, bytes at 8-bit planes) "
+              "against that model (margin, dB), and `auto` against the best held-out setting no larger than its "
+              "choice (gap, dB):", "",
+              "| item | Relight | dB | ours, size | dB | margin | auto gap |",
               "|---|---|---|---|---|---|---|"]
     for item, entry in real["items"].items():
         summary = entry["summary"]
