@@ -30,6 +30,7 @@ nav:
       - Converting legacy files: legacy-formats.md
       - Converting a collection: collections.md
       - Viewing files: viewing.md
+      - Large captures (pyramids): large-captures.md
   - Specification:
       - The specification: spec/EXT_scml/README.md
       - Examples: examples.md
@@ -44,6 +45,8 @@ nav:
       - Material (material.EXT_scml): reference/material.EXT_scml.md
       - View: reference/view.md
       - Tile: reference/tile.md
+      - Pyramid: reference/pyramid.md
+      - Pyramid image: reference/pyramidImage.md
       - Band: reference/band.md
       - Model: reference/model.md
       - PTM model: reference/model.ptm.md

@@ -96,6 +96,7 @@ def choosing(results: dict) -> str:
     real = EVIDENCE / "realrti.json"
     if real.exists():
         lines += real_captures(json.loads(real.read_text()))
+    lines += falloff_section()
     lines += ["", "## The parsimony rule behind `--models auto`", "",
               "`auto` scores photometric stereo, HSH orders 1-3, PTM and a 27-component PCA-RBF by exact "
               "leave-one-light-out prediction on a sample of 4 000 pixels, as a viewer shows it (8-bit sRGB): each "
@@ -108,6 +109,51 @@ def choosing(results: dict) -> str:
               "to the best held-out model of no larger size (tests in `reference/tests/test_auto.py` and "
               "`reference/tests/test_smoothing.py`).", ""]
     return "\n".join(lines)
+
+
+def falloff_section() -> list[str]:
+    """Photometric stereo on real captures: the tilt of the normals with and without ``--light-falloff plane``,
+    from ``docs/evidence/ps_tilt.json`` when present."""
+    path = EVIDENCE / "ps_tilt.json"
+    if not path.exists():
+        return []
+    study = json.loads(path.read_text())
+    lines = ["## Photometric stereo on real captures: light falloff", "",
+             "On real captures the lights are near the object, so each photo is brighter on the side facing its light, "
+             "and photometric stereo reads that gradient as a surface leaning toward the light's side.  "
+             "`scml encode --light-falloff plane` estimates, per light, a plane in log brightness across the image "
+             "(after removing each pixel's mean over the lights, the albedo) and divides it out before the "
+             "photometric-stereo fit; the fit step records the slopes (`parameters.lightFalloff`).  The plane cannot "
+             "tell falloff from shape, so it also flattens a curved object: the default is `none`.", "",
+             f"Generated from `docs/evidence/ps_tilt.json` (`bench/ps_tilt.py`).  Tilt: the angle from +Z of the mean "
+             "robust-PS normal over the whole image (inside the mask) and its left, centre and right thirds; a flat "
+             "panel facing the camera has the same tilt in every third.  r: correlation of each light's estimated "
+             "slope with its x (y) direction component (near lights give r near +1).  HSH2 PSNR: fit PSNR against "
+             "the photos of an order-2 HSH fitted to the photos as captured and to the corrected photos.", "",
+             "| capture | tilt whole / left / centre / right ° (none) | same with `plane` | r x | r y "
+             "| HSH2 PSNR dB none → plane |", "|---|---|---|---|---|---|"]
+    for item in study["items"]:
+        def tilts(when, item=item):
+            part = item[when]["robust"]
+            return " / ".join(f"{part[third]['tilt']:.1f}" if part[third] else "-"
+                              for third in ("whole", "left", "centre", "right"))
+        lines.append(f"| {item['item']} | {tilts('before')} | {tilts('after')} | {item['falloff']['correlationX']:+.2f} "
+                     f"| {item['falloff']['correlationY']:+.2f} | {item['hshFitPsnr']['none']:.2f} → "
+                     f"{item['hshFitPsnr']['plane']:.2f} |")
+    synth = study.get("synthrti")
+    if synth:
+        lines += ["", "SynthRTI (distant lights, curved objects), mean normal error ° of robust PS on Dome/: "
+                  + "; ".join(f"{scene} {row['none']:.3f} → {row['plane']:.3f} with `plane`" for scene, row in synth.items())
+                  + ".  With distant lights there is no falloff to remove and the plane takes shape instead: keep "
+                  "`none` for such captures."]
+    lines += ["", "Reading the table: the RealRTI items and the lion are mostly flat panels and reliefs, where the "
+              "correction evens the thirds out when the slopes follow the lights (r near +1); the psm sets are balls "
+              "and statues, whose mean normal moves away from +Z with it (the plane has taken shape)."]
+    lower = sum(item["hshFitPsnr"]["plane"] < item["hshFitPsnr"]["none"] for item in study["items"])
+    lines += ["", "RTI fits (PTM, HSH, PCA-RBF) are not corrected: they reproduce the photos as captured, falloff "
+              f"included, and fitting them to corrected photos lowered their PSNR against the photos on {lower} of "
+              f"{len(study['items'])} captures (last column)."]
+    return lines + [""]
 
 
 def real_captures(real: dict) -> list:
@@ -189,11 +235,42 @@ def performance(results: dict) -> str:
                 return None if value is None else r["psnr"] - value
             cells += [option_median(loss)(method), option_median(lambda r, label=label: r.get(f"bytes_per_pixel_{label}"))(method)]
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    lines += fit_speed_section(results)
     lines += encode_section()
-    lines += ["", "Large-stack figures (8 megapixels × 60 lights, `bench/fit_speed.py`), legacy import speed "
+    lines += relight_section()
+    lines += ["", "Legacy import speed "
               "(`bench/import_speed.py`) and validator speed against the Khronos glTF-Validator (`bench/validate_speed.py`) "
               "are produced by those scripts.", ""]
     return "\n".join(lines)
+
+
+def fit_speed_section(results: dict) -> list[str]:
+    """Fits of the 8-megapixel stack against the decode floor, from ``docs/evidence/fit_speed.json`` when present."""
+    path = EVIDENCE / "fit_speed.json"
+    if not path.exists():
+        return []
+    bench = json.loads(path.read_text())
+    stack = bench["stack"]
+    lines = ["", "## Large-stack fits", "",
+             f"`bench/fit_speed.py` ({bench['date']}, {stack['width']}×{stack['height']} × {stack['lights']} JPEG, "
+             f"{bench['machine']['cpus']} cores shared with other work): each fit called on the photos in a fresh "
+             "process (robust photometric stereo includes importing numba and loading its compiled kernel), best of "
+             f"{len(bench['results'][0]['all_seconds'])} runs, against the floor of a fresh process that only decodes "
+             "the photos, measured in the same run.", "",
+             "| job | seconds | × decode floor | every run s | CPU s | CPU × floor | peak MiB |",
+             "|---|---|---|---|---|---|---|"]
+    for row in bench["results"]:
+        runs = ", ".join(f"{r:.2f}" for r in row["all_seconds"])
+        cpu = (f"{row['cpu_seconds']:.1f} | {row['cpu_ratio_to_decode']:.2f}" if "cpu_seconds" in row else "- | -")
+        lines.append(f"| {row['job']} | {row['seconds']:.2f} | {row['ratio_to_decode']:.2f} | {runs} | {cpu} | "
+                     f"{row['peak_rss_bytes'] / 2**20:.0f} |")
+    lines += ["", "Robust photometric stereo runs per pixel (least squares, L1 reweighting, then refinement on the "
+              "samples consistent with the Lambertian prediction), compiled with numba, in float32 with a per-light "
+              "table of the light components' products, so that each step over a pixel's samples is a few "
+              "vectorised multiply-adds; a step whose samples repeat ends its stage without a solve.  The ps-robust "
+              f"rows of the per-scene tables above are from the `scml bench` run of {results['date']}, which "
+              "predates this kernel (robust PS then took 36-236 times the decode floor)."]
+    return lines
 
 
 def encode_section() -> list[str]:
@@ -223,6 +300,59 @@ def encode_section() -> list[str]:
     return lines
 
 
+def relight_section() -> list[str]:
+    """Our encode against Relight's on the stack Relight was timed on, from ``docs/evidence/encode_vs_relight.json``."""
+    path = EVIDENCE / "encode_vs_relight.json"
+    if not path.exists():
+        return []
+    bench = json.loads(path.read_text())
+    reference = bench["relight_reference"]
+    floor = next(r for r in bench["results"] if r["job"] == "decode")["seconds"]
+    lines = ["", "## Encode against Relight", "",
+             f"The same job in both tools on {reference['stack']}, JPEG planes, no derived maps: Relight's CLI (C++, "
+             f"`-I srgb`, writing its web folder) as measured side by side on this machine type for issue 15 "
+             f"(decode floor of that run {reference['floor_seconds']} s; Relight cannot be rebuilt offline, so its "
+             f"figures are kept as constants), ours re-measured by `bench/encode_speed.py --relight` "
+             f"({bench['date']}, load average at the end "
+             f"{', '.join(f'{v:.1f}' for v in bench['machine'].get('load_average_at_end', []))}, decode floor "
+             f"{floor:.2f} s). Each tool is compared with the decode floor of its own run.", "",
+             figure("encode-vs-relight", "Encode time over the decode floor: scml encode and Relight, PTM, HSH, RBF"), "",
+             "| job | Relight model | Relight s | Relight × its floor | scml s | scml × its floor |",
+             "|---|---|---|---|---|---|"]
+    for row in bench["results"]:
+        if row["job"] not in reference["jobs"]:
+            continue
+        theirs = reference["jobs"][row["job"]]
+        lines.append(f"| `scml encode --models {row['job']}` | {reference['relight_models'][row['job']]} | {theirs:.1f} | "
+                     f"{theirs / reference['floor_seconds']:.2f} | {row['seconds']:.2f} | {row['ratio_to_decode']:.2f} |")
+    return lines
+
+
+def encode_charts(folder: Path) -> list:
+    """The encode charts of the Performance page, from the committed encode benchmarks (those that exist)."""
+    from scml.benchmark import _grid, _save
+    paths = []
+    path = folder / "encode_vs_relight.json"
+    if path.exists():
+        bench = json.loads(path.read_text())
+        reference = bench["relight_reference"]
+        rows = [r for r in bench["results"] if r["job"] in reference["jobs"]]
+        figure, (axis,) = _grid(1, 1, 3.0)
+        names = [reference["relight_models"][r["job"]] for r in rows]
+        positions = list(range(len(rows)))
+        axis.barh([p + 0.2 for p in positions], [reference["jobs"][r["job"]] / reference["floor_seconds"] for r in rows],
+                  height=0.4, color="C1", label="Relight CLI (reference run)")
+        axis.barh([p - 0.2 for p in positions], [r["ratio_to_decode"] for r in rows], height=0.4, color="C0",
+                  label="scml encode (this run)")
+        axis.set_yticks(positions, names)
+        axis.axvline(1.0, color="black", linewidth=0.8)
+        axis.set_xlabel("encode time / time to decode the photos (×)")
+        axis.legend(loc="lower right", frameon=False)
+        axis.grid(axis="x", alpha=0.3)
+        paths += _save(figure, folder, "encode-vs-relight")
+    return paths
+
+
 def _encode_rows(bench: dict) -> list[str]:
     lines = []
     for row in bench["results"]:
@@ -242,11 +372,15 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="exit 1 when a page is stale, writing nothing")
     parser.add_argument("--charts", action="store_true", help="also redraw the charts from results.json")
+    parser.add_argument("--encode-charts", action="store_true", help="also redraw the encode charts only")
     args = parser.parse_args(argv)
     results = json.loads((EVIDENCE / "results.json").read_text())
     if args.charts:
         from scml.benchmark import charts
         charts(results, EVIDENCE)
+        encode_charts(EVIDENCE)
+    elif args.encode_charts:
+        encode_charts(EVIDENCE)
     stale = []
     for path, text in render(results).items():
         if not path.exists() or path.read_text() != text:

@@ -87,6 +87,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="with --models auto: the most values per pixel the chosen model may store (bytes per "
                              "pixel at 8-bit planes: ps 6, hsh1 12, ptm 18, hsh2 27, rbf 27, hsh3 48)")
     encode.add_argument("--bits", type=int, choices=(8, 16), default=8, help="bits per coefficient texel (default 8)")
+    encode.add_argument("--light-falloff", choices=("none", "plane"), default="none",
+                        help="photometric stereo: divide out each light's brightness falloff across the image, "
+                             "estimated from the photos as a plane in log brightness (near lights; flattens "
+                             "curved objects; default none)")
     encode.add_argument("--jpeg", type=int, metavar="QUALITY", help="store coefficient planes as JPEG of this quality (1-100)")
     encode.add_argument("--signal", choices=("srgb", "linear"), help="signal space of the input images (default: from the file type)")
     encode.add_argument("--metadata", type=Path, help="JSON of Dublin Core fields (title, creator, rights, ...)")
@@ -102,6 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
                          help="record nothing about the source files (not even names and SHA-256)")
     encode.add_argument("--style", help="viewer style: color, shaded, shadedExaggerated, sketch, specularEnhancement, normals, albedo, ambient, depth")
     encode.add_argument("--view-light", type=_light, metavar="X,Y,Z", help="initial viewer light direction")
+    _pyramid_arguments(encode)
 
     relight = sub.add_parser("relight", help="render a model of a file at a light direction",
                              epilog=EXAMPLES["relight"], formatter_class=formatter)
@@ -109,6 +114,12 @@ def build_parser() -> argparse.ArgumentParser:
     relight.add_argument("--light", type=_light, required=True, metavar="X,Y,Z", help="light direction, Z > 0")
     relight.add_argument("--model", help="model id (default: the viewer's model, else the first supported)")
     relight.add_argument("--view", type=int, default=0, help="view index (default 0)")
+    relight.add_argument("--level", type=int, metavar="L",
+                         help="pyramid views only: the level to evaluate, 0 (1 x 1 pixel) to maxLevel = ceil(log2(max(width, "
+                              "height))) (default maxLevel, the full view assembled from its tiles)")
+    relight.add_argument("--region", type=_region, metavar="X,Y,W,H",
+                         help="pyramid views only: the rectangle of the level to output, in level pixels, row 0 at the top "
+                              "(default the whole level); only the tiles it meets are read")
     relight.add_argument("--bits", type=int, choices=(8, 16), default=8, help="bits per channel of the PNG (default 8)")
     relight.add_argument("--raw", action="store_true",
                          help="write the model output in its own signal space (no sRGB encoding of linear models)")
@@ -131,14 +142,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     importer = sub.add_parser("import", help="convert a legacy PTM, RTI, Relight, WebRTIViewer or PLD file to EXT_scml without refitting",
                               epilog="examples:\n  scml import tablet.ptm -o tablet.glb\n  scml import coin.rti -o coin.glb\n"
-                                     "  scml import tablet.zun -o tablet.glb\n"
+                                     "  scml import tablet.zun -o tablet.glb\n  scml import object.scml -o object.glb\n"
                                      "  scml import relight_output/ -o coin.glb\n  scml import webrti/info.xml -o tablet.glb",
                               formatter_class=formatter)
     importer.add_argument("source", type=Path,
                           help="a .ptm (PTM 1.1/1.2: RGB, LUM, LRGB, JPEG_RGB, JPEG_LRGB), an .rti (HSH 4/9/16 terms, PTM), "
                                "a Relight web folder or its info.json (ptm, lptm, hsh, rbf, ycc; plain, DeepZoom or "
                                "tarzoom planes), a WebRTIViewer folder or its info.xml, a PLD .cun/.zun "
-                               "(up to six sides, one or five spectral bands) or a pixel+ glTF-like .gltf JSON")
+                               "(up to six sides, one or five spectral bands), a pixel+ glTF-like .gltf JSON or a pixel+ "
+                               "single-file .scml zip")
     importer.add_argument("-o", "--output", type=Path, required=True, help="output .gltf or .glb")
     importer.add_argument("--no-maps", action="store_true",
                           help="do not derive normal, albedo and ambient maps (faster; generic viewers then show grey); "
@@ -256,6 +268,20 @@ def _read_json(path: Path, what: str):
         raise ScmlError(f"{path}: cannot read {what} ({error})") from None
 
 
+def _pyramid_arguments(parser) -> None:
+    from .pyramid.geometry import AUTO_THRESHOLD, DEFAULT_BUDGET_MIB, DEFAULT_OVERLAP, DEFAULT_TILE_SIZE
+
+    parser.add_argument("--pyramid", choices=("auto", "always", "never"), default="auto",
+                        help=f"write the view as a streamed DeepZoom pyramid: auto (default) when its larger side "
+                             f"exceeds {AUTO_THRESHOLD} px, always, or never")
+    parser.add_argument("--tile-size", type=int, default=DEFAULT_TILE_SIZE, metavar="PX",
+                        help=f"pyramid tile size without overlap (default {DEFAULT_TILE_SIZE})")
+    parser.add_argument("--overlap", type=int, default=DEFAULT_OVERLAP, metavar="PX",
+                        help=f"pyramid tile overlap on each side (default {DEFAULT_OVERLAP})")
+    parser.add_argument("--memory-budget", type=int, default=DEFAULT_BUDGET_MIB, metavar="MIB",
+                        help=f"working memory of a pyramid encode in MiB (default {DEFAULT_BUDGET_MIB})")
+
+
 def cmd_encode(args) -> int:
     from .acquisition import open_acquisition
     from .gltf.encode import check_output_path
@@ -276,10 +302,12 @@ def cmd_encode(args) -> int:
         viewer["lights"] = [[round(float(v), 6) for v in args.view_light]]
     acquisition = open_acquisition(args.acquisition, signal=args.signal)
     maps = () if args.maps.strip() == "none" else tuple(m.strip() for m in args.maps.split(",") if m.strip())
+    from .pyramid import PyramidOptions
+    pyramid = PyramidOptions(args.pyramid, args.tile_size, args.overlap, args.memory_budget)
     report = encode_acquisition(acquisition, args.output, names, bits=args.bits, jpeg_quality=args.jpeg,
                                 metadata=metadata, annotations=annotations, viewer=viewer or None, maps=maps,
-                                record_sources=not args.no_sources, keep_sources=args.keep_sources,
-                                auto_budget=args.budget)
+                                record_sources=not args.no_sources, keep_sources=args.keep_sources, pyramid=pyramid,
+                                light_falloff=args.light_falloff, auto_budget=args.budget)
     if report.auto:
         scores = ", ".join(f"{k} {v:.2f}" for k, v in report.auto["scores"].items())
         print(f"auto: chose {report.auto['chosen']} (leave-one-light-out PSNR dB: {scores})")
@@ -287,6 +315,9 @@ def cmd_encode(args) -> int:
         print(f"{name:<10} fit {row['seconds']:6.2f} s   PSNR on fitting lights {row['fitPsnr']:6.2f} dB")
     size = sum(path.stat().st_size for path in report.files)
     print(f"wrote {args.output} ({len(report.files)} file{'s' if len(report.files) > 1 else ''}, {size / 1024:.1f} KiB)")
+    if report.pyramid:
+        print(f"wrote {report.pyramid['folder']}/ ({report.pyramid['files']} tile and descriptor files, "
+              f"{report.pyramid['bytes'] / 1024:.1f} KiB of tiles)")
     return 0
 
 
@@ -360,11 +391,19 @@ def display(model, light) -> np.ndarray:
     return linear_to_srgb(values) if model.signal == "linear" else values
 
 
+def _region(text: str) -> tuple[int, int, int, int]:
+    from .gltf.pyramid import parse_region
+    try:
+        return parse_region(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
 def cmd_relight(args) -> int:
-    from .gltf import read_file
+    from .gltf.decode import read_view
 
     _check_png_output(args.output)
-    decoded = read_file(args.file)
+    decoded = read_view(args.file, args.view, args.level, args.region)
     model_id, model = _choose(decoded, args.view, args.model)
     values = np.clip(model.relight(args.light), 0, 1) if args.raw else display(model, args.light)
     levels = 65535 if args.bits == 16 else 255
@@ -422,7 +461,7 @@ def cmd_info(args) -> int:
         print(f"acquisition {index}: {len(acquisition.get('lights', []))} lights")
     print(f"{'view':<6}{'side':<8}{'size':<12}{'model':<12}{'type':<12}{'detail':<28}")
     for index, (view, raw) in enumerate(zip(decoded.views, root.get("views", []))):
-        size_text = f"{view.width}x{view.height}"
+        size_text = f"{raw.get('width')}x{raw.get('height')}"
         materials = [t["material"] for t in raw.get("tiles", [])] or [raw.get("material")]
         entries = decoded.gltf["materials"][materials[0]].get("extensions", {}).get("EXT_scml", {}).get("models", [])
         for entry in entries:
@@ -438,6 +477,12 @@ def cmd_info(args) -> int:
             print(f"{index:<6}{view.side:<8}{size_text:<12}{'(map)':<12}{entry.semantic:<12}{entry.method:<28}")
         if len(raw.get("tiles", [])) > 1:
             print(f"{index:<6}{'':<8}{'':<12}{'(tiles)':<12}{len(raw['tiles'])}")
+        pyramid = raw.get("pyramid")
+        if isinstance(pyramid, dict):
+            from .gltf.pyramid import max_level
+            print(f"{index:<6}{'':<8}{'':<12}{'(pyramid)':<12}{'levels':<12}0..{max_level(raw['width'], raw['height'])}, "
+                  f"tiles {pyramid.get('tileSize')} + overlap {pyramid.get('overlap')}, base level {pyramid.get('baseLevel')} "
+                  f"({view.width}x{view.height}, what the material holds)")
     packets = decoded.gltf.get("extensions", {}).get("KHR_xmp_json_ld", {}).get("packets", [])
     for packet in packets[:1]:
         title = packet.get("dc:title", {}).get("rdf:_1", {}).get("@value")

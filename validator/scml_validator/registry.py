@@ -37,6 +37,8 @@ ISSUES = [
           ("SCML-CONF-1",), "IO"),
     Issue("VALIDATOR_FAULT", ERROR, "The validator failed in {area} on this input ({error}); those checks are incomplete. "
           "Please report this defect of the validator.", ("SCML-CONF-8",), "IO"),
+    Issue("VALIDATION_TIMEOUT", ERROR, "Validation did not finish within {seconds} s (a read from a stalled file system "
+          "blocks, or the input is too costly); the file was not fully checked.", ("SCML-CONF-8",), "IO"),
     Issue("INPUT_TOO_LARGE", ERROR, "{what} exceeds the validator's limit ({limit}); it was not processed.",
           ("SCML-CONF-8",), "IO"),
     # Schema
@@ -113,6 +115,14 @@ ISSUES = [
     Issue("IMAGE_SIZE_MISMATCH", ERROR, "The image is {found}; the view (or tile) is {expected}.", ("SCML-VIEW-1",), "Data"),
     Issue("IMAGE_FORMAT", ERROR, "{reason}.", ("SCML-QUANT-4", "SCML-QUANT-9", "SCML-MAP-2", "SCML-MAP-7", "SCML-ANNO-7"), "Data"),
     Issue("IMAGE_COLOR_CHUNK", ERROR, "The image carries a {chunk}; SCML data images hold numbers, not colours.", ("SCML-QUANT-6", "SCML-MAP-7"), "Data"),
+    Issue("PYRAMID_BASE_SIZE", ERROR, "{where}: {reason}.", ("SCML-PYR-2", "SCML-PYR-3"), "Data"),
+    Issue("PYRAMID_URI", ERROR, "{where}: {reason}.", ("SCML-PYR-6", "SCML-PYR-7"), "Link"),
+    Issue("PYRAMID_TILE_MISSING", ERROR, "{where} is missing: {reason}.", ("SCML-PYR-8", "SCML-PYR-1"), "Data"),
+    Issue("PYRAMID_TILE_SIZE", ERROR, "{where}: {reason}.", ("SCML-PYR-5", "SCML-PYR-4"), "Data"),
+    Issue("PYRAMID_TILE_FORMAT", ERROR, "{where}: {reason}; every tile follows its plane's or map's image rules.",
+          ("SCML-PYR-10", "SCML-PYR-7"), "Data"),
+    Issue("PYRAMID_LEVEL_MISMATCH", ERROR, "{where}: {reason} (deep mode).", ("SCML-PYR-11", "SCML-PYR-12", "SCML-PYR-13"), "Data"),
+    Issue("PYRAMID_OVERLAP_MISMATCH", ERROR, "{where}: {reason} (deep mode).", ("SCML-PYR-15",), "Data"),
     Issue("IMAGE_UNREADABLE", ERROR, "The image header cannot be read: {reason}.", ("SCML-CONF-1",), "Data"),
     Issue("SAMPLER_FILTER", ERROR, "The sampler of an SCML texture must use NEAREST or LINEAR filters and CLAMP_TO_EDGE wrapping{detail}.",
           ("SCML-QUANT-7",), "Semantic"),

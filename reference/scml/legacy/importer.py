@@ -2,8 +2,9 @@
 
 Sources: PTM (.ptm), RTI (.rti), Relight web folders (info.json),
 WebRTIViewer multiresolution folders (info.xml), PLD files (.cun, .zun:
-see :mod:`scml.legacy.pld_convert`, which writes several views) and the
-pixel+ viewer's glTF-like JSON (:mod:`scml.legacy.pixelplus`).  Each reader yields an
+see :mod:`scml.legacy.pld_convert`, which writes several views), the
+pixel+ viewer's glTF-like JSON (:mod:`scml.legacy.pixelplus`) and its
+single-file ``.scml`` zip (:mod:`scml.legacy.pixelplus_zip`).  Each reader yields an
 :class:`Imported`: the model in the spec's conventions plus the planes that
 hold its bytes unchanged, with offsets and scales converted exactly.
 """
@@ -14,14 +15,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from PIL import Image
 
 from .. import __version__
 from ..errors import ScmlError
-from ..gltf.encode import MapData, StoredPlane, ViewContent, write_file
-from ..imageio import encode_png
-from ..models import BilinearModel, HSHModel, PTMModel, RBFModel
-from .derive import derivation_step, derived_maps
+
+# The writer, the models and the image codecs are imported where they are used: a PLD import starts reading and
+# inflating its file while they load on another thread (scml.legacy.pld_convert).
 
 # Relight's PTM term j is 1, lx, ly, lx², lx·ly, ly²; the spec's order is lu², lv², lu·lv, lu, lv, 1.
 RELIGHT_PTM_TO_SPEC = (5, 3, 4, 0, 2, 1)
@@ -53,7 +52,7 @@ class Imported:
 
 
 def detect(source: Path) -> str:
-    """'ptm', 'rti', 'relight', 'webrti', 'pld' or 'pixelplus' from the path; a one-line error for anything else."""
+    """'ptm', 'rti', 'relight', 'webrti', 'pld', 'pixelplus' or 'pixelplus-zip' from the path; a one-line error otherwise."""
     source = Path(source)
     if not source.exists():
         raise ScmlError(f"{source}: no such file or folder")
@@ -70,6 +69,12 @@ def detect(source: Path) -> str:
         return "rti"
     if name.endswith(".cun") or name.endswith(".zun"):
         return "pld"
+    if name.endswith(".scml"):
+        from .pixelplus_zip import is_pixelplus_zip
+        if is_pixelplus_zip(source):
+            return "pixelplus-zip"
+        raise ScmlError(f"{source}: a .scml that is not a zip archive (pixel+'s single-file .scml is one); "
+                        f"pixel+'s multi-file info.scml folders are not read")
     if name.endswith(".gltf"):
         from .pixelplus import is_pixelplus
         if is_pixelplus(source):
@@ -79,11 +84,13 @@ def detect(source: Path) -> str:
         return "relight"
     if name == "info.xml":
         return "webrti"
-    raise ScmlError(f"{source}: unknown legacy format (import .ptm, .rti, .cun, .zun, a pixel+ .gltf, a Relight folder or info.json, "
+    raise ScmlError(f"{source}: unknown legacy format (import .ptm, .rti, .cun, .zun, a pixel+ .gltf or .scml, a Relight folder or info.json, "
                     f"or a WebRTIViewer folder or info.xml)")
 
 
-def _texels_plane(texels: np.ndarray, coefficients: list, offsets: list, scales: list) -> StoredPlane:
+def _texels_plane(texels: np.ndarray, coefficients: list, offsets: list, scales: list):
+    from ..gltf.encode import StoredPlane
+    from ..imageio import encode_png
     return StoredPlane(encode_png(np.ascontiguousarray(texels)), "image/png", coefficients, offsets, scales)
 
 
@@ -91,6 +98,7 @@ def _jpeg_keepable(data: bytes | None) -> bool:
     """True for 3-component 4:4:4 JPEG bytes without an ICC profile (SCML-QUANT-4, -6, -9)."""
     if not data or data[:2] != b"\xff\xd8":
         return False
+    from PIL import Image
     with Image.open(io.BytesIO(data)) as image:
         layers = getattr(image, "layer", [])
         return (image.mode == "RGB" and "icc_profile" not in image.info and len(layers) == 3
@@ -105,6 +113,7 @@ def planes_from_textures(textures: list, sources: list, mapping: list, offsets, 
     a texture is a usable JPEG with all three channels in use; otherwise its
     texels go into a lossless PNG.  Returns (planes, number kept as JPEG).
     """
+    from ..gltf.encode import StoredPlane
     planes, kept = [], 0
     count = len(mapping)
     for j, texels in enumerate(textures):
@@ -134,6 +143,7 @@ def vector_from_planes(width: int, height: int, count: int, textures: list, mapp
 
 
 def _relight_dem(source: Path) -> Imported:
+    from ..gltf.encode import MapData
     from .relight import read_dem
     dem = read_dem(source)
     # Elevation and cell size share Relight's (unstated) length unit, so depth in view pixels needs no unit.
@@ -143,6 +153,7 @@ def _relight_dem(source: Path) -> Imported:
 
 
 def _relight(source: Path) -> Imported:
+    from ..models import BilinearModel, HSHModel, PTMModel, RBFModel
     from .relight import is_dem, read_relight
     if is_dem(source):
         return _relight_dem(source)
@@ -246,6 +257,11 @@ def import_file(source: Path, output: Path, maps: bool = True) -> list[Path]:
     if kind == "pixelplus":
         from .pixelplus import import_pixelplus
         return import_pixelplus(source, output)
+    if kind == "pixelplus-zip":
+        from .pixelplus_zip import import_pixelplus_zip
+        return import_pixelplus_zip(source, output)
+    from ..gltf.encode import ViewContent, write_file
+    from .derive import derivation_step, derived_maps
     imported = READERS[kind](source)
     model = imported.model
     processing = [{"software": "scml", "version": __version__, "operation": "import",
