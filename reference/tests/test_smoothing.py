@@ -127,3 +127,68 @@ def test_the_vectorised_kernel_weights_are_the_spec_weights():
     for sigma in (1e-4, 0.2, 0.7):  # 1e-4: every weight under the cutoff, the nearest centre alone
         expected = np.stack([rbf_weights(light, centres, sigma) for light in lights])
         np.testing.assert_allclose(kernel_weight_matrix(lights, centres, sigma), expected, atol=1e-12)
+
+
+def test_screening_scores_are_the_float_leave_one_out_errors_of_the_pixels():
+    from scml.fit.smoothing import light_gram, screening_psnr
+    directions = synthrti_dome()
+    values = linear_to_srgb(relief(size=20, seed=4, specular=0.4, shininess=20).render(directions))
+    values = values.reshape(len(directions), -1, 3).astype(np.float32)
+    smoother = Smoother(directions, 6, 0.1)
+    leverage = np.diag(smoother.hat)
+    residual_operator = (np.eye(len(directions)) - smoother.hat) / (1 - leverage)[:, None]
+    exact = values.astype(np.float64)
+    errors = smoother.leave_one_out(exact) - exact
+    expected = np.mean(10 * np.log10(1 / np.mean(errors ** 2, axis=(1, 2))))
+    assert screening_psnr(residual_operator, light_gram(values)) == pytest.approx(expected, abs=1e-3)
+    flat = values.reshape(len(directions), -1).astype(np.float64)
+    np.testing.assert_allclose(light_gram(values), flat @ flat.T / flat.shape[1], rtol=1e-5)
+
+
+def exhaustive_choice(directions, sample, signal):
+    """Every candidate of choose_smoothing scored as displayed (the rule before the closed-form screening)."""
+    from scml.bases import median_nearest_chord, srgb_to_linear
+    from scml.fit.smoothing import (MEASURED_SIGMA_FACTORS, ORDERS, RIDGES, blend_leave_one_out, display_psnr)
+    values = {"srgb": sample, "linear": srgb_to_linear(sample).astype(np.float32)}
+    truth = display_levels(sample, signal)
+    scores = {}
+    for order in ORDERS:
+        for ridge in RIDGES:
+            for space in values:
+                predicted = Smoother(directions, order, ridge).leave_one_out(values[space])
+                scores[(space, order, ridge)] = display_psnr(display_levels(predicted, space), truth)
+    for factor in MEASURED_SIGMA_FACTORS:
+        blend = blend_leave_one_out(directions, factor * median_nearest_chord(directions))
+        for space in values:
+            predicted = np.tensordot(blend, values[space], axes=(1, 0))
+            scores[(space, "measured", factor)] = display_psnr(display_levels(predicted, space), truth)
+    return max(scores, key=scores.get), scores
+
+
+@pytest.mark.parametrize("seed, specular", [(5, 0.2), (8, 0.8)])
+def test_the_screened_choice_is_the_exhaustive_one(seed, specular):
+    directions = synthrti_dome()
+    rendered = relief(size=30, seed=seed, specular=specular, shininess=25).render(directions)
+    sample = linear_to_srgb(rendered).reshape(len(directions), -1, 3).astype(np.float32)
+    best, scores = exhaustive_choice(directions, sample, "srgb")
+    choice = choose_smoothing(directions, sample, "srgb")
+    key = (choice.space, "measured", choice.sigma_factor) if choice.measured else (choice.space, choice.order,
+                                                                                   choice.ridge)
+    # The same candidate, or one whose displayed score is within 0.05 dB of it.
+    assert key == best or scores[key] >= scores[best] - 0.05, (key, best)
+    assert len(choice.scores) == 12 and set(choice.screening) == set(choice.scores)  # 3 of each kind and space
+    assert choice.scores[key] == pytest.approx(scores[key], abs=1e-6)
+
+
+def test_the_fit_screens_on_the_scaled_second_moments_of_its_texels():
+    from scml.fit.rbf import _light_gram
+    from scml.fit.smoothing import light_gram
+    texels = np.random.default_rng(9).integers(0, 256, size=(7, 3, 500), dtype=np.uint8)
+    scale = np.random.default_rng(10).uniform(0.5, 2.0, size=(7, 3)).astype(np.float32)
+    for convert in (False, True):
+        values = texels.astype(np.float64) / 255
+        if convert:
+            from scml.bases import srgb_to_linear
+            values = srgb_to_linear(values)
+        scaled = (values * scale[:, :, None]).transpose(0, 2, 1)
+        np.testing.assert_allclose(_light_gram(texels, convert, scale), light_gram(scaled), rtol=1e-4)

@@ -25,7 +25,8 @@ SIGMA_FACTOR = 0.6
 # σ candidates of a smooth basis, as factors of the median nearest-light chord: wide enough for the blend to carry
 # smooth functions, narrow enough to stay well conditioned.
 RESAMPLING_FACTORS = (1.0, 1.25, 1.5, 2.0, 2.5)
-SMOOTHING_SAMPLE_PIXELS = 4000  # pixels of the leave-one-light-out choice of the smoothing
+SMOOTHING_SAMPLE_PIXELS = 4000  # pixels of the leave-one-light-out comparison, as displayed, of the finalists
+SCREENING_SAMPLE_PIXELS = 50_000  # pixels of the lights' second moments that rank every candidate in closed form
 
 
 def default_sigma(directions: np.ndarray) -> float:
@@ -134,8 +135,10 @@ def _rbf_plan(acquisition, components, color_model, sigma, linear, seed, progres
         if acquisition.signal == "srgb" and linear is not None:
             spaces = ("linear",) if linear else ("srgb",)
         else:
-            spaces = SPACES
-        choice = choose_smoothing(directions, sample, acquisition.signal, spaces=spaces)
+            spaces = SPACES if acquisition.signal == "srgb" else ("linear",)
+        grams = {space: _light_gram(texels[:, :, :SCREENING_SAMPLE_PIXELS], space == "linear" and
+                                    acquisition.signal == "srgb", scale) for space in spaces}
+        choice = choose_smoothing(directions, sample, acquisition.signal, spaces=spaces, grams=grams)
         linear = choice.space == "linear"
         record.update(choice.record())
     convert = bool(linear) and acquisition.signal == "srgb"
@@ -266,6 +269,17 @@ def _sample_texels(acquisition: Acquisition, seed: int, bar) -> np.ndarray:
     if texels is None:
         raise ValueError("the acquisition has no images")
     return texels
+
+
+def _light_gram(texels: np.ndarray, convert: bool, scale: np.ndarray) -> np.ndarray:
+    """N×N second moments over pixels and channels of the texels (N×3×P) as floats scaled by ``scale`` (N×3)."""
+    lights, channels, count = texels.shape
+    values = to_float(texels.reshape(lights * channels, count), linear=convert).reshape(lights, channels, count)
+    gram = np.zeros((lights, lights))
+    for channel in range(channels):
+        scaled = values[:, channel].astype(np.float64) * scale[:, channel, None]
+        gram += scaled @ scaled.T  # float64: the candidates' errors are small differences of these moments
+    return gram / (channels * count)
 
 
 def _moments(texels: np.ndarray, convert: bool) -> tuple[np.ndarray, np.ndarray]:

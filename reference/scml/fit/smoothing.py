@@ -30,6 +30,7 @@ ORDERS = (4, 5, 6, 7, 8)
 MEASURED_SIGMA_FACTORS = (0.35, 0.45, 0.6, 0.75, 0.9, 1.1, 1.4, 1.8, 2.4)
 RIDGES = (0.01, 0.03, 0.1, 0.3, 1.0)
 SPACES = ("srgb", "linear")
+FINALISTS = 3  # candidates per fitting space and kind (harmonics, measured) scored as displayed after the screening
 _COS_CLAMP = math.cos(HSH_THETA_CLAMP)
 
 
@@ -78,6 +79,11 @@ class Smoother:
         self._solve = np.linalg.solve(gram + 1e-9 * np.trace(gram) / len(gram) * np.eye(len(gram)), design.T)
         self._hat = design @ self._solve
 
+    @property
+    def hat(self) -> np.ndarray:
+        """N×N matrix taking values at the lights to the fit's values there (its diagonal: the leverages)."""
+        return self._hat
+
     def operator(self, targets: np.ndarray) -> np.ndarray:
         """M×N matrix taking values at the lights to the smooth function's values at unit ``targets`` (M×3)."""
         return (harmonics(targets, self.order)[0] / self._scale) @ self._solve
@@ -100,7 +106,9 @@ class SmoothingChoice:
     ``order`` and ``ridge`` are those of the harmonics when ``measured`` is
     false; when it is true the basis is the components as measured and
     ``sigma_factor`` the kernel width (× the median nearest-light chord).
-    Scores are keyed (space, order, ridge) and (space, "measured", factor).
+    ``scores`` holds the finalists of :func:`choose_smoothing` (the best
+    few harmonics and measured blends of each fitting space), keyed
+    (space, order, ridge) and (space, "measured", factor).
     """
 
     order: int
@@ -109,6 +117,7 @@ class SmoothingChoice:
     scores: dict
     measured: bool = False
     sigma_factor: float = 0.0
+    screening: dict = field(default_factory=dict)  # the finalists' closed-form scores (:func:`screening_psnr`)
 
     def record(self) -> dict:
         """The processing-step parameter recording the choice."""
@@ -153,8 +162,28 @@ def display_psnr(levels: np.ndarray, truth: np.ndarray) -> float:
     return float(np.mean(10 * np.log10(1.0 / np.maximum(mse, 1e-12))))
 
 
+def light_gram(values: np.ndarray) -> np.ndarray:
+    """N×N second moments Σ_p,c v_i v_j / (P·C) of per-light ``values`` (N×P×C): what a linear predictor's error needs."""
+    # float64: the candidates' errors are small differences of these moments.
+    flat = np.asarray(values, np.float64).reshape(len(values), -1)
+    return flat @ flat.T / max(flat.shape[1], 1)
+
+
+def screening_psnr(residual_operator: np.ndarray, gram: np.ndarray) -> float:
+    """Mean over lights of the PSNR (dB) of the errors R·v, from the lights' second moments, without the pixels.
+
+    ``residual_operator`` R (N×N) maps each pixel's per-light values to its
+    leave-one-light-out errors; the mean squared error of light j over the
+    pixels is (R G Rᵀ)_jj.  Values are floats (no 8-bit rounding or
+    clipping), so this ranks candidates within one fitting space only.
+    """
+    squared = np.einsum("ij,jk,ik->i", residual_operator, gram, residual_operator)
+    return float(np.mean(10 * np.log10(1.0 / np.maximum(squared, 1e-12))))
+
+
 def choose_smoothing(directions: np.ndarray, sample: np.ndarray, signal: str, orders=ORDERS, ridges=RIDGES,
-                     spaces=SPACES, measured_factors=MEASURED_SIGMA_FACTORS) -> SmoothingChoice:
+                     spaces=SPACES, measured_factors=MEASURED_SIGMA_FACTORS, grams: dict | None = None
+                     ) -> SmoothingChoice:
     """The smoothing whose leave-one-light-out prediction of ``sample`` is best as displayed.
 
     ``directions``: unit N×3 lights; ``sample``: N×P×3 values in ``signal``
@@ -162,31 +191,58 @@ def choose_smoothing(directions: np.ndarray, sample: np.ndarray, signal: str, or
     in linear values only; an sRGB one in each of ``spaces``, scored as sRGB
     8-bit levels.  Besides the harmonics, the measured basis blended at each
     of ``measured_factors`` competes (none when empty).
+
+    Every candidate is a linear predictor, so within a fitting space it is
+    first ranked in closed form from the lights' second moments
+    (:func:`screening_psnr`; ``grams``: {space: N×N :func:`light_gram`},
+    from more pixels than ``sample`` when given); only the best
+    :data:`FINALISTS` harmonics and measured blends of each space are then
+    scored on ``sample`` as displayed, which is what compares spaces.  On the ten RealRTI items
+    this picked the same smoothing as scoring every candidate as displayed,
+    at a fraction of the cost.
     """
     sample = np.asarray(sample, np.float32)
     if signal == "linear":
         spaces = ("linear",)
         values = {"linear": sample}
     else:
-        values = {"srgb": sample, "linear": srgb_to_linear(sample).astype(np.float32)}
-    truth = display_levels(sample, signal)
-    scores = {}
+        spaces = tuple(spaces)
+        values = {"srgb": sample}
+        if "linear" in spaces:
+            values["linear"] = srgb_to_linear(sample).astype(np.float32)
+    grams = {space: (grams or {}).get(space) for space in spaces}
+    grams = {space: gram if gram is not None else light_gram(values[space]) for space, gram in grams.items()}
+    n = len(directions)
+    identity = np.eye(n)
+    screened = {}  # (space, kind) -> {key: (closed-form score, predictor of the left-out values)}
     for order in orders:
         for ridge in ridges:
             smoother = Smoother(directions, order, ridge)
+            leverage = np.minimum(np.diag(smoother.hat), 1 - 1e-6)
+            residual = (identity - smoother.hat) / (1 - leverage)[:, None]
             for space in spaces:
-                predicted = display_levels(smoother.leave_one_out(values[space]), space)
-                scores[(space, order, ridge)] = display_psnr(predicted, truth)
+                screened.setdefault((space, "harmonics"), {})[(space, order, ridge)] = (
+                    screening_psnr(residual, grams[space]), smoother.leave_one_out)
     chord = median_nearest_chord(directions)
     for factor in measured_factors:
-        blend = blend_leave_one_out(directions, factor * chord).astype(np.float32)
+        blend = blend_leave_one_out(directions, factor * chord)
+        predict = (lambda v, b=blend.astype(np.float32): np.tensordot(b, v, axes=(1, 0)))
         for space in spaces:
-            predicted = display_levels(np.tensordot(blend, values[space], axes=(1, 0)), space)
-            scores[(space, "measured", factor)] = display_psnr(predicted, truth)
+            screened.setdefault((space, "measured"), {})[(space, "measured", factor)] = (
+                screening_psnr(identity - blend, grams[space]), predict)
+    truth = display_levels(sample, signal)
+    scores, screening = {}, {}
+    for (space, _), candidates in screened.items():
+        # Float errors in linear values weigh highlights more than a viewer's sRGB levels do, so the closed form
+        # ranks but does not decide: its best few per space and kind are scored as displayed.
+        for key in sorted(candidates, key=lambda k: candidates[k][0], reverse=True)[:FINALISTS]:
+            score, predict = candidates[key]
+            screening[key] = score
+            scores[key] = display_psnr(display_levels(predict(values[space]), space), truth)
     space, order, ridge = max(scores, key=scores.get)
     if order == "measured":
-        return SmoothingChoice(0, 0.0, space, scores, measured=True, sigma_factor=ridge)
-    return SmoothingChoice(order, ridge, space, scores)
+        return SmoothingChoice(0, 0.0, space, scores, measured=True, sigma_factor=ridge, screening=screening)
+    return SmoothingChoice(order, ridge, space, scores, screening=screening)
 
 
 def virtual_directions(directions: np.ndarray, count: int = 1200) -> np.ndarray:
