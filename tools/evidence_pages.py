@@ -167,18 +167,22 @@ def real_captures(real: dict) -> list:
              "`rbf18` and `rbf27` are PCA-RBF as `scml encode --models rbf` fits it: the basis stored at the kernel "
              "centres is resampled from ridge-fitted hemispherical harmonics of each principal component, whose "
              "order, ridge weight and fitting space (sRGB or linear values) leave-one-light-out cross-validation "
-             "picks per scene, the measured components competing; `rbf27-raw` stores the components as "
+             "picks per scene, the measured components competing (every candidate is ranked in closed form from the "
+             "lights' second moments over 50 000 sampled pixels, and the best three of each kind and fitting space "
+             "are scored as a viewer shows them, on 4 000 pixels); `rbf27-raw` stores the components as "
              "measured at the lights, fitted on linear values (the earlier fit). The fit step of the file records "
              "the choice (`basisSmoothing`, `basisResampling`).", "",
              figure("realrti", "Held-out PSNR against bytes per pixel on each RealRTI item, Relight hollow"), "",
-             "| item | Relight PTM | Relight HSH | Relight RBF27 | " + " | ".join(settings) + " | auto chose |",
-             "|---|---|---|---|" + "---|" * len(settings) + "---|"]
+             "| item | Relight PTM | Relight HSH | Relight RBF27 | " + " | ".join(settings) + " | auto chose "
+             "| rbf27 fit / decode floor |",
+             "|---|---|---|---|" + "---|" * len(settings) + "---|---|"]
     for item, entry in real["items"].items():
         rows = {r["setting"]: r for r in entry["rows"]}
         relight = real["relight_reference"].get(item, {})
         lines.append(f"| {item} | " + " | ".join(f"{relight[k]:.2f}" if k in relight else "-" for k in ("ptm", "hsh", "rbf27"))
                      + " | " + " | ".join(f"{rows[s]['psnr']:.2f}" if s in rows else "-" for s in settings)
-                     + f" | {rows['auto']['chosen'] if 'auto' in rows else '-'} |")
+                     + f" | {rows['auto']['chosen'] if 'auto' in rows else '-'} | "
+                     + (f"{rows['rbf27']['fit_over_decode_floor']:.1f}" if "rbf27" in rows else "-") + " |")
     lines += ["", "Our best setting no larger than Relight's best model (in coefficients per pixel, bytes at 8-bit planes) "
               "against that model (margin, dB), and `auto` against the best held-out setting no larger than its "
               "choice (gap, dB):", "",

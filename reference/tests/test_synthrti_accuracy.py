@@ -29,6 +29,10 @@ TRIMMED_LS_NORMALS = {"Single/Object1": 0.40, "Single/Object2": 8.2, "Single/Obj
 # differ in its details (its start, convergence tests) but must not lose more than 0.1° on any scene.
 EARLIER_ROBUST_NORMALS = {"Single/Object1": 0.39, "Single/Object2": 6.35, "Single/Object3": 3.40, "Multi/Object1": 6.17}
 
+# Mean held-out PSNR (dB) of the 27-component PCA-RBF as the encoder fitted it before the smoothed basis (the
+# components as measured, linear values, σ by leave-one-light-out), measured with that code on this data (issue 21).
+EARLIER_RBF27 = {"Single/Object1": 42.59, "Single/Object2": 28.08, "Single/Object3": 30.84, "Multi/Object1": 30.81}
+
 pytestmark = [pytest.mark.realdata, pytest.mark.slow]
 
 
@@ -93,3 +97,11 @@ def test_robust_normals_beat_trimmed_and_plain_least_squares(scene):
     assert robust < TRIMMED_LS_NORMALS[scene]
     assert robust < plain
     assert robust <= EARLIER_ROBUST_NORMALS[scene] + 0.1, robust
+
+
+@pytest.mark.parametrize("scene", [pytest.param(scene, marks=pytest.mark.xfail(
+    strict=True, reason="issue 21 gap (b): leave-one-light-out prefers the smoothed basis on Multi/Object1, whose "
+    "Test lights lie between the Dome's elevation rings where no left-out light probes it (30.32 dB)"))
+    if scene == "Multi/Object1" else scene for scene in SCENES])
+def test_the_encoders_rbf_does_not_regress_by_more_than_0_1_db(scene):
+    assert scores(scene)["rbf27"] >= EARLIER_RBF27[scene] - 0.1, scores(scene)
