@@ -10,7 +10,7 @@ deliberately wrong one and show that the suite catches it.
 
 Command line (usable as the runner's ``--decoder`` template)::
 
-    python -m scml_conformance.decoder FILE --light=X,Y,Z -o OUT.png
+    python -m scml_conformance.decoder FILE --light=X,Y,Z [--level=L --region=X,Y,W,H] -o OUT.png
 """
 from __future__ import annotations
 
@@ -100,7 +100,85 @@ class Decoder:
         return np.asarray(offset, np.float64) + np.asarray(scale, np.float64) * texels / (2 ** bits - 1)
 
     def plane_texels(self, gltf, folder, plane) -> np.ndarray:
-        return self.texels(self.image_bytes(gltf, folder, plane["texture"]["index"]))
+        return self.entry_texels(gltf, folder, plane)
+
+    def entry_texels(self, gltf, folder, entry: dict) -> np.ndarray:
+        """The texels of a plane or map: its texture's, or for a pyramid view the requested level's region."""
+        request = getattr(self, "_level_request", None)
+        if request is not None and "pyramid" in entry:
+            view, level, region = request
+            texels = self.level_texels(folder, view, entry, level)
+            rows, columns = self.region_slices(region, texels.shape[1], texels.shape[0])
+            return texels[rows, columns]
+        return self.texels(self.image_bytes(gltf, folder, entry["texture"]["index"]))
+
+    # --- pyramids (multiresolution views) --------------------------------
+    def max_level(self, width: int, height: int) -> int:
+        """SCML-PYR-1: ceil(log2(max(width, height))), DeepZoom's finest level."""
+        return (max(width, height) - 1).bit_length()
+
+    def level_size(self, width: int, height: int, level: int) -> tuple[int, int]:
+        """SCML-PYR-1: (ceil(W / 2^(maxLevel − l)), ceil(H / 2^(maxLevel − l))) pixels."""
+        step = 2 ** (self.max_level(width, height) - level)
+        return -(-width // step), -(-height // step)
+
+    def tile_name(self, uri: str, level: int, column: int, row: int, ext: str) -> str:
+        """SCML-PYR-7: ``{uri}_files/l/c_r.ext``."""
+        return f"{uri}_files/{level}/{column}_{row}.{ext}"
+
+    def tile_origin(self, column: int, row: int, tile_size: int, overlap: int) -> tuple[int, int]:
+        """SCML-PYR-5: the level pixel of a tile's first texel, (max(0, cT − O), max(0, rT − O))."""
+        return max(0, column * tile_size - overlap), max(0, row * tile_size - overlap)
+
+    def tile_extension(self, folder: Path, pyramid: dict) -> str:
+        """``png`` or ``jpg``: from ``mimeType``, else the extension the tiles have (SCML-PYR-7)."""
+        mime = pyramid.get("mimeType")
+        if mime:
+            return {"image/png": "png", "image/jpeg": "jpg"}[mime]
+        for ext in ("png", "jpg"):
+            if self.asset_path(folder, self.tile_name(pyramid["uri"], 0, 0, 0, ext)).is_file():
+                return ext
+        raise DecodeError(f"pyramid {pyramid['uri']!r} has no tile 0/0_0.png or 0/0_0.jpg")
+
+    def asset_path(self, folder: Path, uri: str) -> Path:
+        target = (folder / urllib.parse.unquote(uri)).resolve()
+        if urllib.parse.urlparse(uri).scheme or not target.is_relative_to(folder.resolve()):
+            raise DecodeError(f"refusing to read {uri!r}: not inside the asset's folder")
+        return target
+
+    def level_texels(self, folder: Path, view: dict, entry: dict, level: int) -> np.ndarray:
+        """Integer texels of a whole level of a pyramid image, every pixel from the tile whose core holds it (SCML-PYR-15)."""
+        pyramid, geometry = entry["pyramid"], view["pyramid"]
+        tile_size, overlap = geometry["tileSize"], geometry["overlap"]
+        width, height = self.level_size(view["width"], view["height"], level)
+        ext = self.tile_extension(folder, pyramid)
+        out = None
+        for row in range(-(-height // tile_size)):
+            for column in range(-(-width // tile_size)):
+                path = self.asset_path(folder, self.tile_name(pyramid["uri"], level, column, row, ext))
+                tile = self.texels(path.read_bytes())
+                if out is None:
+                    out = np.zeros((height, width, tile.shape[-1]))
+                self.place_tile(out, tile, column, row, tile_size, overlap)
+        return out
+
+    def place_tile(self, out: np.ndarray, tile: np.ndarray, column: int, row: int, tile_size: int, overlap: int) -> None:
+        """Copy the core of a tile (the level pixels of column ``column`` and row ``row``) into the level ``out``."""
+        height, width = out.shape[:2]
+        x0, y0 = self.tile_origin(column, row, tile_size, overlap)
+        cx0, cy0 = column * tile_size, row * tile_size
+        cx1, cy1 = min(width, cx0 + tile_size), min(height, cy0 + tile_size)
+        core = tile[cy0 - y0:cy1 - y0, cx0 - x0:cx1 - x0]
+        if core.shape[:2] != (cy1 - cy0, cx1 - cx0):
+            raise DecodeError(f"tile {column}_{row} is {tile.shape[1]}x{tile.shape[0]}: too small for its core")
+        out[cy0:cy1, cx0:cx1] = core
+
+    def region_slices(self, region, width: int, height: int) -> tuple[slice, slice]:
+        """SCML-PYR-16: rows y..y+h and columns x..x+w of the level, row 0 at the top."""
+        x, y, w, h = region if region is not None else (0, 0, width, height)
+        if not (0 <= x and 0 <= y and w > 0 and h > 0 and x + w <= width and y + h <= height):
+            raise DecodeError(f"region {x},{y},{w},{h} is not inside the {width}x{height} level")
+        return slice(y, y + h), slice(x, x + w)
 
     def coefficients(self, gltf, folder, model) -> np.ndarray:
         """The H×W×K coefficient vector: channel c of a plane holds entry ``coefficients[c]``."""
@@ -243,7 +321,7 @@ class Decoder:
     # --- maps and the Lambertian model -----------------------------------
     def map_values(self, gltf, folder, entry: dict) -> np.ndarray:
         """SCML-MAP-9: offset + scale · t / (2^b − 1), defaults −1/2 for normals and 0/1 otherwise."""
-        texels = self.texels(self.image_bytes(gltf, folder, entry["texture"]["index"]))
+        texels = self.entry_texels(gltf, folder, entry)
         channels = texels.shape[-1]
         default_offset, default_scale = (-1.0, 2.0) if entry["semantic"] == "normal" else (0.0, 1.0)
         offset = entry.get("offset", [default_offset] * channels)
@@ -334,13 +412,23 @@ class Decoder:
         return srgb_oetf(linear)
 
     # --- the whole evaluation --------------------------------------------
-    def evaluate(self, path, light) -> np.ndarray:
-        """Output of view 0 at ``light`` (X, Y, Z, any length with Z > 0), H×W×C in [0, 1]."""
+    def evaluate(self, path, light, level: int | None = None, region=None) -> np.ndarray:
+        """Output of view 0 at ``light`` (X, Y, Z, any length with Z > 0), H×W×C in [0, 1].
+
+        For a pyramid view, ``level`` (0 … maxLevel, default maxLevel) and
+        ``region`` (x, y, w, h in level pixels, row 0 at the top; default the
+        whole level) select what is evaluated (SCML-PYR-14, SCML-PYR-16); the
+        output is then h×w.
+        """
         path = Path(path)
         gltf = json.loads(path.read_text())
         root = gltf["extensions"]["EXT_scml"]
         view = root["views"][0]
         l = self.light(light)
+        if "pyramid" in view:
+            return self.evaluate_level(gltf, root, view, path.parent, l, level, region)
+        if level is not None or region is not None:
+            raise DecodeError("--level and --region apply to pyramid views only")
         out = None
         for tile in self.tile_rectangles(view):
             material = self.view_material(gltf, view, tile if "tiles" in view else None)
@@ -354,6 +442,23 @@ class Decoder:
                 out = np.zeros((view["height"], view["width"], values.shape[-1]))
             self.place(out, tile, values)
         return out
+
+    def evaluate_level(self, gltf, root, view, folder, l, level, region) -> np.ndarray:
+        """SCML-PYR-14: a level of a pyramid view evaluated as a view of the level's size whose textures are its tiles."""
+        finest = self.max_level(view["width"], view["height"])
+        level = finest if level is None else level
+        if not 0 <= level <= finest:
+            raise DecodeError(f"level {level} is not in 0..{finest}")
+        material = self.view_material(gltf, view, None)
+        extension = material.get("extensions", {}).get("EXT_scml", {})
+        model = self.choose(root, extension.get("models", []))
+        if model is None:
+            raise DecodeError("the pyramid view has no supported model")
+        self._level_request = (view, level, region)
+        try:
+            return self.evaluate_model(gltf, root, view, extension, model, folder, l)
+        finally:
+            self._level_request = None
 
     def evaluate_model(self, gltf, root, view, extension, model, folder, l) -> np.ndarray:
         channels = self.band_channels(root, model)
@@ -388,9 +493,9 @@ def _png_bit_depth(data: bytes) -> int:
     return data[24] if data[:8] == b"\x89PNG\r\n\x1a\n" else 8
 
 
-def evaluate(path, light) -> np.ndarray:
+def evaluate(path, light, level: int | None = None, region=None) -> np.ndarray:
     """The correct evaluation: :meth:`Decoder.evaluate`."""
-    return Decoder().evaluate(path, light)
+    return Decoder().evaluate(path, light, level, region)
 
 
 def write_png16(path: Path, values: np.ndarray) -> None:
@@ -418,16 +523,29 @@ def parse_light(text: str) -> list[float]:
     return values
 
 
+def parse_region(text: str) -> list[int]:
+    try:
+        values = [int(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y,W,H integers, got {text!r}") from None
+    if len(values) != 4:
+        raise argparse.ArgumentTypeError(f"expected four integers X,Y,W,H, got {text!r}")
+    return values
+
+
 def decode_command(decoder: Decoder, argv: list[str] | None, prog: str) -> int:
-    """``prog FILE --light=X,Y,Z -o OUT.png`` with ``decoder``; one-line errors, exit 1."""
+    """``prog FILE --light=X,Y,Z [--level=L] [--region=X,Y,W,H] -o OUT.png`` with ``decoder``; one-line errors, exit 1."""
     parser = argparse.ArgumentParser(prog=prog, description="Evaluate view 0 of an EXT_scml file at a light "
                                      "and write a 16-bit PNG, as the conformance contract asks.")
     parser.add_argument("file", type=Path)
     parser.add_argument("--light", type=parse_light, required=True, metavar="X,Y,Z")
+    parser.add_argument("--level", type=int, help="pyramid views: the level, 0 … maxLevel (default maxLevel)")
+    parser.add_argument("--region", type=parse_region, metavar="X,Y,W,H",
+                        help="pyramid views: the rectangle of the level, in level pixels, row 0 at the top")
     parser.add_argument("-o", "--output", type=Path, required=True)
     args = parser.parse_args(argv)
     try:
-        values = decoder.evaluate(args.file, args.light)
+        values = decoder.evaluate(args.file, args.light, args.level, args.region)
         write_png16(args.output, values)
     except DecodeError as error:
         print(f"{prog}: {error}", file=sys.stderr)

@@ -463,6 +463,59 @@ class _FallbackLinear(Decoder):
         return linear
 
 
+# --- pyramids (multiresolution views) ---------------------------------------------------
+@mutant("pyramid-level-size-floor", "SCML-PYR-1", "sizes level l as floor(W / 2^(maxLevel − l)) instead of rounding up")
+class _PyramidLevelSizeFloor(Decoder):
+    def level_size(self, width, height, level):
+        step = 2 ** (self.max_level(width, height) - level)
+        return max(1, width // step), max(1, height // step)
+
+
+@mutant("pyramid-base-textures", "SCML-PYR-14", "evaluates the material's base-level textures whatever level is asked for")
+class _PyramidBaseTextures(Decoder):
+    def entry_texels(self, gltf, folder, entry):
+        return self.texels(self.image_bytes(gltf, folder, entry["texture"]["index"]))
+
+
+@mutant("pyramid-coarse-subsampled", "SCML-PYR-14",
+        "derives a coarser level from the full level's tiles by taking every 2^k-th texel instead of reading its own tiles")
+class _PyramidCoarseSubsampled(Decoder):
+    def level_texels(self, folder, view, entry, level):
+        finest = self.max_level(view["width"], view["height"])
+        step = 2 ** (finest - level)
+        return super().level_texels(folder, view, entry, finest)[::step, ::step]
+
+
+@mutant("pyramid-overlap-off-by-one", "SCML-PYR-5", "takes a tile's first texel as level pixel cT − O + 1 (one overlap pixel too few)")
+class _PyramidOverlapOffByOne(Decoder):
+    def tile_origin(self, column, row, tile_size, overlap):
+        return max(0, column * tile_size - overlap + 1), max(0, row * tile_size - overlap + 1)
+
+
+@mutant("pyramid-tile-row-column", "SCML-PYR-7", "names the tile of column c and row r {uri}_files/l/r_c")
+class _PyramidTileRowColumn(Decoder):
+    def tile_name(self, uri, level, column, row, ext):
+        return super().tile_name(uri, level, row, column, ext)
+
+
+@mutant("pyramid-region-flipped", "SCML-PYR-16", "counts the region's rows from the bottom of the level")
+class _PyramidRegionFlipped(Decoder):
+    def region_slices(self, region, width, height):
+        if region is None:
+            return super().region_slices(region, width, height)
+        x, y, w, h = region
+        return super().region_slices((x, height - y - h, w, h), width, height)
+
+
+@mutant("pyramid-overlap-from-neighbour", "SCML-PYR-15",
+        "copies whole tiles in order, so that a JPEG tile's overlap overwrites its neighbour's core")
+class _PyramidOverlapFromNeighbour(Decoder):
+    def place_tile(self, out, tile, column, row, tile_size, overlap):
+        x0, y0 = self.tile_origin(column, row, tile_size, overlap)
+        height, width = out.shape[:2]
+        out[y0:min(height, y0 + tile.shape[0]), x0:min(width, x0 + tile.shape[1])] = tile[:height - y0, :width - x0]
+
+
 # --- validators --------------------------------------------------------------------
 def drop_code(report, code: str):
     """``report`` (a Khronos-shaped report, or a list whose first element is one) without the messages of ``code``."""

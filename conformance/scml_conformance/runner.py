@@ -4,11 +4,17 @@ Implementations are given as command templates:
 
 * ``--validator "CMD {file}"`` prints a Khronos-shaped JSON report (one
   object, or a list whose first element is the report) on standard output;
+* ``--validator-deep "CMD {file}"`` is the same validator in the mode that
+  decodes every pixel (``scml-validate --deep``), for the cases marked
+  ``deep``;
 * ``--decoder "CMD {file} {light} {out}"`` writes to ``{out}`` a 16-bit PNG
   of the model SCML-COMPAT-4 selects in view 0 at light ``{light}``
   (``X,Y,Z``, not necessarily unit length), in the model's signal space,
   clamped to [0, 1], texel = round(65535 · value); RGB without alpha, or
-  greyscale for a model of a one-channel band (SCML-CONF-10).
+  greyscale for a model of a one-channel band (SCML-CONF-10).  For the
+  cases of a pyramid view, ``{level}`` and ``{region}`` (``X,Y,W,H``) name
+  the level and the rectangle of it to output; a template argument holding
+  either is passed only to the cases that name a level.
 
 Prints a pass/fail table, writes JUnit XML with ``--junit``, and exits 1
 when a required case fails (2 on usage errors).  ``--coverage`` runs the
@@ -48,14 +54,30 @@ def describe_shape(shape: tuple) -> str:
     return f"{width} × {height} × {channels}"
 
 
+OPTIONAL_PLACEHOLDERS = ("{level}", "{region}")
+
+
 def _run(template: str, timeout: float, **values) -> subprocess.CompletedProcess:
-    """Run the template with {file}, {light}, {out} substituted (other braces are left alone)."""
+    """Run the template with {file}, {light}, {out}, {level}, {region} substituted (other braces are left alone).
+
+    An argument that holds ``{level}`` or ``{region}`` is dropped when ``values`` has no such key, so that one template
+    serves the cases of pyramid views and the others.
+    """
     command = []
     for part in shlex.split(template):
+        if any(p in part and p[1:-1] not in values for p in OPTIONAL_PLACEHOLDERS):
+            continue
         for key, value in values.items():
             part = part.replace("{" + key + "}", value)
         command.append(part)
     return subprocess.run(command, capture_output=True, text=True, timeout=timeout)
+
+
+def level_values(case: dict) -> dict[str, str]:
+    """The {level} and {region} values of a decoder case of a pyramid view (empty for other cases)."""
+    if "level" not in case:
+        return {}
+    return {"level": str(case["level"]), "region": ",".join(str(v) for v in case["region"])}
 
 
 def parse_report(stdout: str) -> list | None:
@@ -117,11 +139,13 @@ def verdict(state: dict) -> tuple[bool, str]:
 
 def run_decoder_case(case: dict, template: str, timeout: float) -> tuple[bool, str]:
     state: dict = {}
+    if "level" in case and not all(p in template for p in OPTIONAL_PLACEHOLDERS):
+        return False, "the case evaluates a level and region of a pyramid view: the decoder template needs {level} and {region}"
     with tempfile.TemporaryDirectory(prefix="scml-conformance-") as folder:
         for index, expected in enumerate(case["expected"]):
             out = Path(folder) / f"out_{index}.png"
             result = _run(template, timeout, file=str(SUITE / case["path"]), light=light_argument(expected["light"]),
-                          out=str(out))
+                          out=str(out), **level_values(case))
             if expected.get("reject"):
                 if result.returncode == 0 or out.exists():
                     return False, (f"light {index} {expected['light']} has lz <= 0 and must be rejected, but the decoder "
@@ -142,12 +166,13 @@ def run_decoder_case(case: dict, template: str, timeout: float) -> tuple[bool, s
 
 
 def judge_decoder_in_process(case: dict, evaluate: Callable) -> tuple[bool, str]:
-    """Run a decoder case with ``evaluate(path, light) -> H×W×C`` instead of a command (what the contract's PNG holds)."""
+    """Run a decoder case with ``evaluate(path, light, level, region) -> H×W×C`` instead of a command (what the
+    contract's PNG holds)."""
     state: dict = {}
     for index, expected in enumerate(case["expected"]):
         try:
             with np.errstate(all="ignore"):
-                values = evaluate(SUITE / case["path"], expected["light"])
+                values = evaluate(SUITE / case["path"], expected["light"], case.get("level"), case.get("region"))
         except Exception as error:  # noqa: BLE001 - a wrong decoder that crashes fails the case
             if expected.get("reject"):
                 continue
@@ -268,10 +293,15 @@ def print_coverage(manifest: dict) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="scml-conformance", description=__doc__.splitlines()[0],
                                      epilog='example:\n  scml-conformance --validator "scml-validate --format json {file}" '
-                                            '--decoder "scml relight {file} --light={light} --raw --bits 16 -o {out}"',
+                                            '--validator-deep "scml-validate --deep --format json {file}" '
+                                            '--decoder "scml relight {file} --light={light} --level={level} '
+                                            '--region={region} --raw --bits 16 -o {out}"',
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--validator", help='command template with {file}')
-    parser.add_argument("--decoder", help='command template with {file} {light} {out}')
+    parser.add_argument("--validator-deep", help="command template with {file}: the validator in the mode that decodes "
+                                                 "every pixel, for the cases marked deep")
+    parser.add_argument("--decoder", help='command template with {file} {light} {out}, and {level} {region} for the '
+                                          'cases of pyramid views')
     parser.add_argument("--optional", action="store_true", help="also run the optional (SHOULD-level) cases")
     parser.add_argument("--junit", type=Path, help="write JUnit XML here")
     parser.add_argument("--timeout", type=float, default=120.0, help="seconds per command (default 120)")
@@ -287,16 +317,17 @@ def main(argv: list[str] | None = None) -> int:
         except BrokenPipeError:  # the reader (head, less) went away: not an error of the suite
             sys.stderr.close()
             return 0
-    if not args.validator and not args.decoder:
-        parser.error("give --validator, --decoder or both")
-    rows, skipped = [], {"file": 0, "decoder": 0, "optional": 0}
+    if not args.validator and not args.validator_deep and not args.decoder:
+        parser.error("give --validator, --validator-deep, --decoder or any of them")
+    rows, skipped = [], {"file": 0, "deep": 0, "decoder": 0, "optional": 0}
     for case in manifest["cases"]:
         if not case["required"] and not args.optional:
             skipped["optional"] += 1
             continue
-        template = args.validator if case["kind"] == "file" else args.decoder
+        kind = "deep" if case.get("deep") else case["kind"]
+        template = {"file": args.validator, "deep": args.validator_deep, "decoder": args.decoder}[kind]
         if not template:
-            skipped[case["kind"]] += 1
+            skipped[kind] += 1
             continue
         start = time.perf_counter()
         try:
@@ -312,7 +343,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{'PASS' if passed else 'FAIL'}  {case['id']:<{width}}  {'' if case['required'] else '(optional) '}{detail}")
     failed_required = [c for c, p, *_ in rows if not p and c["required"]]
     print(f"{sum(p for _, p, *_ in rows)} passed, {len(rows) - sum(p for _, p, *_ in rows)} failed")
-    reasons = {"file": "file cases skipped: no --validator", "decoder": "decoder cases skipped: no --decoder",
+    reasons = {"file": "file cases skipped: no --validator", "deep": "deep file cases skipped: no --validator-deep",
+               "decoder": "decoder cases skipped: no --decoder",
                "optional": "optional cases skipped: no --optional"}
     for kind, count in skipped.items():
         if count:

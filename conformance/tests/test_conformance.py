@@ -21,9 +21,19 @@ REQUIREMENTS = [r["id"] for r in json.loads((ROOT / "spec" / "requirements.json"
 UNTESTABLE = json.loads((SUITE / "untestable.json").read_text())
 sys.path.insert(0, str(SUITE / "tools"))
 VALIDATOR = f"{BIN / 'scml-validate'} --format json {{file}}"
-DECODER = f"{BIN / 'scml'} relight {{file}} --light={{light}} --raw --bits 16 -o {{out}}"
+DEEP_VALIDATOR = f"{BIN / 'scml-validate'} --deep --format json {{file}}"
+DECODER = f"{BIN / 'scml'} relight {{file}} --light={{light}} --level={{level}} --region={{region}} --raw --bits 16 -o {{out}}"
 DECODER_CASES = [case for case in MANIFEST["cases"] if case["kind"] == "decoder"]
 FILE_CASES = [case for case in MANIFEST["cases"] if case["kind"] == "file"]
+DEFAULT_MODE_CASES = [case for case in FILE_CASES if not case.get("deep")]
+DEEP_CASES = [case for case in FILE_CASES if case.get("deep")]
+CASE_TREES = ("files", "decoder")
+
+
+def case_files(root: Path) -> dict[str, bytes]:
+    """Every file of the suite's case trees (files/, decoder/) by path relative to ``root``."""
+    return {str(path.relative_to(root)): path.read_bytes() for tree in CASE_TREES for path in sorted((root / tree).rglob("*"))
+            if path.is_file()}
 
 
 @functools.cache
@@ -46,10 +56,24 @@ def test_committed_cases_are_what_the_builder_writes(tmp_path):
     import build_cases
     manifest = build_cases.build(tmp_path)
     assert build_cases.render(manifest) == (SUITE / "manifest.json").read_text()
-    for case in manifest["cases"]:
-        paths = [case["path"]] + [e["image"] for e in case.get("expected", []) if "image" in e]
-        for relative in paths:
-            assert (tmp_path / relative).read_bytes() == (SUITE / relative).read_bytes(), f"{relative} is stale"
+    built, committed = case_files(tmp_path), case_files(SUITE)
+    assert sorted(set(built) - set(committed)) == [], "files the builder writes that are not committed"
+    assert sorted(set(committed) - set(built)) == [], "committed files the builder no longer writes"
+    stale = [relative for relative in built if built[relative] != committed[relative]]
+    assert not stale, f"stale case files: {stale[:10]}"
+
+
+def test_folder_cases_stay_small_and_every_case_kind_is_present():
+    """Folder cases (a .gltf beside its files, a .glb), deep-mode cases and pyramid level cases exist, each small."""
+    folders = {Path(case["path"]).parent for case in MANIFEST["cases"] if Path(case["path"]).parent.name == Path(case["path"]).stem}
+    assert len(folders) >= 20
+    for folder in folders:
+        size = sum(path.stat().st_size for path in (SUITE / folder).rglob("*") if path.is_file())
+        assert size < 400_000, f"{folder} holds {size} bytes"
+    assert any(case["path"].endswith(".glb") and case["valid"] for case in FILE_CASES)
+    assert any(case["path"].endswith(".glb") and not case["valid"] for case in FILE_CASES)
+    assert len(DEEP_CASES) >= 8 and any(case["valid"] for case in DEEP_CASES)
+    assert len([case for case in DECODER_CASES if "level" in case]) >= 3
 
 
 def run_suite(*arguments, timeout=900):
@@ -58,12 +82,24 @@ def run_suite(*arguments, timeout=900):
 
 def test_our_validator_passes_every_required_file_case(tmp_path):
     junit = tmp_path / "junit.xml"
-    result = run_suite("--validator", VALIDATOR, "--junit", str(junit))
+    result = run_suite("--validator", VALIDATOR, "--validator-deep", DEEP_VALIDATOR, "--junit", str(junit))
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-2000:]
     required = sum(1 for case in FILE_CASES if case["required"])
     assert f"{required} passed, 0 failed" in result.stdout
     assert f"{len(DECODER_CASES)} decoder cases skipped: no --decoder" in result.stdout
     assert "<testsuite" in junit.read_text()
+
+
+def test_deep_cases_need_the_deep_template_and_fail_in_default_mode(tmp_path):
+    """Without --validator-deep the deep cases are skipped and said so; the default mode misses their defects."""
+    deep_required = [case for case in DEEP_CASES if case["required"]]
+    manifest = tmp_path / "manifest.json"
+    manifest.write_text(json.dumps({**MANIFEST, "cases": deep_required}))
+    skipped = run_suite("--manifest", str(manifest), "--validator", VALIDATOR)
+    assert f"{len(deep_required)} deep file cases skipped: no --validator-deep" in skipped.stdout, skipped.stdout
+    shallow = run_suite("--manifest", str(manifest), "--validator-deep", VALIDATOR)
+    invalid = [case for case in deep_required if not case["valid"]]
+    assert shallow.returncode == 1 and all(f"FAIL  {case['id']}" in shallow.stdout for case in invalid), shallow.stdout
 
 
 def test_the_reference_decoder_passes_every_decoder_case():
@@ -78,9 +114,9 @@ def test_the_optional_cases_pass_too(tmp_path):
     assert optional
     manifest = tmp_path / "manifest.json"
     manifest.write_text(json.dumps({**MANIFEST, "cases": optional}))
-    result = run_suite("--manifest", str(manifest), "--validator", VALIDATOR, "--optional")
+    result = run_suite("--manifest", str(manifest), "--validator", VALIDATOR, "--validator-deep", DEEP_VALIDATOR, "--optional")
     assert result.returncode == 0 and f"{len(optional)} passed, 0 failed" in result.stdout, result.stdout[-2000:]
-    without = run_suite("--manifest", str(manifest), "--validator", VALIDATOR)
+    without = run_suite("--manifest", str(manifest), "--validator", VALIDATOR, "--validator-deep", DEEP_VALIDATOR)
     assert f"{len(optional)} optional cases skipped: no --optional" in without.stdout, without.stdout
 
 
@@ -106,15 +142,17 @@ def test_every_wrong_decoder_fails_at_least_one_case():
 
 
 def _run_all_file_cases_once():
-    """The real validator's messages for every file case, from one validator process (its list-of-reports form)."""
-    paths = [str(SUITE / case["path"]) for case in FILE_CASES]
-    result = subprocess.run([str(BIN / "scml-validate"), "--format", "json", *paths], capture_output=True, text=True, timeout=600)
-    reports = json.loads(result.stdout)
-    assert len(reports) == len(FILE_CASES)
+    """The real validator's messages for every file case, from one validator process per mode (its list-of-reports form)."""
     by_case = {}
-    for case, report in zip(FILE_CASES, reports):
-        assert report["uri"] == Path(case["path"]).name, (report["uri"], case["path"])
-        by_case[case["id"]] = report["issues"]["messages"]
+    for cases, mode in ((DEFAULT_MODE_CASES, []), (DEEP_CASES, ["--deep"])):
+        paths = [str(SUITE / case["path"]) for case in cases]
+        result = subprocess.run([str(BIN / "scml-validate"), *mode, "--format", "json", *paths], capture_output=True,
+                                text=True, timeout=600)
+        reports = json.loads(result.stdout)
+        assert len(reports) == len(cases)
+        for case, report in zip(cases, reports):
+            assert report["uri"] == Path(case["path"]).name, (report["uri"], case["path"])
+            by_case[case["id"]] = report["issues"]["messages"]
     return by_case
 
 
@@ -148,6 +186,24 @@ def test_a_wrong_decoder_and_a_wrong_validator_fail_through_the_command_line(tmp
     result = run_suite("--manifest", str(manifest), "--validator", wrong_validator, timeout=300)
     assert result.returncode == 1 and "FAIL  light-not-unit" in result.stdout and "PASS  valid-lambertian" in result.stdout, \
         result.stdout
+
+
+def test_level_and_region_reach_the_decoder_only_for_pyramid_cases(tmp_path):
+    """{level} and {region} arguments are dropped for other cases; a template without them fails a level case, saying why."""
+    record = tmp_path / "arguments.json"
+    spy = (f"{sys.executable} -c \"import json, sys; open(sys.argv[1], 'a').write(json.dumps(sys.argv[2:]) + '\\n')\" "
+           f"{record} {{file}} --level={{level}} --region={{region}} --light={{light}}")
+    pyramid = next(case for case in DECODER_CASES if "level" in case)
+    flat = next(case for case in DECODER_CASES if "level" not in case)
+    for case in (pyramid, flat):
+        runner.run_decoder_case({**case, "expected": case["expected"][:1]}, spy, 60)
+    calls = [json.loads(line) for line in record.read_text().splitlines()]
+    region = ",".join(map(str, pyramid["region"]))
+    assert calls[0][1:3] == [f"--level={pyramid['level']}", f"--region={region}"], calls[0]
+    assert len(calls[1]) == 2 and calls[1][1].startswith("--light="), calls[1]
+    without = f"{sys.executable} -m scml_conformance.decoder {{file}} --light={{light}} -o {{out}}"
+    passed, detail = runner.run_decoder_case(pyramid, without, 60)
+    assert not passed and "needs {level} and {region}" in detail, detail
 
 
 def test_a_decoder_that_writes_nothing_or_the_wrong_shape_is_told_so(tmp_path):
@@ -208,7 +264,8 @@ def test_a_validator_that_finds_nothing_fails():
 def test_every_valid_case_passes_the_khronos_validator():
     node = shutil.which("node")
     assert node and (ROOT / "node_modules" / "gltf-validator").is_dir(), "make test installs Node's gltf-validator"
-    paths = [str(SUITE / case["path"]) for case in MANIFEST["cases"] if case["valid"] and not case.get("errors")]
+    paths = sorted({str(SUITE / case["path"]) for case in MANIFEST["cases"] if case["valid"] and not case.get("errors")})
+    assert any(path.endswith(".glb") for path in paths) and any("pyramid" in path for path in paths)
     result = subprocess.run([node, str(ROOT / "tools" / "khronos_validate.js"), *paths], capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
     for path, report in zip(paths, json.loads(result.stdout)):

@@ -32,6 +32,7 @@ sys.path.insert(0, str(ROOT / "tools"))
 sys.path.insert(0, str(SUITE))
 from gltf_builder import Builder, png_bytes  # noqa: E402
 from scml_conformance import decoder as suite_decoder  # noqa: E402
+import folder_cases  # noqa: E402
 
 SUITE_VERSION = "0.1"
 WIDTH, HEIGHT = 8, 4
@@ -464,6 +465,7 @@ def build(out: Path = SUITE) -> dict:
                       "description": f"{base} example cut after {characters} characters: not JSON.",
                       "requirements": _requirements_of([code]), "errors": [{"code": code, "pointer": pointer, "severity": 0}],
                       "alsoAllowed": [], "violates": _requirements_of([code])})
+    cases += build_folder_file_cases(out)
     for index, name in enumerate(DECODER_CASES):
         document, requirements = decoder_case(name, seed=100 + index)
         folder = out / "decoder" / name
@@ -487,7 +489,60 @@ def build(out: Path = SUITE) -> dict:
                       "valid": True, "required": True, "description": f"Decoder case {name}: known coefficient patterns, "
                       f"{len(lights)} lights (one beyond the HSH clamp, one not of unit length).", "requirements": sorted(set(requirements)),
                       "tolerance": DECODER_TOLERANCE, "expected": expected})
+    cases += build_pyramid_decoder_cases(out)
     return {"suite": "EXT_scml conformance", "version": SUITE_VERSION, "cases": cases}
+
+
+def build_folder_file_cases(out: Path) -> list:
+    """The file cases of tools/folder_cases.py, each in a folder of its own (or on the file of a valid case)."""
+    cases, paths = [], {}
+    for kind, definitions in (("valid", folder_cases.VALID_FOLDER_CASES), ("invalid", folder_cases.INVALID_FOLDER_CASES)):
+        for case in definitions:
+            if case.same_file_as:
+                path = paths[case.same_file_as]
+            else:
+                path = case.make(out / "files" / kind / case.name)
+                paths[case.name] = path
+            entry = {"id": f"valid-{case.name}" if kind == "valid" else case.name, "kind": "file",
+                     "path": str(path.relative_to(out))}
+            if kind == "valid":
+                entry.update(valid=True, required=True, description=case.description,
+                             requirements=sorted({"SCML-CONF-1", *case.requirements}), errors=[])
+            else:
+                entry.update(valid=case.severity != 0 and not case.also, required=case.severity == 0,
+                             description=case.description or f"a case in a folder of its own with one defect: "
+                                                             f"{case.name.replace('-', ' ')}.",
+                             requirements=sorted(set(_requirements_of([case.code])) | set(case.requirements)),
+                             errors=[{"code": case.code, "pointer": case.pointer, "severity": case.severity}],
+                             alsoAllowed=case.also, violates=case.violates or _requirements_of([case.code]))
+            if case.deep:
+                entry["deep"] = True
+            cases.append(entry)
+    return cases
+
+
+def build_pyramid_decoder_cases(out: Path) -> list:
+    """Decoder cases of pyramid views: a level and a region of it, evaluated from the level's tiles."""
+    cases = []
+    for name in folder_cases.DECODER_PYRAMIDS:
+        path, case = folder_cases.write_decoder_pyramid(name, out / "decoder" / name)
+        document = json.loads(path.read_text())
+        expected = []
+        for l_index, light in enumerate(LIGHTS):
+            values = suite_decoder.evaluate(path, light, case.level, list(case.region))
+            image = path.parent / f"expected_{l_index}.png"
+            image.write_bytes(png_bytes(np.rint(values * 65535).astype(np.uint16)))
+            entry = {"light": light, "image": str(image.relative_to(out))}
+            if case.spec.jpeg_quality is not None:
+                entry["tolerance"] = round(jpeg_tolerance(document, light), 8)
+            expected.append(entry)
+        x, y, w, h = case.region
+        cases.append({"id": f"decoder-{name}", "kind": "decoder", "path": str(path.relative_to(out)), "valid": True,
+                      "required": True, "description": f"Decoder case {name}: level {case.level} of a pyramid view, the "
+                      f"{w} × {h} region at ({x}, {y}), read from the level's tiles; {len(LIGHTS)} lights.",
+                      "requirements": sorted(set(BASE_REQUIREMENTS + case.requirements)), "tolerance": DECODER_TOLERANCE,
+                      "level": case.level, "region": list(case.region), "expected": expected})
+    return cases
 
 
 def render(manifest: dict) -> str:

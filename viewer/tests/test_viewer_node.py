@@ -59,7 +59,7 @@ def test_scml_js_passes_every_conformance_decoder_case(tmp_path):
     junit = tmp_path / "results.xml"
     result = subprocess.run(
         [str(BIN / "scml-conformance"), "--optional", "--junit", str(junit),
-         "--decoder", f"{SCML_JS} relight {{file}} --light={{light}} -o {{out}}"],
+         "--decoder", f"{SCML_JS} relight {{file}} --light={{light}} --level={{level}} --region={{region}} -o {{out}}"],
         capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-2000:]
     manifest = json.loads((CONFORMANCE / "manifest.json").read_text())
