@@ -106,7 +106,8 @@ def test_the_reference_decoder_passes_every_decoder_case():
     result = run_suite("--decoder", DECODER)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-2000:]
     assert f"{len(DECODER_CASES)} passed, 0 failed" in result.stdout
-    assert f"{sum(1 for case in FILE_CASES if case['required'])} file cases skipped: no --validator" in result.stdout
+    assert f"{sum(1 for case in DEFAULT_MODE_CASES if case['required'])} file cases skipped: no --validator\n" in result.stdout
+    assert f"{sum(1 for case in DEEP_CASES if case['required'])} deep file cases skipped: no --validator-deep" in result.stdout
 
 
 def test_the_optional_cases_pass_too(tmp_path):

@@ -40,9 +40,9 @@ def _ring_lights() -> list:
             for e in (math.radians(30), math.radians(60)) for a in np.linspace(0, 2 * math.pi, 6, endpoint=False)]
 
 
-def _smooth_texels(rng, channels: int, bits: int) -> np.ndarray:
+def _smooth_texels(rng, spec, channels: int, bits: int) -> np.ndarray:
     """Texels of a smooth field with some noise, as coefficient planes are (JPEG of pure noise says nothing)."""
-    y, x = np.mgrid[0:PYRAMID_HEIGHT, 0:PYRAMID_WIDTH]
+    y, x = np.mgrid[0:spec.height, 0:spec.width]
     levels = (1 << bits) - 1
     out = []
     for _ in range(channels):
@@ -52,8 +52,8 @@ def _smooth_texels(rng, channels: int, bits: int) -> np.ndarray:
     return np.rint(np.stack(out, -1)).astype(np.uint16 if bits == 16 else np.uint8)
 
 
-def _unit_normals(rng) -> np.ndarray:
-    normals = rng.normal(size=(PYRAMID_HEIGHT, PYRAMID_WIDTH, 3))
+def _unit_normals(rng, spec) -> np.ndarray:
+    normals = rng.normal(size=(spec.height, spec.width, 3))
     normals[..., 2] = np.abs(normals[..., 2]) + 0.6
     return normals / np.linalg.norm(normals, axis=-1, keepdims=True)
 
@@ -77,6 +77,9 @@ class PyramidSpec:
     overlap: int = FILE_OVERLAP
     jpeg_quality: int | None = None  # JPEG tiles (independently compressed, so neighbours' overlaps differ)
     normal_halve: Callable | None = None  # a wrong derivation of the normal map's coarser levels, for an invalid case
+    width: int = PYRAMID_WIDTH
+    height: int = PYRAMID_HEIGHT
+    base_level: int = BASE_LEVEL
     levels: dict = field(default_factory=dict)  # pyramid uri -> texels of every level, coarsest first (filled in)
 
 
@@ -84,7 +87,7 @@ def _add_pyramid(builder: Builder, spec: PyramidSpec, uri: str, full: np.ndarray
     """Tiles of every level of one pyramid image; returns the texture index of its base level."""
     levels = levels_of(full, halve)
     spec.levels[uri] = levels
-    base = levels[BASE_LEVEL]
+    base = levels[spec.base_level]
     if spec.jpeg_quality is None:
         add_pyramid_image(builder, uri, levels, spec.tile_size, spec.overlap)
         return builder.image(base[..., 0] if base.shape[-1] == 1 else base)
@@ -99,7 +102,7 @@ def _add_pyramid(builder: Builder, spec: PyramidSpec, uri: str, full: np.ndarray
 
 
 def _plane(builder, spec, rng, uri: str, coefficients: list) -> dict:
-    texels = _smooth_texels(rng, len(coefficients), spec.bits)
+    texels = _smooth_texels(rng, spec, len(coefficients), spec.bits)
     plane = {"texture": {"index": _add_pyramid(builder, spec, uri, texels, lambda t: halve_linear(t, spec.bits))},
              "coefficients": coefficients,
              "offset": [round(float(rng.uniform(-0.6, 0.1)), 6) for _ in coefficients],
@@ -111,15 +114,15 @@ def _plane(builder, spec, rng, uri: str, coefficients: list) -> dict:
 
 
 def pyramid_builder(spec: PyramidSpec, seed: int) -> Builder:
-    """A 37 × 22 pyramid view, base level 4 (10 × 6), every level's tiles in ``tiles/``."""
+    """A pyramid view (by default 37 × 22, base level 4: 10 × 6), every level's tiles in ``tiles/``."""
     rng = np.random.default_rng(seed)
     builder = Builder(spec.name)
     builder.root["acquisitions"] = [{"lights": _ring_lights()}]
     planes, maps, base_color, normal = [], [], None, None
     if spec.model in ("ptm-lrgb", "lambertian"):
-        albedo = rng.integers(30, 256, size=(PYRAMID_HEIGHT, PYRAMID_WIDTH, 3)).astype(np.uint8)
+        albedo = rng.integers(30, 256, size=(spec.height, spec.width, 3)).astype(np.uint8)
         normal_levels = 16 if spec.bits == 16 else 8
-        normal_texels = np.rint((_unit_normals(rng) + 1) / 2 * ((1 << normal_levels) - 1))
+        normal_texels = np.rint((_unit_normals(rng, spec) + 1) / 2 * ((1 << normal_levels) - 1))
         normal_texels = normal_texels.astype(np.uint16 if normal_levels == 16 else np.uint8)
         halve_normal = spec.normal_halve or (lambda t: halve_normals(t, bits=normal_levels))
         base_color = _add_pyramid(builder, spec, f"{TILES}/v0-map-0", albedo, halve_srgb)
@@ -141,8 +144,8 @@ def pyramid_builder(spec: PyramidSpec, seed: int) -> Builder:
     extension = {"models": [model]}
     if maps:
         extension["maps"] = maps
-    builder.add_view(PYRAMID_WIDTH, PYRAMID_HEIGHT, extension, base_color=base_color, normal=normal, acquisition=0,
-                     pyramid={"tileSize": spec.tile_size, "overlap": spec.overlap, "baseLevel": BASE_LEVEL})
+    builder.add_view(spec.width, spec.height, extension, base_color=base_color, normal=normal, acquisition=0,
+                     pyramid={"tileSize": spec.tile_size, "overlap": spec.overlap, "baseLevel": spec.base_level})
     return builder
 
 
@@ -395,6 +398,10 @@ INVALID_FOLDER_CASES = [
                f"{VIEW}/pyramid/overlap", violates=["SCML-PYR-4"]),
     FolderCase("pyramid-base-level-above-max", _pyramid_case(_base_level(7)), "PYRAMID_BASE_SIZE",
                f"{VIEW}/pyramid/baseLevel", violates=["SCML-PYR-2"], also=["IMAGE_SIZE_MISMATCH"]),
+    # a view one pixel wider than 8192 whose base level is its full level (SCML-PYR-3), in tiles of 4096
+    FolderCase("pyramid-base-level-wider-than-8192",
+               _pyramid_case(model="lambertian", width=8193, height=1, base_level=14, tile_size=4096),
+               "PYRAMID_BASE_SIZE", f"{VIEW}/pyramid/baseLevel", violates=["SCML-PYR-3"]),
     FolderCase("pyramid-base-textures-of-another-level", _pyramid_case(_base_level(5)), "PYRAMID_BASE_SIZE",
                f"{PLANE0}/texture", violates=["SCML-PYR-2"]),
     FolderCase("pyramid-plane-without-pyramid", _pyramid_case(_drop_plane_pyramid), "PYRAMID_URI", PLANE1,
