@@ -4,7 +4,8 @@ File cases come from the specification's examples (valid) and from
 ``conformance/file_cases.json`` (one defect each); decoder cases are small
 files with known coefficient patterns, built with ``tools/gltf_builder.py``,
 whose expected images are computed by ``scml_conformance.decoder`` from the
-specification's formulas.  Everything is self-contained (data URIs).
+specification's formulas.  These are self-contained (data URIs); the cases that need files beside them
+(pyramid tiles, a GLB, an external annotation page, a kept source) come from ``tools/folder_cases.py``.
 
 Usage: ``python conformance/tools/build_cases.py``.
 """
@@ -26,7 +27,8 @@ HERE = Path(__file__).resolve().parent
 SUITE = HERE.parent
 ROOT = SUITE.parent
 EXAMPLES = ROOT / "spec" / "EXT_scml" / "examples"
-# A case file is one self-contained .gltf; a pyramid's tiles are files beside it, so its cases have folders of their own.
+# A case file here is one self-contained .gltf; the pyramid example's tiles are files beside it (and 1 MB), so the
+# suite's pyramid cases are smaller ones with folders of their own (tools/folder_cases.py).
 EXAMPLES_WITH_TILE_FOLDERS = {"pyramid"}
 sys.path.insert(0, str(ROOT / "tools"))
 sys.path.insert(0, str(SUITE))
