@@ -98,10 +98,16 @@ def choosing(results: dict) -> str:
         lines += real_captures(json.loads(real.read_text()))
     lines += falloff_section()
     lines += ["", "## The parsimony rule behind `--models auto`", "",
-              "`auto` scores photometric stereo, HSH orders 1-3, PTM and PCA-RBF by 5-fold leave-lights-out cross-validation "
-              "on a sample of 20 000 pixels and keeps the smallest candidate whose held-out PSNR is within 0.5 dB of the "
-              "best (size: the values each pixel stores, PS 6, HSH1 12, PTM 18, RBF 18, HSH2 27, HSH3 48). A matte scene "
-              "gets photometric stereo, a glossy one never PTM (tests in `reference/tests/test_auto.py`).", ""]
+              "`auto` scores photometric stereo, HSH orders 1-3, PTM and a 27-component PCA-RBF by exact "
+              "leave-one-light-out prediction on a sample of 4 000 pixels, as a viewer shows it (8-bit sRGB): each "
+              "light is predicted by the model fitted to all the others (in closed form for the least-squares models; "
+              "for the RBF, the score of its basis smoothing). Leaving out every light once spreads the validation "
+              "lights exactly as the acquisition's. It keeps the smallest candidate whose score is within 0.2 dB of the "
+              "best (size: the values each pixel stores, PS 6, HSH1 12, PTM 18, HSH2 27, RBF 27, HSH3 48). "
+              "`--budget BYTES_PER_PIXEL` leaves out the candidates larger than that, for example `--budget 18` for "
+              "files no larger than a PTM's. The RealRTI table above shows what the rule chose and how close that is "
+              "to the best held-out model of no larger size (tests in `reference/tests/test_auto.py` and "
+              "`reference/tests/test_smoothing.py`).", ""]
     return "\n".join(lines)
 
 
@@ -158,15 +164,40 @@ def real_captures(real: dict) -> list:
              f"{real['machine']['platform']}). {real['split']}; the held-out photographs and the relit file are compared "
              "as 8-bit sRGB. Relight's columns are the figures measured for issue 21 (Relight CLI built from source, "
              "`-I srgb`, relit by Relight); size in the chart is coefficient bytes per pixel at 8-bit planes.", "",
+             "`rbf18` and `rbf27` are PCA-RBF as `scml encode --models rbf` fits it: the basis stored at the kernel "
+             "centres is resampled from ridge-fitted hemispherical harmonics of each principal component, whose "
+             "order, ridge weight and fitting space (sRGB or linear values) leave-one-light-out cross-validation "
+             "picks per scene, the measured components competing (every candidate is ranked in closed form from the "
+             "lights' second moments over 50 000 sampled pixels, and the best three of each kind and fitting space "
+             "are scored as a viewer shows them, on 4 000 pixels); `rbf27-raw` stores the components as "
+             "measured at the lights, fitted on linear values (the earlier fit). The fit step of the file records "
+             "the choice (`basisSmoothing`, `basisResampling`). The last column is the in-process fit time over the "
+             "time to decode the item's photos once, both wall times on the shared 2-core machine, so noisy.", "",
              figure("realrti", "Held-out PSNR against bytes per pixel on each RealRTI item, Relight hollow"), "",
-             "| item | Relight PTM | Relight HSH | Relight RBF27 | " + " | ".join(settings) + " | auto chose |",
-             "|---|---|---|---|" + "---|" * len(settings) + "---|"]
+             "| item | Relight PTM | Relight HSH | Relight RBF27 | " + " | ".join(settings) + " | auto chose "
+             "| rbf27 fit / decode floor |",
+             "|---|---|---|---|" + "---|" * len(settings) + "---|---|"]
     for item, entry in real["items"].items():
         rows = {r["setting"]: r for r in entry["rows"]}
         relight = real["relight_reference"].get(item, {})
         lines.append(f"| {item} | " + " | ".join(f"{relight[k]:.2f}" if k in relight else "-" for k in ("ptm", "hsh", "rbf27"))
                      + " | " + " | ".join(f"{rows[s]['psnr']:.2f}" if s in rows else "-" for s in settings)
-                     + f" | {rows['auto']['chosen'] if 'auto' in rows else '-'} |")
+                     + f" | {rows['auto']['chosen'] if 'auto' in rows else '-'} | "
+                     + (f"{rows['rbf27']['fit_over_decode_floor']:.1f}" if "rbf27" in rows else "-") + " |")
+    lines += ["", "Our best setting no larger than Relight's best model (in coefficients per pixel, bytes at 8-bit planes) "
+              "against that model (margin, dB), and `auto` against the best held-out setting no larger than its "
+              "choice (gap, dB):", "",
+              "| item | Relight | dB | ours, size | dB | margin | auto gap |",
+              "|---|---|---|---|---|---|---|"]
+    for item, entry in real["items"].items():
+        summary = entry["summary"]
+        relight, ours = summary.get("relight_best"), summary.get("ours_best_no_larger")
+        if not relight or not ours:
+            continue
+        size = next(r["coefficients_per_pixel"] for r in entry["rows"] if r["setting"] == ours["setting"])
+        gap = summary.get("auto_vs_best_no_larger", {}).get("gap_db")
+        lines.append(f"| {item} | {relight['model']} | {relight['psnr']:.2f} | {ours['setting']}, {size} | "
+                     f"{ours['psnr']:.2f} | {ours['margin_db']:+.2f} | " + ("-" if gap is None else f"{gap:+.2f}") + " |")
     return lines + [""]
 
 
