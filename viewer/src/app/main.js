@@ -12,14 +12,16 @@ import { LightWidget, discToLight } from './lightWidget.js';
 import { AnnotationOverlay, loadAnnotations } from './annotations.js';
 import { buildLayers } from './layers.js';
 import { showMetadata } from './metadata.js';
-import { startEarlyPreviews } from './earlyPreviews.js';
+import { previewSize as stagePreviewSize, takeEarlyPreviews, earlyPreviewsIssued } from './earlyStart.js';
 
 // Phases of a load are marked (performance.mark 'scml:…') for the benchmark's breakdown.
 performance.mark('scml:modules-loaded');
 const $ = (id) => document.getElementById(id);
 const stage = $('stage');
 const canvas = $('canvas');
+await earlyPreviewsIssued();
 const renderer = new WebGLRenderer({ canvas, antialias: false, preserveDrawingBuffer: true });
+performance.mark('scml:renderer-created');
 renderer.setPixelRatio(window.devicePixelRatio || 1);
 renderer.setClearColor(0x3a3a3a, 1);
 const scene = new Scene();
@@ -76,11 +78,9 @@ function renderNow() {
 	placeOverlay();
 }
 
-// The longer side, in device pixels, of the canvas at zoom 1 (a first frame needs no finer texels than that); a
-// zoom of the file's viewer settings or URL asks for more.
+// A first frame needs no finer texels than the canvas shows at zoom 1; a zoom of the URL asks for more.
 function previewSize() {
-	const zoom = Math.max(1, parameters.zoom ?? 1);
-	return Math.ceil(Math.max(stage.clientWidth, stage.clientHeight, 1) * (window.devicePixelRatio || 1) * zoom);
+	return stagePreviewSize(stage, parameters.zoom ?? 1);
 }
 
 function resize() {
@@ -310,20 +310,19 @@ function showLayers() {
 	if (!loaded.layers.length) list.innerHTML = '<li class="empty">none</li>';
 }
 
-function openUrl(url) {
+async function openUrl(url) {
 	const absolute = new URL(url, location.href);
 	const folder = new URL('./', absolute).href;
 	const prefetch = window.scmlPrefetch;
 	let start = (loader, onLoad, onProgress, onError) => loader.load(absolute.href, onLoad, onProgress, onError);
 	if (prefetch?.url === absolute.href) {
 		window.scmlPrefetch = null; // taken once: opening the same URL again fetches it again
-		const earlyPreviews = startEarlyPreviews(prefetch, { view: parameters.view === 'all' ? 0 : parameters.view ?? 0,
-			model: parameters.model, style: parameters.style, longerSide: previewSize() });
+		const early = await takeEarlyPreviews(absolute.href);
 		start = (loader, onLoad, onProgress, onError) => {
 			prefetch.onprogress = (loaded, total) => onProgress({ lengthComputable: total > 0, loaded, total });
 			prefetch.bytes.then((bytes) => loader.parse(bytes, folder, onLoad, onError), onError);
 		};
-		start.earlyPreviews = earlyPreviews;
+		start.earlyPreviews = early?.previews;
 	}
 	return openFile(start, folder, absolute.pathname.split('/').pop());
 }

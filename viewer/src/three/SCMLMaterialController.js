@@ -4,7 +4,7 @@ import { ShaderMaterial, Vector3, Vector2, DoubleSide } from 'three';
 import { fragmentShader, VERTEX_SHADER, FALLBACK_FRAGMENT_SHADER, STYLES } from './glsl.js';
 import { shaderLayout } from './models.js';
 import { lightBasis } from './lightWeights.js';
-import { imageBytes, decodeTexture, decodePreview } from './textures.js';
+import { imageBytes, decodeTexture, decodePreview, previewTexture } from './textures.js';
 
 const MAP_SEMANTICS = ['normal', 'albedo', 'ambient', 'depth'];
 
@@ -92,7 +92,7 @@ export class SCMLMaterialController {
 
 	// One fetch per image while both a preview and the exact texture need its bytes.
 	bytes(imageIndex) {
-		if (!this.images.has(imageIndex)) this.images.set(imageIndex, imageBytes(this.parser, imageIndex));
+		if (!this.images.has(imageIndex)) this.images.set(imageIndex, this.earlyPreviews?.bytes(imageIndex) ?? imageBytes(this.parser, imageIndex));
 		return this.images.get(imageIndex);
 	}
 
@@ -125,7 +125,7 @@ export class SCMLMaterialController {
 		const definition = this.definition(index);
 		const decode = () => this.bytes(definition.source).then(({ bytes, mimeType }) => decodePreview(bytes, mimeType, longerSide));
 		if (!this.earlyPreviews) return decode();
-		return this.earlyPreviews.get(definition.source).then((early) => early ?? decode());
+		return this.earlyPreviews.get(definition.source).then((early) => (early ? previewTexture(early) : decode()));
 	}
 
 	/**

@@ -9,6 +9,11 @@ import { Texture, DataTexture, FloatType, UnsignedByteType, RGBFormat, RGBAForma
 	NearestFilter, LinearFilter } from 'three';
 import { isDecodable, pngHeader } from './png.js';
 import { decodePngTexels } from './texels.js';
+import { previewBitmap } from './previewBitmaps.js';
+import { resolveInsideFolder } from './folderUrls.js';
+
+export { imageSize } from './previewBitmaps.js';
+export { resolveInsideFolder };
 
 /**
  * The bytes of a glTF image, from its buffer view or its URI.
@@ -41,26 +46,6 @@ export async function imageBytes(parser, imageIndex) {
 	if (!response.ok) throw new Error(`image ${imageIndex} (${uri}): HTTP ${response.status}`);
 	const bytes = new Uint8Array(await response.arrayBuffer());
 	return { bytes, mimeType: image.mimeType || sniffMimeType(bytes) };
-}
-
-/**
- * Resolve a relative URI against a folder URL, refusing schemes, absolute paths and paths that climb out of it.
- *
- * @param {string} uri the relative URI of a resource
- * @param {string} folder the folder (URL ending in '/') of the glTF file
- * @returns {string} the absolute URL
- */
-export function resolveInsideFolder(uri, folder) {
-	if (/^[a-z][a-z0-9+.-]*:/i.test(uri) || uri.startsWith('/') || uri.startsWith('\\')) {
-		throw new Error(`URI ${uri} is not relative to the file's folder; it is not fetched`);
-	}
-	const base = new URL(folder, globalThis.location?.href ?? 'http://localhost/');
-	const resolved = new URL(uri, base);
-	const decoded = decodeURIComponent(resolved.pathname);
-	if (resolved.origin !== base.origin || !decoded.startsWith(decodeURIComponent(base.pathname)) || decodeURIComponent(uri).split(/[\\/]/).includes('..')) {
-		throw new Error(`URI ${uri} resolves outside the file's folder; it is not read`);
-	}
-	return resolved.href;
 }
 
 function sniffMimeType(bytes) {
@@ -100,34 +85,8 @@ function decodeOffMainThread(bytes) {
 }
 
 /**
- * Width and height of a PNG (IHDR) or baseline/progressive JPEG (SOFn), or null when the bytes are neither.
- *
- * @param {Uint8Array} bytes image file bytes
- * @returns {{width:number, height:number}|null} in pixels
- */
-export function imageSize(bytes) {
-	const header = pngHeader(bytes);
-	if (header) return { width: header.width, height: header.height };
-	if (bytes[0] !== 0xff || bytes[1] !== 0xd8) return null;
-	for (let at = 2; at + 9 < bytes.length;) {
-		if (bytes[at] !== 0xff) return null;
-		const marker = bytes[at + 1];
-		if (marker === 0xff) { at += 1; continue; }
-		const length = (bytes[at + 2] << 8) | bytes[at + 3];
-		// SOF0..SOF15 except DHT (C4), JPG (C8) and DAC (CC)
-		if (marker >= 0xc0 && marker <= 0xcf && marker !== 0xc4 && marker !== 0xc8 && marker !== 0xcc) {
-			return { height: (bytes[at + 5] << 8) | bytes[at + 6], width: (bytes[at + 7] << 8) | bytes[at + 8] };
-		}
-		at += 2 + length;
-	}
-	return null;
-}
-
-/**
- * A reduced-resolution preview of an image for a first frame: the browser's decoder resizes it (off the main
- * thread) by the power of two that brings its longer side nearest above `longerSide`, so the upload and the first
- * draw cost a fraction of the full image's. Texels are approximate (resampled, 16-bit reduced to 8): the exact
- * texture (decodeTexture) replaces it.
+ * A reduced-resolution preview of an image for a first frame (previewBitmaps.js), as a texture: the upload and the
+ * first draw cost a fraction of the full image's; the exact texture (decodeTexture) replaces it.
  *
  * @param {Uint8Array} bytes PNG or JPEG file bytes
  * @param {string} mimeType the image's MIME type
@@ -136,20 +95,20 @@ export function imageSize(bytes) {
  *   when the image is not more than twice that size (a preview would save little)
  */
 export async function decodePreview(bytes, mimeType, longerSide) {
-	const size = imageSize(bytes);
-	if (!size || !(longerSide >= 1)) return null;
-	let factor = 1;
-	while (Math.max(size.width, size.height) / (factor * 2) >= longerSide) factor *= 2;
-	if (factor === 1) return null;
-	const width = Math.ceil(size.width / factor), height = Math.ceil(size.height / factor);
-	const type = mimeType === 'image/jpeg' || mimeType === 'image/png' ? mimeType : (pngHeader(bytes) ? 'image/png' : 'image/jpeg');
-	const bitmap = await createImageBitmap(new Blob([bytes], { type }), { colorSpaceConversion: 'none',
-		premultiplyAlpha: 'none', resizeWidth: width, resizeHeight: height, resizeQuality: 'medium' });
-	const texture = new Texture(bitmap);
-	const header = pngHeader(bytes);
-	const channels = header ? { 0: 1, 2: 3, 4: 2, 6: 4 }[header.colourType] ?? 3 : 3;
+	return previewTexture(await previewBitmap(bytes, mimeType, longerSide));
+}
+
+/**
+ * A preview bitmap (previewBitmaps.js) as a linearly filtered texture.
+ *
+ * @param {{bitmap: ImageBitmap, width: number, height: number, channels: number}|null} preview
+ * @returns {{texture: Texture, width: number, height: number, channels: number, data: null, preview: true}|null}
+ */
+export function previewTexture(preview) {
+	if (!preview) return null;
+	const texture = new Texture(preview.bitmap);
 	setTextureState(texture, { magFilter: 9729, minFilter: 9729 });
-	return { texture, width, height, channels, data: null, preview: true };
+	return { texture, width: preview.width, height: preview.height, channels: preview.channels, data: null, preview: true };
 }
 
 function setTextureState(texture, sampler) {

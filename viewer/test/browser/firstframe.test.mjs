@@ -66,6 +66,22 @@ for (const name of ['big.glb', 'big.gltf']) {
 		assert.equal(status.error, null);
 		assert.equal(status.previewed, true, 'the first frame was drawn from previews');
 		assert.ok(status.exactMs >= status.firstFrameMs);
+		// The previews came from the early start (earlyPreviews.js, before three.js had loaded), for the .gltf from its
+		// image files fetched once each: the exact decode reuses those bytes.
+		const early = await page.evaluate(() => ({
+			previews: performance.getEntriesByType('mark').filter((mark) => mark.name.startsWith('scml:early-preview-')).length,
+			modulesLoaded: performance.getEntriesByName('scml:modules-loaded')[0]?.startTime,
+			requests: performance.getEntriesByType('resource').filter((entry) => /\.png$/.test(entry.name))
+				.map((entry) => ({ name: entry.name.split('/').pop(), start: entry.startTime })),
+		}));
+		assert.equal(early.previews, 3, 'three planes previewed by the early start');
+		if (name.endsWith('.gltf')) {
+			const names = early.requests.map((request) => request.name);
+			assert.equal(names.length, 3, `each plane image fetched once: ${names.join(', ')}`);
+			assert.equal(new Set(names).size, 3, names.join(', '));
+		} else {
+			assert.deepEqual(early.requests, []);
+		}
 		const shot = await page.evaluate(() => {
 			const { width, height, data } = window.scmlViewer.snapshot(0, true);
 			const rgb = new Float32Array(width * height * 3);
