@@ -4,7 +4,8 @@
 // cached: the server sends no-store), first_frame_ms = navigation start to the first relit frame on screen (the
 // page records performance.now() after a 1-pixel read-back of that frame; when the view is larger than the
 // screen that frame is drawn from previews the browser resized); exact_frame_ms = navigation start to the first
-// frame drawn from the exact full-resolution textures; relight_ms_per_mp = the median frame
+// frame drawn from the exact full-resolution textures (for a pyramid: its base level, exact at that level);
+// first_frame_bytes = the file's bytes that had arrived by the first frame; relight_ms_per_mp = the median frame
 // time after a light change, rendering the view at its pixel size, per megapixel. The floor in the same run: the
 // page fetching the file and its images and decoding every image with the browser's decoder, nothing else.
 //
@@ -52,7 +53,7 @@ async function decodeFloor(url) {
 }
 
 async function measure(context, base, file) {
-	const firstFrames = [], exactFrames = [], floors = [];
+	const firstFrames = [], exactFrames = [], floors = [], firstFrameBytes = [];
 	let relight = null;
 	for (let i = 0; i < LOADS; i++) {
 		const page = await context.newPage();
@@ -61,6 +62,14 @@ async function measure(context, base, file) {
 		let status = await page.evaluate(() => window.scmlViewer.status);
 		if (status.error) throw new Error(`${file}: ${status.error}`);
 		firstFrames.push(status.firstFrameMs);
+		// Bytes of the file's resources that had arrived when the first frame was drawn (a pyramid's base level and
+		// the tiles on screen; a flat file's planes) and how many of them were pyramid tiles.
+		firstFrameBytes.push(await page.evaluate((firstFrameMs) => {
+			const fetched = performance.getEntriesByType('resource')
+				.filter((entry) => entry.name.includes('/bench-files/') && entry.responseEnd <= firstFrameMs);
+			return { bytes: fetched.reduce((sum, entry) => sum + entry.encodedBodySize, 0),
+				tiles: fetched.filter((entry) => /_files\/\d+\//.test(entry.name)).length };
+		}, status.firstFrameMs));
 		await page.waitForFunction(() => window.scmlViewer.status.exactMs !== null, null, { timeout: 300000 });
 		status = await page.evaluate(() => window.scmlViewer.status);
 		exactFrames.push(status.exactMs);
@@ -71,7 +80,15 @@ async function measure(context, base, file) {
 		floors.push(await floorPage.evaluate(decodeFloor, `${base}bench-files/${encodeURI(file)}`));
 		await floorPage.close();
 	}
-	return { firstFrames, exactFrames, floors, relight };
+	return { firstFrames, exactFrames, floors, relight, firstFrameBytes };
+}
+
+// Bytes of every file under a folder (a .gltf's images, and a pyramid's tile folders).
+function folderBytes(folder) {
+	return fs.readdirSync(folder, { withFileTypes: true }).reduce((sum, entry) => {
+		const full = path.join(folder, entry.name);
+		return sum + (entry.isDirectory() ? folderBytes(full) : fs.statSync(full).size);
+	}, 0);
 }
 
 const [folder, ...files] = process.argv.slice(2);
@@ -81,13 +98,13 @@ try {
 	for (const file of files) {
 		const browser = await launch();
 		try {
-			const { firstFrames, exactFrames, floors, relight } = await measure(browser.context, server.url, file);
-			const bytes = file.endsWith('.gltf')
-				? fs.readdirSync(path.join(folder, path.dirname(file))).reduce((sum, name) => sum + fs.statSync(path.join(folder, path.dirname(file), name)).size, 0)
-				: fs.statSync(path.join(folder, file)).size;
+			const { firstFrames, exactFrames, floors, relight, firstFrameBytes } = await measure(browser.context, server.url, file);
+			const bytes = file.endsWith('.gltf') ? folderBytes(path.join(folder, path.dirname(file))) : fs.statSync(path.join(folder, file)).size;
 			records.push({
 				file, bytes,
 				first_frame_ms: Math.round(median(firstFrames)),
+				first_frame_bytes: median(firstFrameBytes.map((entry) => entry.bytes)),
+				first_frame_tiles: median(firstFrameBytes.map((entry) => entry.tiles)),
 				relight_ms_per_mp: Number((relight.median / relight.megapixels).toFixed(2)),
 				exact_frame_ms: Math.round(median(exactFrames)),
 				floor_ms: Math.round(median(floors)),

@@ -7,11 +7,14 @@ Files, each as ``.glb`` and as ``.gltf`` with external images:
 * ``hsh-rti``: a 64 MB-class HSH RTI (16 terms, 1155×1155): the real capture realrti/item1 fitted with HSH order 3,
   exported with ``scml export --to rti`` and tiled, through ``scml import``;
 * ``capture-every-model``: realrti/item1 encoded with every model (``scml encode --models
-  ptm,ptm-lrgb,hsh1,hsh2,hsh3,rbf,rbf-ycc,ps``).
+  ptm,ptm-lrgb,hsh1,hsh2,hsh3,rbf,rbf-ycc,ps``);
+* ``tablet-ptm-pyramid``: the tablet PTM through ``scml import --pyramid always`` (``.gltf`` only: a pyramid's tiles
+  are files beside it), whose first frame needs only its base level (1155², SCML-PYR-3).
 
 ``bench/viewer_load.mjs`` measures, per file, ``first_frame_ms`` (navigation start to the first relit frame, median
 of 5 cold loads; drawn from browser-resized previews when the view is larger than the screen), ``exact_frame_ms``
-(the first frame from the exact full-resolution textures), ``relight_ms_per_mp`` (median frame time after a light change, per megapixel) and the floor in the
+(the first frame from the exact full-resolution textures), ``first_frame_bytes`` (the file's bytes fetched by the
+first frame), ``relight_ms_per_mp`` (median frame time after a light change, per megapixel) and the floor in the
 same run (fetching the file and decoding its images in the page).  Writes ``bench/results/viewer_load.json``.
 pixel+'s published times for the same classes of file: 42.4 s (48 MB LRGB PTM) and 56.9 s (64 MB HSH RTI).
 """
@@ -86,6 +89,11 @@ def build(folder: Path) -> list[str]:
         (folder / name).mkdir(exist_ok=True)
         scml("import", str(source), "-o", str(folder / name / f"{name}.gltf"))
         files.append(f"{name}/{name}.gltf")
+    if "tablet-ptm" in sources:
+        pyramid = folder / "tablet-ptm-pyramid" / "tablet-ptm-pyramid.gltf"
+        pyramid.parent.mkdir(exist_ok=True)
+        scml("import", str(sources["tablet-ptm"]), "--pyramid", "always", "-o", str(pyramid))
+        files.append(f"{pyramid.parent.name}/{pyramid.name}")
     return sorted(files, key=lambda f: (Path(f).stem, f.endswith(".gltf")))
 
 
@@ -107,7 +115,7 @@ def main() -> int:
             folder.mkdir(parents=True, exist_ok=True)
             files = build(folder)
             listing.write_text(json.dumps(files))
-        sources = {"tablet-ptm": folder / "tablet.ptm", "hsh-rti": folder / "hsh.rti"}
+        sources = {"tablet-ptm": folder / "tablet.ptm", "hsh-rti": folder / "hsh.rti"}  # legacy bytes beside each
         source_bytes = {name: path.stat().st_size for name, path in sources.items() if path.exists()}
         result = subprocess.run([node, str(ROOT / "bench" / "viewer_load.mjs"), str(folder), *files],
                                 capture_output=True, text=True)
@@ -116,7 +124,7 @@ def main() -> int:
             return 1
         records = json.loads(result.stdout)
     for record in records:
-        name = Path(record["file"]).stem
+        name = Path(record["file"]).stem.removesuffix("-pyramid")
         if name in PIXEL_PLUS_SECONDS:
             record["legacy_source_bytes"] = source_bytes.get(name)
             record["pixel_plus_published_s"] = PIXEL_PLUS_SECONDS[name]
@@ -128,11 +136,11 @@ def main() -> int:
               "records": records}
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "viewer_load.json").write_text(json.dumps(report, indent=2) + "\n")
-    print(f"{'file':45s} {'MB':>7s} {'first frame':>12s} {'exact':>8s} {'floor':>8s} {'relight':>11s}  pixel+")
+    print(f"{'file':48s} {'MB':>7s} {'1st MB':>7s} {'first frame':>12s} {'exact':>8s} {'floor':>8s} {'relight':>11s}  pixel+")
     for record in records:
         legacy = f"{record['pixel_plus_published_s']} s" if "pixel_plus_published_s" in record else ""
-        print(f"{record['file']:45s} {record['bytes'] / 1e6:7.1f} {record['first_frame_ms']:9d} ms "
-              f"{record['exact_frame_ms']:5d} ms {record['floor_ms']:5d} ms "
+        print(f"{record['file']:48s} {record['bytes'] / 1e6:7.1f} {record['first_frame_bytes'] / 1e6:7.1f} "
+              f"{record['first_frame_ms']:9d} ms {record['exact_frame_ms']:5d} ms {record['floor_ms']:5d} ms "
               f"{record['relight_ms_per_mp']:7.1f} ms/MP  {legacy}")
     return 0
 

@@ -22,7 +22,7 @@ try {
 	if (tracePath) {
 		cdp = await browser.context.newCDPSession(page);
 		cdp.on('Tracing.dataCollected', ({ value }) => traceEvents.push(...value));
-		await cdp.send('Tracing.start', { categories: 'devtools.timeline,disabled-by-default-devtools.timeline,v8.execute,blink,gpu,disabled-by-default-v8.cpu_profiler', transferMode: 'ReportEvents' });
+		await cdp.send('Tracing.start', { categories: 'blink.user_timing,devtools.timeline,disabled-by-default-devtools.timeline,v8.execute,blink,gpu,disabled-by-default-v8.cpu_profiler', transferMode: 'ReportEvents' });
 	}
 	await page.addInitScript(() => {
 		window.scmlLongTasks = [];

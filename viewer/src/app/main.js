@@ -32,7 +32,8 @@ const viewCamera = new ViewCamera();
 const overlay = new AnnotationOverlay($('annotation-overlay'), $('annotation-list'));
 const widget = new LightWidget($('light-widget'), (light) => setLight(light));
 // firstFrameMs: the first relit frame on screen (perhaps from previews); exactMs: the exact textures drawn.
-const status = { firstFrameMs: null, exactMs: null, previewed: false, texturesDecodedMs: null, loading: false, error: null, file: null };
+// warmUpPrograms / firstFramePrograms: three.js programs after the warm-up draw and after the first frame.
+const status = { firstFrameMs: null, exactMs: null, warmUpPrograms: null, firstFramePrograms: null, previewed: false, texturesDecodedMs: null, loading: false, error: null, file: null };
 const parameters = (() => {
 	try {
 		return readParameters(location.search);
@@ -46,6 +47,7 @@ let loaded = null; // {gltf, scml, json, folder, layers}
 let shownView = 0; // a view index, or 'all'
 let light = parameters.light ?? [0, 0, 1];
 let renderPending = false;
+let drawnOnce = false;
 
 function showError(message) {
 	status.error = message;
@@ -71,7 +73,30 @@ function requestRender() {
 	});
 }
 
+// Draw the loaded scene once into one pixel (the canvas's bottom-left, redrawn by the first frame) while its textures
+// still decode: SwiftShader compiles a program on its first draw, which otherwise delays the first frame by
+// hundreds of milliseconds. The page's own scene (lights included) is used, so three.js reuses the program.
+function warmUp(root) {
+	const box = new Box3().setFromObject(root);
+	if (box.isEmpty()) return;
+	resize();
+	const camera = new OrthographicCamera(box.min.x, box.max.x, box.max.y, box.min.y, 0.01, 1000);
+	camera.position.set(0, 0, 100);
+	camera.updateMatrixWorld();
+	scene.add(root);
+	renderer.setScissorTest(true);
+	renderer.setScissor(0, 0, 1, 1);
+	renderer.render(scene, camera);
+	renderer.setScissorTest(false);
+	scene.remove(root);
+	status.warmUpPrograms = renderer.info.programs.length;
+	performance.mark('scml:warm-up-drawn');
+}
+
 function renderNow() {
+	// Nothing to draw before the first file: a draw of the empty scene would only wait for the GPU.
+	if (!loaded && !drawnOnce) return;
+	drawnOnce = true;
 	resize();
 	status.tiles = loaded?.scml?.updateTiles(viewCamera.camera, renderer.domElement.width) ?? [];
 	renderer.render(scene, viewCamera.camera);
@@ -219,7 +244,7 @@ async function openFile(start, folder, label) {
 	$('error').hidden = true;
 	$('drop-hint').hidden = true;
 	status.loading = true;
-	status.firstFrameMs = status.exactMs = null;
+	status.firstFrameMs = status.exactMs = status.warmUpPrograms = status.firstFramePrograms = null;
 	status.file = label;
 	status.error = null;
 	progress(0, `loading ${label}`);
@@ -231,7 +256,7 @@ async function openFile(start, folder, label) {
 			loader.register((parser) => new SCMLPlugin(parser, {
 				model: parameters.model, style: parameters.style, light: parameters.light,
 				styleParameters: parameters.styleParameters, band: parameters.band,
-				previewSize: previewSize(), renderer, onRefined: requestRender, earlyPreviews: start.earlyPreviews,
+				previewSize: previewSize(), renderer, onRefined: requestRender, earlyPreviews: start.earlyPreviews, warmUp,
 				onProgress: (done, total) => { textureFraction = done / Math.max(1, total); show(); },
 			}));
 			start(loader, resolve, (event) => {
@@ -259,6 +284,7 @@ async function openFile(start, folder, label) {
 		// The first relit frame is on screen once the GPU has finished it.
 		renderer.getContext().readPixels(0, 0, 1, 1, renderer.getContext().RGBA, renderer.getContext().UNSIGNED_BYTE, new Uint8Array(4));
 		status.firstFrameMs = performance.now();
+		status.firstFramePrograms = renderer.info.programs.length;
 		status.previewed = scml?.controllers.some((controller) => controller.showsPreviews) ?? false;
 		performance.mark('scml:first-frame');
 		scml?.refined.then(() => {

@@ -1,12 +1,26 @@
 // One EXT_scml material (a view or a tile): its ShaderMaterial, the textures it has loaded, and its current state.
 
-import { ShaderMaterial, Vector3, Vector2, DoubleSide } from 'three';
+import { ShaderMaterial, Vector3, Vector2, DoubleSide, DataTexture, RGBAFormat, UnsignedByteType, LinearFilter } from 'three';
 import { fragmentShader, VERTEX_SHADER, FALLBACK_FRAGMENT_SHADER, STYLES } from './glsl.js';
 import { shaderLayout } from './models.js';
 import { lightBasis } from './lightWeights.js';
 import { imageBytes, decodeTexture, decodePreview, previewTexture } from './textures.js';
 
 const MAP_SEMANTICS = ['normal', 'albedo', 'ambient', 'depth'];
+
+// What a texture uniform holds while its texture decodes, when the shader is set early (8-bit RGBA, linearly
+// filtered, as the previews are: SwiftShader specialises its sampling code by texture format).
+let placeholder = null;
+function placeholderTexture() {
+	if (!placeholder) {
+		placeholder = new DataTexture(new Uint8Array([128, 128, 128, 255]), 1, 1, RGBAFormat, UnsignedByteType);
+		placeholder.magFilter = placeholder.minFilter = LinearFilter;
+		placeholder.generateMipmaps = false;
+		placeholder.flipY = false;
+		placeholder.needsUpdate = true;
+	}
+	return placeholder;
+}
 
 export class SCMLMaterialController {
 	/**
@@ -17,7 +31,9 @@ export class SCMLMaterialController {
 	 *   previews of images more than twice that size, then the exact textures replace them and `onRefined()` is
 	 *   called; `renderer`: a WebGLRenderer that uploads each exact texture as soon as it is decoded;
 	 *   `fallback`: the view shows its core material's unlit base colour (SCML-COMPAT-7), no model;
-	 *   `earlyPreviews`: {get(imageIndex) → Promise of a preview or null} started before the file was parsed
+	 *   `earlyPreviews`: {get(imageIndex) → Promise of a preview or null} started before the file was parsed;
+	 *   `shaderEarly`: the first apply sets its shader (texture uniforms holding a 1×1 placeholder) before its
+	 *   textures have decoded and resolves `shaderReady`, so that an app can compile the program while they decode
 	 */
 	constructor(parser, described, onTexture, options = {}) {
 		this.parser = parser;
@@ -38,6 +54,9 @@ export class SCMLMaterialController {
 		this.onRefined = options.onRefined ?? null;
 		this.earlyPreviews = options.earlyPreviews ?? null;
 		this.generation = 0;
+		this.shaderEarly = Boolean(options.shaderEarly);
+		/** Resolves once the material has the shader of its first state (with `shaderEarly`, before its textures). */
+		this.shaderReady = new Promise((resolve) => { this.resolveShaderReady = resolve; });
 		/** Settles when the textures of the latest state are the exact ones (at once when no preview was drawn). */
 		this.refined = Promise.resolve();
 		this.state = null;
@@ -155,7 +174,9 @@ export class SCMLMaterialController {
 		this.previewSize = 0; // only the first frame is worth a preview: later states reuse the exact textures
 		const pending = [];
 		const refinements = []; // [texture index, bind(decoded)] of the textures bound as previews
-		const bind = (index, use) => {
+		const textureUniforms = []; // names of the texture uniforms, for the placeholders of an early shader
+		const bind = (index, use, uniformName) => {
+			textureUniforms.push(uniformName);
 			if (!(previewSize > 0)) {
 				pending.push(this.texture(index).then(use));
 				return;
@@ -172,16 +193,17 @@ export class SCMLMaterialController {
 		const useMap = (name, map) => {
 			boundMaps.add(name);
 			pyramidBindings.push([`${name}Map`, map.pyramid, map.texture]);
+			const channels = map.offset.length === 3 ? 3 : 1;
+			const expand = (list) => new Vector3(list[0], list[channels === 3 ? 1 : 0], list[channels === 3 ? 2 : 0]);
+			set(`${name}Offset`, expand(map.offset));
+			set(`${name}Scale`, expand(map.scale));
+			set(`${name}Channels`, channels);
+			set(`${name}Srgb`, map.transfer === 'srgb' ? 1 : 0);
+			if (name === 'depth') set('depthRange', depthRange(map, { data: null }));
 			bind(map.texture, (decoded) => {
-				const channels = map.offset.length === 3 ? 3 : 1;
-				const expand = (list) => new Vector3(list[0], list[channels === 3 ? 1 : 0], list[channels === 3 ? 2 : 0]);
 				set(`${name}Map`, decoded.texture);
-				set(`${name}Offset`, expand(map.offset));
-				set(`${name}Scale`, expand(map.scale));
-				set(`${name}Channels`, channels);
-				set(`${name}Srgb`, map.transfer === 'srgb' ? 1 : 0);
 				if (name === 'depth') set('depthRange', depthRange(map, decoded));
-			});
+			}, `${name}Map`);
 		};
 		let layout = null;
 		const fallback = needs.has('model') && !model;
@@ -190,7 +212,7 @@ export class SCMLMaterialController {
 			const { baseColorFactor, baseColorTexture } = this.described.fallback;
 			set('baseColorFactor', new Vector3(...baseColorFactor.slice(0, 3)));
 			set('hasBaseColorMap', baseColorTexture ? 1 : 0);
-			if (baseColorTexture) bind(baseColorTexture.texture, (decoded) => set('baseColorMap', decoded.texture));
+			if (baseColorTexture) bind(baseColorTexture.texture, (decoded) => set('baseColorMap', decoded.texture), 'baseColorMap');
 		}
 		if (needs.has('model')) {
 			layout = shaderLayout(model);
@@ -203,7 +225,7 @@ export class SCMLMaterialController {
 				const grey = plane.coefficients.length === 1;
 				offsets.push(grey ? new Vector3(plane.offset[0], 0, 0) : new Vector3(...plane.offset));
 				scales.push(grey ? new Vector3(plane.scale[0], 0, 0) : new Vector3(...plane.scale));
-				bind(plane.texture, (decoded) => set(`plane${i}`, decoded.texture));
+				bind(plane.texture, (decoded) => set(`plane${i}`, decoded.texture), `plane${i}`);
 				pyramidBindings.push([`plane${i}`, plane.pyramid, plane.texture]);
 			});
 			if (offsets.length) {
@@ -221,12 +243,24 @@ export class SCMLMaterialController {
 		for (const [name, value] of Object.entries(parameters)) {
 			if (typeof value === 'number' && Object.hasOwn(STYLES[style].parameters, name)) uniforms[name] = { value };
 		}
+		const shader = fallback ? FALLBACK_FRAGMENT_SHADER : fragmentShader(layout, style);
+		const setShader = () => {
+			this.material.uniforms = uniforms;
+			this.material.fragmentShader = shader;
+			this.material.needsUpdate = true;
+		};
+		if (this.shaderEarly) {
+			// Texture uniforms are set in place when their textures arrive: the compiled program stays.
+			this.shaderEarly = false;
+			for (const name of textureUniforms) if (!uniforms[name]) uniforms[name] = { value: placeholderTexture() };
+			setShader();
+			this.resolveShaderReady();
+		}
 		await Promise.all(pending);
 		this.state = { ...state, modelId: model?.id ?? null, style, band };
 		this.activeModel = model;
-		this.material.uniforms = uniforms;
-		this.material.fragmentShader = fallback ? FALLBACK_FRAGMENT_SHADER : fragmentShader(layout, style);
-		this.material.needsUpdate = true;
+		if (this.material.uniforms !== uniforms || this.material.fragmentShader !== shader) setShader();
+		this.resolveShaderReady();
 		// Tiles can stand in for the base textures only when every texture this state binds has a pyramid.
 		this.pyramidBindings = !fallback && pyramidBindings.every(([, image]) => image) ? pyramidBindings : null;
 		this.onApplied?.();

@@ -25,7 +25,10 @@ export class SCMLPlugin {
 	 *   for a faster first frame: `previewSize` (the longer side in device pixels the first frame is drawn at:
 	 *   larger images are first shown from browser-resized previews, then exactly; `onRefined()` is called when
 	 *   the exact textures are bound), `earlyPreviews` (app/earlyPreviews.js: previews decoded while a .glb
-	 *   downloads) and `renderer` (the WebGLRenderer: exact textures upload as they decode)
+	 *   downloads), `renderer` (the WebGLRenderer: exact textures upload as they decode) and `warmUp(scene)`
+	 *   (called once the loaded scene's materials have their shaders, before their textures have decoded: an app
+	 *   draws it once, e.g. into one pixel, so the GPU compiles the programs while the textures decode; the load
+	 *   still resolves only when every texture is bound)
 	 */
 	constructor(parser, options = {}) {
 		this.name = EXTENSION_NAME;
@@ -34,6 +37,7 @@ export class SCMLPlugin {
 		this.controllers = new Map();
 		this.loadedTextures = 0;
 		this.requestedTextures = 0;
+		this.applied = []; // the first apply of every material, awaited in afterRoot when materials resolve early
 	}
 
 	get root() {
@@ -84,14 +88,19 @@ export class SCMLPlugin {
 		const selection = this.selections[described.view];
 		// On the fallback path (SCML-COMPAT-7) the material shows its unlit base colour (and any maps it has), as
 		// a decoder must; an app without this plugin gets the lit core material instead.
-		const { previewSize, renderer, onRefined, earlyPreviews } = this.options;
+		const { previewSize, renderer, onRefined, earlyPreviews, warmUp } = this.options;
 		const controller = new SCMLMaterialController(this.parser, described, () => this.textureDecoded(),
-			{ previewSize, renderer, onRefined, earlyPreviews, fallback: selection.kind !== 'model' });
+			{ previewSize, renderer, onRefined, earlyPreviews, fallback: selection.kind !== 'model', shaderEarly: Boolean(warmUp) });
 		this.controllers.set(materialIndex, controller);
 		// GLTFLoader records this only for its own materials; clones of ours inherit it (see afterRoot).
 		this.parser.associations.set(controller.material, { materials: materialIndex });
 		const modelId = selection.kind === 'model' ? selection.id : null;
-		return controller.apply({ ...this.initialState(), modelId }).then(() => controller.material);
+		const applied = controller.apply({ ...this.initialState(), modelId });
+		if (!warmUp) return applied.then(() => controller.material);
+		// The material is handed to the loader with its shader; afterRoot waits for its textures.
+		this.applied.push(applied);
+		applied.catch(() => {}); // reported through the race below or afterRoot
+		return Promise.race([controller.shaderReady, applied]).then(() => controller.material);
 	}
 
 	textureDecoded() {
@@ -113,6 +122,10 @@ export class SCMLPlugin {
 				object.material = material;
 			}
 		});
+		if (this.options.warmUp && this.applied.length) {
+			this.options.warmUp(result.scene);
+			await Promise.all(this.applied);
+		}
 		const nodes = await this.parser.getDependencies('node');
 		const scene = new SCMLScene(this.description, [...this.controllers.values()], nodes);
 		result.userData.scml = scene;

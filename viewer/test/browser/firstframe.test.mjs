@@ -1,6 +1,7 @@
 // The fast first frame of the viewer page: a view larger than twice the canvas is first drawn from previews
 // (browser-resized planes; for a .glb decoded while the file still downloads), then from the exact textures, which
-// must give what the CPU decoder gives. Random texels make a preview left in place fail.
+// must give what the CPU decoder gives. Random texels make a preview left in place fail. The planes are fetched and
+// previewed before three.js has loaded, and the shader is compiled (a one-pixel warm-up draw) while they decode.
 
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
@@ -75,6 +76,11 @@ for (const name of ['big.glb', 'big.gltf']) {
 				.map((entry) => ({ name: entry.name.split('/').pop(), start: entry.startTime })),
 		}));
 		assert.equal(early.previews, 3, 'three planes previewed by the early start');
+		// The program was compiled by the warm-up draw while the planes decoded; the first frame compiled none.
+		assert.ok(status.warmUpPrograms >= 1, `programs after the warm-up: ${status.warmUpPrograms}`);
+		assert.equal(status.firstFramePrograms, status.warmUpPrograms, 'the first frame reused the warm-up\'s program');
+		const marks = await page.evaluate(() => Object.fromEntries(performance.getEntriesByType('mark').map((mark) => [mark.name, mark.startTime])));
+		assert.ok(marks['scml:warm-up-drawn'] < marks['scml:gltf-loaded'], 'warm-up drawn before the textures were bound');
 		if (name.endsWith('.gltf')) {
 			const names = early.requests.map((request) => request.name);
 			assert.equal(names.length, 3, `each plane image fetched once: ${names.join(', ')}`);
