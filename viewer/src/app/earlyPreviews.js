@@ -18,8 +18,8 @@ const JSON_CHUNK = 0x4e4f534a;
  * @param {object} choice what the first frame shows: {view (index or undefined: the file's viewer setting, else 0),
  *   model (id or undefined), style, longerSide (device pixels of the preview's longer side)}
  * @returns {{issued: Promise<void>, get: (imageIndex: number) => Promise<object|null>,
- *   bytes: (imageIndex: number) => Promise<object>|null}} `issued` settles once the file's JSON is read and every
- *   preview is under way (its bytes requested or awaited); `get`: the preview of an image (previewBitmap's result), or null when none was started (the file is neither
+ *   bytes: (imageIndex: number) => Promise<object>|null}} `issued` settles once every preview is being decoded
+ *   (its bytes have arrived) or has failed; `get`: the preview of an image (previewBitmap's result), or null when none was started (the file is neither
  *   .glb nor .gltf, the first frame needs no planes, or anything is unexpected: the plugin then loads that image as
  *   usual); `bytes`: for an external image of a .gltf that was fetched here, {bytes, mimeType} (taken once, so the
  *   exact decode needs no second fetch), else null
@@ -86,12 +86,14 @@ export function startEarlyPreviews(prefetch, choice) {
 			}
 			const preview = bytes.then((imageBytes) => previewBitmap(imageBytes, image.mimeType, choice.longerSide));
 			preview.then(() => performance.mark(`scml:early-preview-${index}`), () => {});
-			return [index, preview];
+			return [index, preview, bytes];
 		}).filter(Boolean);
 	});
 	// The plugin asks by image index; an image not planned (or a failed plan) falls back to the usual path.
 	return {
-		issued: plan.then(() => undefined, () => undefined),
+		// The browser decodes a preview off the main thread once createImageBitmap has been called, which the
+		// arrival of its bytes triggers.
+		issued: plan.then((entries) => Promise.allSettled(entries.map(([, , bytes]) => bytes))).then(() => undefined, () => undefined),
 		get: (index) => plan.then((entries) => entries.find(([image]) => image === index)?.[1] ?? null, () => null)
 			.then((preview) => preview, () => null),
 		bytes: (index) => {

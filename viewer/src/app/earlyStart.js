@@ -39,13 +39,42 @@ function start(prefetch) {
 }
 
 performance.mark('scml:early-start');
+/** The canvas's WebGL 2 context attributes: what three.js's WebGLRenderer asks for with main.js's options. */
+export const CONTEXT_ATTRIBUTES = Object.freeze({ alpha: true, depth: true, stencil: false, antialias: false,
+	premultipliedAlpha: true, preserveDrawingBuffer: true, powerPreference: 'default', failIfMajorPerformanceCaveat: false });
+// The extensions three.js enables when its renderer starts and on its first draws: each first request is a
+// synchronous round trip to the GPU process (tens of milliseconds each on a busy machine), made here instead.
+const RENDERER_EXTENSIONS = ['EXT_color_buffer_float', 'WEBGL_clip_cull_distance', 'OES_texture_float_linear',
+	'EXT_color_buffer_half_float', 'WEBGL_multisampled_render_to_texture', 'WEBGL_render_shared_exponent',
+	'EXT_texture_filter_anisotropic', 'KHR_parallel_shader_compile', 'WEBGL_multi_draw', 'EXT_clip_control'];
+
+// Create the canvas's context while three.js still loads (the main thread is otherwise idle then), once the early
+// previews are being decoded (creating it blocks the main thread, which starts each decode): main.js's renderer
+// takes this context.
+let context = null;
+function prepareContext() {
+	const canvas = document.getElementById('canvas');
+	context = canvas?.getContext('webgl2', CONTEXT_ATTRIBUTES) ?? null;
+	if (!context) return;
+	for (const name of RENDERER_EXTENSIONS) context.getExtension(name);
+	context.flush();
+	performance.mark('scml:context-created');
+}
+
 const prefetch = window.scmlPrefetch;
 let started = prefetch ? whenStyled(() => start(prefetch)) : Promise.resolve(null);
-const issued = started.then((early) => early?.previews.issued);
+const issued = started.then((early) => early?.previews.issued).then(() => {
+	if (prefetch) prepareContext();
+});
+
+/** The canvas's WebGL 2 context if this module created it (with CONTEXT_ATTRIBUTES), else null. */
+export function earlyContext() {
+	return context;
+}
 
 /**
- * Settles once the early previews (if any) are under way: main.js creates its WebGL renderer after this, since that
- * blocks the main thread for a long time (SwiftShader) and the image requests and decodes should be out first.
+ * Settles once the early previews (if any) are being decoded and the context is made: main.js creates its WebGL
+ * renderer after this, since that blocks the main thread (SwiftShader) and the decodes should be under way first.
  *
  * @returns {Promise<void>}
  */

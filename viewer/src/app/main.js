@@ -12,7 +12,7 @@ import { LightWidget, discToLight } from './lightWidget.js';
 import { AnnotationOverlay, loadAnnotations } from './annotations.js';
 import { buildLayers } from './layers.js';
 import { showMetadata } from './metadata.js';
-import { previewSize as stagePreviewSize, takeEarlyPreviews, earlyPreviewsIssued } from './earlyStart.js';
+import { previewSize as stagePreviewSize, takeEarlyPreviews, earlyPreviewsIssued, earlyContext } from './earlyStart.js';
 
 // Phases of a load are marked (performance.mark 'scml:…') for the benchmark's breakdown.
 performance.mark('scml:modules-loaded');
@@ -20,7 +20,8 @@ const $ = (id) => document.getElementById(id);
 const stage = $('stage');
 const canvas = $('canvas');
 await earlyPreviewsIssued();
-const renderer = new WebGLRenderer({ canvas, antialias: false, preserveDrawingBuffer: true });
+// The options match earlyStart.js's CONTEXT_ATTRIBUTES (the context it may have created already).
+const renderer = new WebGLRenderer({ canvas, context: earlyContext() ?? undefined, antialias: false, preserveDrawingBuffer: true });
 performance.mark('scml:renderer-created');
 renderer.setPixelRatio(window.devicePixelRatio || 1);
 renderer.setClearColor(0x3a3a3a, 1);
