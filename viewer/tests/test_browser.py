@@ -90,3 +90,8 @@ def test_pyramid_view_streams_only_the_tiles_on_screen_at_the_fitting_level():
 @pytest.mark.slow
 def test_first_frame_from_previews_then_exact_planes():
     _run("test/browser/firstframe.test.mjs", minimum_passed=2)
+
+
+@pytest.mark.slow
+def test_pyramid_import_opens_from_its_base_level_and_streams_only_fitting_tiles():
+    _run("test/browser/pyramidimport.test.mjs", minimum_passed=2)
