@@ -58,7 +58,7 @@ async function measure(context, base, file) {
 	for (let i = 0; i < LOADS; i++) {
 		const page = await context.newPage();
 		await page.goto(`${base}viewer/index.html?file=${encodeURIComponent(`/bench-files/${file}`)}`);
-		await page.waitForFunction(() => window.scmlViewer?.status.firstFrameMs !== null || window.scmlViewer?.status.error, null, { timeout: 300000 });
+		await page.waitForFunction(() => window.scmlViewer?.status.firstFrameMs != null || window.scmlViewer?.status.error, null, { timeout: 300000 });
 		let status = await page.evaluate(() => window.scmlViewer.status);
 		if (status.error) throw new Error(`${file}: ${status.error}`);
 		firstFrames.push(status.firstFrameMs);

@@ -33,7 +33,7 @@ try {
 		} catch { /* no long-task timing */ }
 	});
 	await page.goto(`${server.url}viewer/index.html?file=${encodeURIComponent(`/bench-files/${file}`)}`);
-	await page.waitForFunction(() => window.scmlViewer?.status.exactMs !== null || window.scmlViewer?.status.error, null, { timeout: 300000 });
+	await page.waitForFunction(() => window.scmlViewer?.status.exactMs != null || window.scmlViewer?.status.error, null, { timeout: 300000 });
 	const report = await page.evaluate(() => {
 		const status = window.scmlViewer.status;
 		const marks = performance.getEntriesByType('mark').map((m) => [m.name, Math.round(m.startTime)]);

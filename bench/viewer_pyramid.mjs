@@ -44,7 +44,7 @@ async function measure(browser, server, folder, file, query) {
 	for (let i = 0; i < LOADS; i++) {
 		const page = await browser.context.newPage();
 		await page.goto(`${server.url}viewer/index.html?file=${encodeURIComponent(`/bench-files/${file}`)}${query}`);
-		await page.waitForFunction(() => window.scmlViewer?.status.firstFrameMs !== null || window.scmlViewer?.status.error, null, { timeout: 300000 });
+		await page.waitForFunction(() => window.scmlViewer?.status.firstFrameMs != null || window.scmlViewer?.status.error, null, { timeout: 300000 });
 		const first = await page.evaluate(() => window.scmlViewer.status);
 		if (first.error) throw new Error(`${file}: ${first.error}`);
 		const firstFetched = await page.evaluate(fetched);

@@ -19,12 +19,16 @@ performance.mark('scml:modules-loaded');
 const $ = (id) => document.getElementById(id);
 const stage = $('stage');
 const canvas = $('canvas');
-await earlyPreviewsIssued();
-// The options match earlyStart.js's CONTEXT_ATTRIBUTES (the context it may have created already).
-const renderer = new WebGLRenderer({ canvas, context: earlyContext() ?? undefined, antialias: false, preserveDrawingBuffer: true });
-performance.mark('scml:renderer-created');
-renderer.setPixelRatio(window.devicePixelRatio || 1);
-renderer.setClearColor(0x3a3a3a, 1);
+// The renderer is created once the early previews are being decoded (its creation blocks the main thread, which
+// starts each decode); nothing draws before a file is loaded, and openFile waits for it. The options match
+// earlyStart.js's CONTEXT_ATTRIBUTES (the context it may have created already).
+let renderer = null;
+const rendererReady = earlyPreviewsIssued().then(() => {
+	renderer = new WebGLRenderer({ canvas, context: earlyContext() ?? undefined, antialias: false, preserveDrawingBuffer: true });
+	performance.mark('scml:renderer-created');
+	renderer.setPixelRatio(window.devicePixelRatio || 1);
+	renderer.setClearColor(0x3a3a3a, 1);
+});
 const scene = new Scene();
 // Only the fallback (core) materials use lights; the EXT_scml shaders relight themselves.
 const fallbackLight = new DirectionalLight(0xffffff, 2.5);
@@ -57,12 +61,19 @@ function showError(message) {
 	$('progress').hidden = true;
 }
 
+// The bar moves in steps of 5 %: every change repaints the page, which SwiftShader rasterises on the same GPU
+// thread that the first frame's WebGL work needs (a .glb's download reports hundreds of chunks).
+let shownStep = null;
 function progress(fraction, text) {
 	$('progress').hidden = fraction === null;
-	if (fraction !== null) {
-		$('progress-bar').style.width = `${Math.round(100 * Math.min(1, fraction))}%`;
-		$('progress-text').textContent = text;
+	const step = fraction === null ? null : Math.floor(20 * Math.min(1, fraction));
+	if (fraction === null || step === shownStep) {
+		shownStep = step;
+		return;
 	}
+	shownStep = step;
+	$('progress-bar').style.width = `${5 * step}%`;
+	$('progress-text').textContent = text;
 }
 
 function requestRender() {
@@ -96,7 +107,7 @@ function warmUp(root) {
 
 function renderNow() {
 	// Nothing to draw before the first file: a draw of the empty scene would only wait for the GPU.
-	if (!loaded && !drawnOnce) return;
+	if (!renderer || (!loaded && !drawnOnce)) return;
 	drawnOnce = true;
 	resize();
 	status.tiles = loaded?.scml?.updateTiles(viewCamera.camera, renderer.domElement.width) ?? [];
@@ -249,6 +260,7 @@ async function openFile(start, folder, label) {
 	status.file = label;
 	status.error = null;
 	progress(0, `loading ${label}`);
+	await rendererReady;
 	let textureFraction = 0, byteFraction = 0, shown = false;
 	const show = () => !shown && progress(0.5 * byteFraction + 0.5 * textureFraction, `loading ${label}: ${Math.round(100 * (0.5 * byteFraction + 0.5 * textureFraction))} %`);
 	try {

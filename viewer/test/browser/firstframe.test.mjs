@@ -62,7 +62,7 @@ for (const name of ['big.glb', 'big.gltf']) {
 	test(`${name}: first frame from previews, then the exact planes, equal to the CPU decoder`, { skip }, async () => {
 		const { page } = session;
 		await page.goto(`${session.url}viewer/index.html?file=/first-frame/${name}&light=${LIGHT.join(',')}`);
-		await page.waitForFunction(() => window.scmlViewer?.status.exactMs !== null || window.scmlViewer?.status.error, null, { timeout: 120000 });
+		await page.waitForFunction(() => window.scmlViewer?.status.exactMs != null || window.scmlViewer?.status.error, null, { timeout: 120000 });
 		const status = await page.evaluate(() => ({ ...window.scmlViewer.status }));
 		assert.equal(status.error, null);
 		assert.equal(status.previewed, true, 'the first frame was drawn from previews');

@@ -77,7 +77,7 @@ test('first frame: the base level, then only the on-screen tiles of the fitting 
 	requests = [];
 	// Zoomed out and panned right: the fitting level is 9 (two tiles), and its right tile is off screen.
 	await page.goto(`${session.url}viewer/index.html?file=/${PYRAMID}&zoom=0.55&center=-0.3,0.5`);
-	await page.waitForFunction(() => window.scmlViewer?.status.firstFrameMs !== null || window.scmlViewer?.status.error, null, { timeout: 60000 });
+	await page.waitForFunction(() => window.scmlViewer?.status.firstFrameMs != null || window.scmlViewer?.status.error, null, { timeout: 60000 });
 	assert.equal(await page.evaluate(() => window.scmlViewer.status.error), null);
 	await waitForTiles();
 	let expected = await expectedTiles();
@@ -106,7 +106,7 @@ test('first frame: the base level, then only the on-screen tiles of the fitting 
 test('tiles are drawn over the base level with the level\'s values (no seam at the overlap, not flipped)', { skip }, async () => {
 	const { page } = session;
 	await page.goto(`${session.url}viewer/index.html?file=/${PYRAMID}&zoom=1&style=color&light=0.3,-0.2,0.93`);
-	await page.waitForFunction(() => window.scmlViewer?.status.firstFrameMs !== null, null, { timeout: 60000 });
+	await page.waitForFunction(() => window.scmlViewer?.status.firstFrameMs != null, null, { timeout: 60000 });
 	await waitForTiles();
 	const drawn = await page.evaluate(() => window.scmlViewer.status.tiles);
 	assert.equal(drawn[0].level, VIEW.maxLevel, 'the whole 600-pixel view on a canvas about as wide fits level 10');

@@ -75,7 +75,7 @@ test('a pyramid import opens from previews of its base level, then the exact bas
 	assert.deepEqual(json.extensions.EXT_scml.views[0].pyramid, { tileSize: TILE, overlap: 1, baseLevel: BASE_LEVEL });
 	requests = [];
 	await page.goto(`${session.url}viewer/index.html?file=/pyramid-import/strip.gltf`);
-	await page.waitForFunction(() => window.scmlViewer?.status.exactMs !== null || window.scmlViewer?.status.error, null, { timeout: 120000 });
+	await page.waitForFunction(() => window.scmlViewer?.status.exactMs != null || window.scmlViewer?.status.error, null, { timeout: 120000 });
 	const status = await page.evaluate(() => ({ ...window.scmlViewer.status }));
 	assert.equal(status.error, null);
 	assert.equal(status.previewed, true, 'the base level (1200 px) is more than twice the canvas: previewed first');
@@ -93,7 +93,7 @@ test('a zoomed first frame of the pyramid import requests only the on-screen til
 	const { page } = session;
 	requests = [];
 	await page.goto(`${session.url}viewer/index.html?file=/pyramid-import/strip.gltf&zoom=4&center=0.5,0.5`);
-	await page.waitForFunction(() => window.scmlViewer?.status.exactMs !== null || window.scmlViewer?.status.error, null, { timeout: 120000 });
+	await page.waitForFunction(() => window.scmlViewer?.status.exactMs != null || window.scmlViewer?.status.error, null, { timeout: 120000 });
 	await page.waitForFunction(() => {
 		const tiles = window.scmlViewer.scml?.pyramids.get(0);
 		return tiles && tiles.entries.size > 0 && [...tiles.entries.values()].every((entry) => entry.abort === null);

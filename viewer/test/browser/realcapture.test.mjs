@@ -69,7 +69,7 @@ for (const model of MODELS) {
 	test(`${model}: the viewer matches scml relight at three lights, not flipped`, { skip }, async (t) => {
 		const { page } = session;
 		await page.goto(`${session.url}viewer/index.html?file=/capture/item1.glb&model=${model}`);
-		await page.waitForFunction(() => window.scmlViewer?.status.firstFrameMs !== null || window.scmlViewer?.status.error, null, { timeout: 120000 });
+		await page.waitForFunction(() => window.scmlViewer?.status.firstFrameMs != null || window.scmlViewer?.status.error, null, { timeout: 120000 });
 		assert.equal(await page.evaluate(() => window.scmlViewer.status.error), null);
 		assert.equal(await page.evaluate(() => window.scmlViewer.scml.controllers[0].activeModel.id), model);
 		for (let i = 0; i < LIGHTS.length; i++) {
