@@ -133,6 +133,7 @@ def main() -> int:
     report = {"benchmark": "viewer_load", "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
               "browser": "Debian chromium, headless, SwiftShader WebGL 2 (no GPU)",
               "machine": f"{platform.machine()}, {__import__('os').cpu_count()} cores, shared with other jobs",
+              "load_average_at_end": [round(value, 2) for value in __import__('os').getloadavg()],
               "records": records}
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "viewer_load.json").write_text(json.dumps(report, indent=2) + "\n")

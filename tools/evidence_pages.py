@@ -212,6 +212,7 @@ def performance(results: dict) -> str:
     lines += fit_speed_section(results)
     lines += encode_section()
     lines += relight_section()
+    lines += viewer_section()
     lines += ["", "Legacy import speed "
               "(`bench/import_speed.py`) and validator speed against the Khronos glTF-Validator (`bench/validate_speed.py`) "
               "are produced by those scripts.", ""]
@@ -299,6 +300,29 @@ def relight_section() -> list[str]:
         theirs = reference["jobs"][row["job"]]
         lines.append(f"| `scml encode --models {row['job']}` | {reference['relight_models'][row['job']]} | {theirs:.1f} | "
                      f"{theirs / reference['floor_seconds']:.2f} | {row['seconds']:.2f} | {row['ratio_to_decode']:.2f} |")
+    return lines
+
+
+def viewer_section() -> list[str]:
+    """The web viewer's first frames against the fetch-and-decode floor, from ``docs/evidence/viewer_load.json``."""
+    path = EVIDENCE / "viewer_load.json"
+    if not path.exists():
+        return []
+    bench = json.loads(path.read_text())
+    load = ", ".join(f"{v:.1f}" for v in bench.get("load_average_at_end", []))
+    lines = ["", "## Opening files in the web viewer", "",
+             f"`bench/viewer_load.py` ({bench['date']}, {bench['browser']}, {bench['machine']}, load average at the "
+             f"end {load}): navigation start to the first relit frame and to the first frame from the exact textures, "
+             "medians of 5 cold loads, against the floor of the same run (the page fetching the file and decoding "
+             "its images, nothing else); `first MB` is what the page had fetched by the first frame. pixel+'s "
+             "published times for the same classes of legacy file are 42.4 s (48 MB LRGB PTM) and 56.9 s (64 MB HSH "
+             "RTI). Details and where the time goes: [Viewing files](viewing.md#speed).", "",
+             "| file | MB | first MB | first frame ms | exact ms | floor ms | × floor | relight ms/MP | pixel+ s |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in bench["records"]:
+        lines.append(f"| `{r['file']}` | {r['bytes'] / 1e6:.1f} | {r.get('first_frame_bytes', 0) / 1e6:.1f} | "
+                     f"{r['first_frame_ms']} | {r['exact_frame_ms']} | {r['floor_ms']} | {r['ratio_to_floor']:.2f} | "
+                     f"{r['relight_ms_per_mp']:.0f} | {r.get('pixel_plus_published_s', '')} |")
     return lines
 
 
