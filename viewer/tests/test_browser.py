@@ -89,7 +89,7 @@ def test_pyramid_view_streams_only_the_tiles_on_screen_at_the_fitting_level():
 
 @pytest.mark.slow
 def test_first_frame_from_previews_then_exact_planes():
-    _run("test/browser/firstframe.test.mjs", minimum_passed=2)
+    _run("test/browser/firstframe.test.mjs", minimum_passed=3)
 
 
 @pytest.mark.slow

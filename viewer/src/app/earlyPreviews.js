@@ -29,19 +29,23 @@ export function startEarlyPreviews(prefetch, choice) {
 	const none = { issued: Promise.resolve(), get: () => Promise.resolve(null), bytes: () => null };
 	if (choice.style !== undefined && choice.style !== 'color' && choice.style !== 'specularEnhancement') return none;
 	const waiters = [];
+	let ended = false; // the whole file has arrived (or failed): no more bytes will come
 	const wake = () => {
 		for (const waiter of waiters.splice(0)) {
-			if (prefetch.loaded >= waiter.end || prefetch.failed) waiter.resolve();
+			if (prefetch.loaded >= waiter.end || ended) waiter.resolve();
 			else waiters.push(waiter);
 		}
 	};
 	prefetch.listeners.push(wake);
-	prefetch.bytes.then(wake, () => {
-		prefetch.failed = true;
+	prefetch.bytes.then(() => {
+		ended = true;
+		wake();
+	}, () => {
+		prefetch.failed = ended = true;
 		wake();
 	});
 	const range = async (start, end) => {
-		if (prefetch.loaded < end && !prefetch.failed) await new Promise((resolve) => waiters.push({ end, resolve }));
+		if (prefetch.loaded < end && !ended) await new Promise((resolve) => waiters.push({ end, resolve }));
 		if (prefetch.loaded < end) throw new Error('the file ended early');
 		const out = new Uint8Array(end - start);
 		let at = 0;

@@ -359,7 +359,14 @@ async function openUrl(url) {
 		const early = await takeEarlyPreviews(absolute.href);
 		start = (loader, onLoad, onProgress, onError) => {
 			prefetch.onprogress = (loaded, total) => onProgress({ lengthComputable: total > 0, loaded, total });
-			prefetch.bytes.then((bytes) => loader.parse(bytes, folder, onLoad, onError), onError);
+			// GLTFLoader.parse throws (rather than calling onError) on some malformed input, such as a 2-byte file.
+			prefetch.bytes.then((bytes) => {
+				try {
+					loader.parse(bytes, folder, onLoad, onError);
+				} catch (error) {
+					onError(error);
+				}
+			}, onError);
 		};
 		start.earlyPreviews = early?.previews;
 	}

@@ -36,6 +36,7 @@ before(async () => {
 		const result = spawnSync(process.execPath, [path.join(REPOSITORY, 'viewer/src/gltf-transform/copy.js'), source, path.join(folder, name)], { encoding: 'utf8' });
 		assert.equal(result.status, 0, result.stderr);
 	}
+	fs.writeFileSync(path.join(folder, 'tiny.gltf'), '{}'); // shorter than a .glb header
 	session = await openSession('viewer/index.html', { '/first-frame/': folder });
 });
 
@@ -107,3 +108,10 @@ for (const name of ['big.glb', 'big.gltf']) {
 		assert.ok(worst <= 1 / 1024 + 1e-4, `exact planes after the preview (max error ${worst})`);
 	});
 }
+
+test('a file shorter than a .glb header gives its message (the early start does not wait for more bytes)', { skip }, async () => {
+	const { page } = session;
+	await page.goto(`${session.url}viewer/index.html?file=/first-frame/tiny.gltf`);
+	await page.waitForFunction(() => window.scmlViewer?.status.error && !window.scmlViewer.status.loading, null, { timeout: 60000 });
+	assert.match(await page.evaluate(() => window.scmlViewer.status.error), /tiny\.gltf: /);
+});
