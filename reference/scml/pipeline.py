@@ -38,8 +38,8 @@ MODEL_FITTERS = {
     "hsh1": ("hsh", lambda a: fit_hsh(a, 1)),
     "hsh2": ("hsh", lambda a: fit_hsh(a, 2)),
     "hsh3": ("hsh", lambda a: fit_hsh(a, 3)),
-    "rbf": ("rbf", lambda a: fit_rbf(a, 18, linear=True)),
-    "rbf-ycc": ("rbf", lambda a: fit_rbf(a, 18, color_model="ycc", linear=True)),
+    "rbf": ("rbf", lambda a: fit_rbf(a, 27, linear=None)),
+    "rbf-ycc": ("rbf", lambda a: fit_rbf(a, 18, color_model="ycc", linear=None)),
     "ps": ("lambertian", lambda a: fit_lambertian(a, "robust")),
     "ps-ls": ("lambertian", lambda a: fit_lambertian(a, "ls")),
 }
@@ -51,8 +51,8 @@ MODEL_PLANS = {
     "hsh1": lambda a, bar: hsh_plan(a, 1),
     "hsh2": lambda a, bar: hsh_plan(a, 2),
     "hsh3": lambda a, bar: hsh_plan(a, 3),
-    "rbf": lambda a, bar: rbf_plan(a, 18, linear=True, progress=bar),
-    "rbf-ycc": lambda a, bar: rbf_plan(a, 18, color_model="ycc", linear=True, progress=bar),
+    "rbf": lambda a, bar: rbf_plan(a, 27, linear=None, progress=bar),
+    "rbf-ycc": lambda a, bar: rbf_plan(a, 18, color_model="ycc", linear=None, progress=bar),
 }
 PS_METHODS = {"ps": "robust", "ps-ls": "ls"}
 AUTO_NAMES = {"ps": "ps", "hsh1": "hsh1", "ptm": "ptm", "hsh2": "hsh2", "hsh3": "hsh3", "rbf": "rbf"}
@@ -217,7 +217,7 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
                        maps: tuple = DEFAULT_MAPS, record_sources: bool = True, keep_sources: bool = False,
                        earlier_processing: list | None = None,
                        acquisition_properties: dict | None = None, pyramid=None,
-                       light_falloff: str = "none") -> EncodeReport:
+                       light_falloff: str = "none", auto_budget: float | None = None) -> EncodeReport:
     """Fit ``model_names`` to ``acquisition`` and write ``output`` with ``maps``, provenance and metadata.
 
     ``maps`` is a subset of ("normal", "albedo", "ambient", "depth"); albedo
@@ -233,7 +233,9 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
     ``light_falloff``
     (``"none"`` or ``"plane"``) corrects the photometric-stereo fits for each
     light's brightness falloff across the image, and their fit steps record
-    the estimate (``parameters.lightFalloff``).
+    the estimate (``parameters.lightFalloff``).  ``auto_budget`` bounds the
+    bytes per pixel of the model ``auto`` chooses (see
+    :func:`~scml.fit.auto.choose_model`).
     """
     unknown = [m for m in maps if m not in MAP_NAMES]
     if unknown:
@@ -248,8 +250,10 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
     report = EncodeReport()
     names = list(model_names)
     if "auto" in names:
-        choice = choose_model(acquisition)
+        choice = choose_model(acquisition, budget=auto_budget)
         report.auto = {"chosen": AUTO_NAMES[choice.model], "scores": choice.scores, "toleranceDb": choice.tolerance_db}
+        if auto_budget is not None:
+            report.auto["budgetBytesPerPixel"] = auto_budget
         names = [AUTO_NAMES[choice.model] if n == "auto" else n for n in names]
         names = list(dict.fromkeys(names))
     date = processing_date(acquisition) if earlier_processing is None else processing_date(None)
@@ -259,9 +263,7 @@ def encode_acquisition(acquisition: Acquisition, output: Path, model_names: list
     if wants_pyramid(acquisition, pyramid):
         if jpeg_quality:
             raise ScmlError("pyramid tiles are PNG: leave out --jpeg, or encode without a pyramid (--pyramid never)")
-        if light_falloff != "none":
-            raise ScmlError("--light-falloff is not available for pyramid encodes yet: leave it out, or use --pyramid never")
-        streamed = stream_encode(acquisition, names, maps, output, pyramid, bits)
+        streamed = stream_encode(acquisition, names, maps, output, pyramid, bits, light_falloff)
     try:
         return _encode_fitted(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata, annotations,
                               viewer, maps, image_records, file_records, kept, date, processing, models,
@@ -316,7 +318,7 @@ def _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_q
         if np.isfinite(model.condition):
             parameters["conditionNumber"] = round(float(model.condition), 6)
         if name.startswith("rbf"):
-            parameters.update({"components": model.components, "sigma": round(model.sigma, 6)})
+            parameters.update({"components": model.components, "sigma": round(model.sigma, 6), **model.fit_record})
         parameters.update(fit_record(acquisition.directions, MODEL_FITTERS[name][0]))
         if getattr(model, "falloff", None) is not None:
             parameters["lightFalloff"] = model.falloff.record()

@@ -12,16 +12,23 @@ import { LightWidget, discToLight } from './lightWidget.js';
 import { AnnotationOverlay, loadAnnotations } from './annotations.js';
 import { buildLayers } from './layers.js';
 import { showMetadata } from './metadata.js';
-import { startEarlyPreviews } from './earlyPreviews.js';
+import { previewSize as stagePreviewSize, takeEarlyPreviews, earlyPreviewsIssued, earlyContext } from './earlyStart.js';
 
 // Phases of a load are marked (performance.mark 'scml:…') for the benchmark's breakdown.
 performance.mark('scml:modules-loaded');
 const $ = (id) => document.getElementById(id);
 const stage = $('stage');
 const canvas = $('canvas');
-const renderer = new WebGLRenderer({ canvas, antialias: false, preserveDrawingBuffer: true });
-renderer.setPixelRatio(window.devicePixelRatio || 1);
-renderer.setClearColor(0x3a3a3a, 1);
+// The renderer is created once the early previews are being decoded (its creation blocks the main thread, which
+// starts each decode); nothing draws before a file is loaded, and openFile waits for it. The options match
+// earlyStart.js's CONTEXT_ATTRIBUTES (the context it may have created already).
+let renderer = null;
+const rendererReady = earlyPreviewsIssued().then(() => {
+	renderer = new WebGLRenderer({ canvas, context: earlyContext() ?? undefined, antialias: false, preserveDrawingBuffer: true });
+	performance.mark('scml:renderer-created');
+	renderer.setPixelRatio(window.devicePixelRatio || 1);
+	renderer.setClearColor(0x3a3a3a, 1);
+});
 const scene = new Scene();
 // Only the fallback (core) materials use lights; the EXT_scml shaders relight themselves.
 const fallbackLight = new DirectionalLight(0xffffff, 2.5);
@@ -30,7 +37,8 @@ const viewCamera = new ViewCamera();
 const overlay = new AnnotationOverlay($('annotation-overlay'), $('annotation-list'));
 const widget = new LightWidget($('light-widget'), (light) => setLight(light));
 // firstFrameMs: the first relit frame on screen (perhaps from previews); exactMs: the exact textures drawn.
-const status = { firstFrameMs: null, exactMs: null, previewed: false, texturesDecodedMs: null, loading: false, error: null, file: null };
+// warmUpPrograms / firstFramePrograms: three.js programs after the warm-up draw and after the first frame.
+const status = { firstFrameMs: null, exactMs: null, warmUpPrograms: null, firstFramePrograms: null, previewed: false, texturesDecodedMs: null, loading: false, error: null, file: null };
 const parameters = (() => {
 	try {
 		return readParameters(location.search);
@@ -44,6 +52,7 @@ let loaded = null; // {gltf, scml, json, folder, layers}
 let shownView = 0; // a view index, or 'all'
 let light = parameters.light ?? [0, 0, 1];
 let renderPending = false;
+let drawnOnce = false;
 
 function showError(message) {
 	status.error = message;
@@ -52,12 +61,19 @@ function showError(message) {
 	$('progress').hidden = true;
 }
 
+// The bar moves in steps of 5 %: every change repaints the page, which SwiftShader rasterises on the same GPU
+// thread that the first frame's WebGL work needs (a .glb's download reports hundreds of chunks).
+let shownStep = null;
 function progress(fraction, text) {
 	$('progress').hidden = fraction === null;
-	if (fraction !== null) {
-		$('progress-bar').style.width = `${Math.round(100 * Math.min(1, fraction))}%`;
-		$('progress-text').textContent = text;
+	const step = fraction === null ? null : Math.floor(20 * Math.min(1, fraction));
+	if (fraction === null || step === shownStep) {
+		shownStep = step;
+		return;
 	}
+	shownStep = step;
+	$('progress-bar').style.width = `${5 * step}%`;
+	$('progress-text').textContent = text;
 }
 
 function requestRender() {
@@ -69,18 +85,39 @@ function requestRender() {
 	});
 }
 
+// Draw the loaded scene once into one pixel (the canvas's bottom-left, redrawn by the first frame) while its textures
+// still decode: SwiftShader compiles a program on its first draw, which otherwise delays the first frame by
+// hundreds of milliseconds. The page's own scene (lights included) is used, so three.js reuses the program.
+function warmUp(root) {
+	const box = new Box3().setFromObject(root);
+	if (box.isEmpty()) return;
+	resize();
+	const camera = new OrthographicCamera(box.min.x, box.max.x, box.max.y, box.min.y, 0.01, 1000);
+	camera.position.set(0, 0, 100);
+	camera.updateMatrixWorld();
+	scene.add(root);
+	renderer.setScissorTest(true);
+	renderer.setScissor(0, 0, 1, 1);
+	renderer.render(scene, camera);
+	renderer.setScissorTest(false);
+	scene.remove(root);
+	status.warmUpPrograms = renderer.info.programs.length;
+	performance.mark('scml:warm-up-drawn');
+}
+
 function renderNow() {
+	// Nothing to draw before the first file: a draw of the empty scene would only wait for the GPU.
+	if (!renderer || (!loaded && !drawnOnce)) return;
+	drawnOnce = true;
 	resize();
 	status.tiles = loaded?.scml?.updateTiles(viewCamera.camera, renderer.domElement.width) ?? [];
 	renderer.render(scene, viewCamera.camera);
 	placeOverlay();
 }
 
-// The longer side, in device pixels, of the canvas at zoom 1 (a first frame needs no finer texels than that); a
-// zoom of the file's viewer settings or URL asks for more.
+// A first frame needs no finer texels than the canvas shows at zoom 1; a zoom of the URL asks for more.
 function previewSize() {
-	const zoom = Math.max(1, parameters.zoom ?? 1);
-	return Math.ceil(Math.max(stage.clientWidth, stage.clientHeight, 1) * (window.devicePixelRatio || 1) * zoom);
+	return stagePreviewSize(stage, parameters.zoom ?? 1);
 }
 
 function resize() {
@@ -219,10 +256,11 @@ async function openFile(start, folder, label) {
 	$('error').hidden = true;
 	$('drop-hint').hidden = true;
 	status.loading = true;
-	status.firstFrameMs = status.exactMs = null;
+	status.firstFrameMs = status.exactMs = status.warmUpPrograms = status.firstFramePrograms = null;
 	status.file = label;
 	status.error = null;
 	progress(0, `loading ${label}`);
+	await rendererReady;
 	let textureFraction = 0, byteFraction = 0, shown = false;
 	const show = () => !shown && progress(0.5 * byteFraction + 0.5 * textureFraction, `loading ${label}: ${Math.round(100 * (0.5 * byteFraction + 0.5 * textureFraction))} %`);
 	try {
@@ -231,7 +269,7 @@ async function openFile(start, folder, label) {
 			loader.register((parser) => new SCMLPlugin(parser, {
 				model: parameters.model, style: parameters.style, light: parameters.light,
 				styleParameters: parameters.styleParameters, band: parameters.band,
-				previewSize: previewSize(), renderer, onRefined: requestRender, earlyPreviews: start.earlyPreviews,
+				previewSize: previewSize(), renderer, onRefined: requestRender, earlyPreviews: start.earlyPreviews, warmUp,
 				onProgress: (done, total) => { textureFraction = done / Math.max(1, total); show(); },
 			}));
 			start(loader, resolve, (event) => {
@@ -259,6 +297,7 @@ async function openFile(start, folder, label) {
 		// The first relit frame is on screen once the GPU has finished it.
 		renderer.getContext().readPixels(0, 0, 1, 1, renderer.getContext().RGBA, renderer.getContext().UNSIGNED_BYTE, new Uint8Array(4));
 		status.firstFrameMs = performance.now();
+		status.firstFramePrograms = renderer.info.programs.length;
 		status.previewed = scml?.controllers.some((controller) => controller.showsPreviews) ?? false;
 		performance.mark('scml:first-frame');
 		scml?.refined.then(() => {
@@ -310,20 +349,26 @@ function showLayers() {
 	if (!loaded.layers.length) list.innerHTML = '<li class="empty">none</li>';
 }
 
-function openUrl(url) {
+async function openUrl(url) {
 	const absolute = new URL(url, location.href);
 	const folder = new URL('./', absolute).href;
 	const prefetch = window.scmlPrefetch;
 	let start = (loader, onLoad, onProgress, onError) => loader.load(absolute.href, onLoad, onProgress, onError);
 	if (prefetch?.url === absolute.href) {
 		window.scmlPrefetch = null; // taken once: opening the same URL again fetches it again
-		const earlyPreviews = startEarlyPreviews(prefetch, { view: parameters.view === 'all' ? 0 : parameters.view ?? 0,
-			model: parameters.model, style: parameters.style, longerSide: previewSize() });
+		const early = await takeEarlyPreviews(absolute.href);
 		start = (loader, onLoad, onProgress, onError) => {
 			prefetch.onprogress = (loaded, total) => onProgress({ lengthComputable: total > 0, loaded, total });
-			prefetch.bytes.then((bytes) => loader.parse(bytes, folder, onLoad, onError), onError);
+			// GLTFLoader.parse throws (rather than calling onError) on some malformed input, such as a 2-byte file.
+			prefetch.bytes.then((bytes) => {
+				try {
+					loader.parse(bytes, folder, onLoad, onError);
+				} catch (error) {
+					onError(error);
+				}
+			}, onError);
 		};
-		start.earlyPreviews = earlyPreviews;
+		start.earlyPreviews = early?.previews;
 	}
 	return openFile(start, folder, absolute.pathname.split('/').pop());
 }

@@ -1,6 +1,7 @@
 // The fast first frame of the viewer page: a view larger than twice the canvas is first drawn from previews
 // (browser-resized planes; for a .glb decoded while the file still downloads), then from the exact textures, which
-// must give what the CPU decoder gives. Random texels make a preview left in place fail.
+// must give what the CPU decoder gives. Random texels make a preview left in place fail. The planes are fetched and
+// previewed before three.js has loaded, and the shader is compiled (a one-pixel warm-up draw) while they decode.
 
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
@@ -35,6 +36,7 @@ before(async () => {
 		const result = spawnSync(process.execPath, [path.join(REPOSITORY, 'viewer/src/gltf-transform/copy.js'), source, path.join(folder, name)], { encoding: 'utf8' });
 		assert.equal(result.status, 0, result.stderr);
 	}
+	fs.writeFileSync(path.join(folder, 'tiny.gltf'), '{}'); // shorter than a .glb header
 	session = await openSession('viewer/index.html', { '/first-frame/': folder });
 });
 
@@ -61,11 +63,32 @@ for (const name of ['big.glb', 'big.gltf']) {
 	test(`${name}: first frame from previews, then the exact planes, equal to the CPU decoder`, { skip }, async () => {
 		const { page } = session;
 		await page.goto(`${session.url}viewer/index.html?file=/first-frame/${name}&light=${LIGHT.join(',')}`);
-		await page.waitForFunction(() => window.scmlViewer?.status.exactMs !== null || window.scmlViewer?.status.error, null, { timeout: 120000 });
+		await page.waitForFunction(() => window.scmlViewer?.status.exactMs != null || window.scmlViewer?.status.error, null, { timeout: 120000 });
 		const status = await page.evaluate(() => ({ ...window.scmlViewer.status }));
 		assert.equal(status.error, null);
 		assert.equal(status.previewed, true, 'the first frame was drawn from previews');
 		assert.ok(status.exactMs >= status.firstFrameMs);
+		// The previews came from the early start (earlyPreviews.js, before three.js had loaded), for the .gltf from its
+		// image files fetched once each: the exact decode reuses those bytes.
+		const early = await page.evaluate(() => ({
+			previews: performance.getEntriesByType('mark').filter((mark) => mark.name.startsWith('scml:early-preview-')).length,
+			modulesLoaded: performance.getEntriesByName('scml:modules-loaded')[0]?.startTime,
+			requests: performance.getEntriesByType('resource').filter((entry) => /\.png$/.test(entry.name))
+				.map((entry) => ({ name: entry.name.split('/').pop(), start: entry.startTime })),
+		}));
+		assert.equal(early.previews, 3, 'three planes previewed by the early start');
+		// The program was compiled by the warm-up draw while the planes decoded; the first frame compiled none.
+		assert.ok(status.warmUpPrograms >= 1, `programs after the warm-up: ${status.warmUpPrograms}`);
+		assert.equal(status.firstFramePrograms, status.warmUpPrograms, 'the first frame reused the warm-up\'s program');
+		const marks = await page.evaluate(() => Object.fromEntries(performance.getEntriesByType('mark').map((mark) => [mark.name, mark.startTime])));
+		assert.ok(marks['scml:warm-up-drawn'] < marks['scml:gltf-loaded'], 'warm-up drawn before the textures were bound');
+		if (name.endsWith('.gltf')) {
+			const names = early.requests.map((request) => request.name);
+			assert.equal(names.length, 3, `each plane image fetched once: ${names.join(', ')}`);
+			assert.equal(new Set(names).size, 3, names.join(', '));
+		} else {
+			assert.deepEqual(early.requests, []);
+		}
 		const shot = await page.evaluate(() => {
 			const { width, height, data } = window.scmlViewer.snapshot(0, true);
 			const rgb = new Float32Array(width * height * 3);
@@ -85,3 +108,10 @@ for (const name of ['big.glb', 'big.gltf']) {
 		assert.ok(worst <= 1 / 1024 + 1e-4, `exact planes after the preview (max error ${worst})`);
 	});
 }
+
+test('a file shorter than a .glb header gives its message (the early start does not wait for more bytes)', { skip }, async () => {
+	const { page } = session;
+	await page.goto(`${session.url}viewer/index.html?file=/first-frame/tiny.gltf`);
+	await page.waitForFunction(() => window.scmlViewer?.status.error && !window.scmlViewer.status.loading, null, { timeout: 60000 });
+	assert.match(await page.evaluate(() => window.scmlViewer.status.error), /tiny\.gltf: /);
+});
