@@ -124,7 +124,11 @@ def falloff_section() -> list[str]:
              "`scml encode --light-falloff plane` estimates, per light, a plane in log brightness across the image "
              "(after removing each pixel's mean over the lights, the albedo) and divides it out before the "
              "photometric-stereo fit; the fit step records the slopes (`parameters.lightFalloff`).  The plane cannot "
-             "tell falloff from shape, so it also flattens a curved object: the default is `none`.", "",
+             "tell falloff from shape, so it also flattens a curved object: the default is `none`.  A pyramid encode "
+             "(`--pyramid`) estimates the planes from its pre-pass's reduced-size stack (the planes are in image "
+             "coordinates from −1 to 1, so the reduced image gives the full one's) and divides them out of every band "
+             "before robust photometric stereo (`ps`); `ps-ls` with the correction is refused there in one line, since "
+             "its least-squares fold runs inside the shared pass over the band.", "",
              f"Generated from `docs/evidence/ps_tilt.json` (`bench/ps_tilt.py`).  Tilt: the angle from +Z of the mean "
              "robust-PS normal over the whole image (inside the mask) and its left, centre and right thirds; a flat "
              "panel facing the camera has the same tilt in every third.  r: correlation of each light's estimated "
