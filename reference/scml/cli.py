@@ -289,6 +289,8 @@ def _pyramid_arguments(parser, command: str = "encode") -> None:
 # Models whose encode begins with the shared full-size pass over the photos (PCA-RBF samples at a reduced size
 # first, auto cross-validates first): for these the decoding can start before the fitting code is imported.
 EARLY_DECODE_MODELS = ("ptm", "ptm-lrgb", "hsh1", "hsh2", "hsh3", "ps", "ps-ls")
+# Off with the pipeline's OVERLAP_WRITING: not measured faster at moderate load (see the Performance page).
+EARLY_DECODING = False
 
 
 def cmd_encode(args) -> int:
@@ -297,7 +299,7 @@ def cmd_encode(args) -> int:
 
     check_output_path(args.output)
     acquisition = None
-    if not args.annotations and _early_decodable(args.models):
+    if EARLY_DECODING and not args.annotations and _early_decodable(args.models):
         # Importing the writer, the fitters and their compiled kernels takes 1-2 s: the decoder starts first,
         # on the other core.
         acquisition = open_acquisition(args.acquisition, signal=args.signal)

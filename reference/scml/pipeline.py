@@ -55,6 +55,10 @@ MODEL_PLANS = {
     "rbf-ycc": lambda a, bar: rbf_plan(a, 18, color_model="ycc", linear=None, progress=bar),
 }
 PS_METHODS = {"ps": "robust", "ps-ls": "ls"}
+# Off: compressing the planes (and PTM's normals) beside the fit PSNR, and loading the robust-PS kernel during the
+# pass, gave byte-identical files but measured 4-13 % slower end to end at load 5-7 on the 2-core benchmark machine
+# (faster only under heavy load, where more threads win a larger share); see the Performance page.
+OVERLAP_WRITING = False
 AUTO_NAMES = {"ps": "ps", "hsh1": "hsh1", "ptm": "ptm", "hsh2": "hsh2", "hsh3": "hsh3", "rbf": "rbf"}
 NORMAL_METHODS = {"ptm": "ptmMaximum", "hsh": "hshThreeLight", "rbf": "rbfPhotometricStereo"}
 MAP_NAMES = ("normal", "albedo", "ambient", "depth")
@@ -138,7 +142,7 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
             folds = [f for p in plans.values() for f in p.folds]
             ambient_consumer = ambient_fold(acquisition) if ambient else None
             kernel = None
-            if any(PS_METHODS.get(name) == "robust" for name in names):
+            if OVERLAP_WRITING and any(PS_METHODS.get(name) == "robust" for name in names):
                 from .fit._robust_kernel import load_in_background
                 kernel = load_in_background()
             start = time.perf_counter()
@@ -296,7 +300,7 @@ def _encode_fitted(acquisition, output, names, report, streamed, bits, jpeg_qual
                 normals[name] = derived.submit(model.normals)
         try:
             fitted, ambient = (streamed.fitted, None) if streamed else fit_models(
-                acquisition, names, "ambient" in maps, light_falloff, on_fitted)
+                acquisition, names, "ambient" in maps, light_falloff, on_fitted if OVERLAP_WRITING else None)
             return _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata,
                                      annotations, viewer, maps, image_records, file_records, kept, date, processing,
                                      models, view_processing, earlier, acquisition_properties, fitted, ambient,

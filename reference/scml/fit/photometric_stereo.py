@@ -60,11 +60,7 @@ def _fit_bands(acquisition: Acquisition, method: str, correct_falloff: bool,
     albedo maps.
     """
     # numba is imported here, so that commands without robust PS never pay for it.
-    from ._robust_kernel import light_table, load_in_background, robust_band, robust_band_values
-
-    # The compiled kernel loads while the photos decode into the stack (an encode's spool is ready already).
-    spooled = getattr(acquisition, "spool", None) is not None
-    loading = load_in_background() if method == "robust" and not spooled else None
+    from ._robust_kernel import light_table, robust_band, robust_band_values
 
     directions = np.ascontiguousarray(acquisition.directions, dtype=np.float64)
     operator, condition = solve_operator(directions, "photometric stereo")
@@ -81,8 +77,6 @@ def _fit_bands(acquisition: Acquisition, method: str, correct_falloff: bool,
         srgb = acquisition.signal == "srgb"
         table = None if stack.dtype == np.float32 else _texel_table(stack.dtype, srgb)
         falloff = estimate_falloff(stack, table, srgb, scale, acquisition.mask) if correct_falloff else None
-        if loading is not None:
-            loading.join()
         flat_gain = (np.ones((rows, n), np.float32), np.ones((width, n), np.float32))
         label = "fit PS (robust), rows" if method == "robust" else "fit PS, rows"
         with progress_bar(height, label) as bar:
