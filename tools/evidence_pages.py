@@ -280,9 +280,9 @@ def fit_speed_section(results: dict) -> list[str]:
     lines += ["", "Robust photometric stereo runs per pixel (least squares, L1 reweighting, then refinement on the "
               "samples consistent with the Lambertian prediction), compiled with numba, in float32 with a per-light "
               "table of the light components' products, so that each step over a pixel's samples is a few "
-              "vectorised multiply-adds; a step whose samples repeat ends its stage without a solve.  Its compiled "
-              "code loads from numba's cache on a thread while the photos decode.  Rows marked (before) ran the "
-              "package as it was before that, right before the current run of the same job.  The ps-robust "
+              "vectorised multiply-adds; a step whose samples repeat ends its stage without a solve.  Rows marked "
+              "(before) ran the package as it was before this session's changes (none in the kernel), right before "
+              "the current run of the same job.  The ps-robust "
               f"rows of the per-scene tables above are from the `scml bench` run of {results['date']}, which "
               "predates this kernel (robust PS then took 36-236 times the decode floor)."]
     return lines
@@ -303,7 +303,7 @@ def encode_section() -> list[str]:
              f"work, load average at the end {load}): the whole `scml encode` command as a fresh process, best of "
              f"{len(bench['results'][0]['all_seconds'])} rounds, against the floor of a fresh process that only decodes "
              "the photos, measured in the same rounds.  Default maps (normal, albedo, ambient) unless the job says otherwise.  "
-             "Rows marked (before) ran the package as it was before the overlap described below, in the same rounds; "
+             "Rows marked (before) ran the package as it was before this session's changes, in the same rounds; "
              "\"decode on 2 cores\" splits the photos between two decoding processes, the floor for a command that "
              "could keep both cores busy from start to end.", "",
              *([figure("encode-speed", "scml encode time over the decode floor per model, before and after"), ""]
@@ -313,24 +313,17 @@ def encode_section() -> list[str]:
     lines += _encode_rows(bench)
     lines += ["", "The floor is one core's work: the encoder decodes in a child process and fits, scores and writes in "
               "its own, so on two cores it can come close to the floor only if its own work overlaps the decoding and "
-              "keeps both cores busy afterwards.  `scml encode` therefore starts the decoder before it imports the "
-              "fitters and their compiled kernels (1-2 s; for PTM, HSH and photometric stereo, whose encode begins with "
-              "the shared pass), loads the robust photometric-stereo kernel on a thread while the photos decode, and, "
-              "once every model is fitted, starts compressing the planes (and computing PTM's normals) while the fit "
-              "PSNR is scored: the file is byte-for-byte the one written step after step "
-              "(`reference/tests/test_codec.py`, `test_decode_process.py`).  What is left after the pass is CPU work "
-              "on both cores: for PTM the fit PSNR (16 lights), the normals and eight PNGs of about 24 MB each "
-              "before deflation, whose libdeflate level 6 costs most (see below; other levels would change the bytes).", "",
-              "These rounds ran at load averages of 8-22 (other engineers' test suites on the same two cores), where "
-              "a process with more runnable threads also gets a larger share of the machine, so they overstate the "
-              "gain.  One round of a later run at load 5-8, before the last two adjustments, gave ptm 23.4 → 22.0 s, "
-              "hsh2 27.1 → 27.6 s, rbf 20.2 → 46.0 s and hsh2,ps 86.2 → 95.0 s (before → after, decode floor 7.8 s): "
-              "planes compressing beside robust photometric stereo held back half of its evenly split pixels, and "
-              "the RBF and HSH normals' BLAS products contended with the scoring's; planes now start only after the "
-              "last fit and only PTM's normals run beside the scoring.  The targets (2× the floor for ptm and hsh2, "
-              "3× for rbf, 3.5× for hsh2,ps) are not shown to be met: re-measure on a quiet machine "
-              "(`make evidence-encode`, with `--before` to compare).", "",
-              "Where the time went before that change (`bench/encode_profile.py`, timers around the pipeline's "
+              "keeps both cores busy afterwards.  An overlap was tried and measured (rows of the committed run above "
+              "and a later run): the decoder started before the fitters are imported, the robust photometric-stereo "
+              "kernel loaded on a thread during the pass, and the planes (and PTM's normals) compressed while the fit "
+              "PSNR is scored.  The files stayed byte-for-byte the same (`reference/tests/test_codec.py`, "
+              "`test_decode_process.py`), but at load 5-7 every command was 4-13 % slower (ptm 18.96 → 20.62 s, hsh2 "
+              "22.13 → 23.00 s, rbf 20.16 → 22.82 s, hsh2,ps 62.48 → 65.22 s, decode floor 6.36 s), and it looked "
+              "faster only at load 8-22, where a process with more runnable threads wins a larger share of a busy "
+              "machine.  So it is off (`scml.pipeline.OVERLAP_WRITING`, `scml.cli.EARLY_DECODING`); what stays is "
+              "the cheaper fit PSNR of photometric-stereo models described below.  The targets (2× the floor for ptm "
+              "and hsh2, 3× for rbf, 3.5× for hsh2,ps) are not met.", "",
+              "Where the time went before these changes (`bench/encode_profile.py`, timers around the pipeline's "
               "phases, on this stack on 2026-12-16 at load averages of 4-15, so the seconds are stretched; CPU "
               "seconds of the encoder's process, decoding child apart): `--models ptm` imports 1.2, shared pass 6.8 "
               "(folds 5.2, the rest mostly spooling the 16 scored photos) beside 4.4 of decoding, fit PSNR 5.2, "
