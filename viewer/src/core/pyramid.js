@@ -88,6 +88,26 @@ export function tilePath(uri, level, column, row, extension) {
 }
 
 /**
+ * The tiles whose cores meet a region of a level (SCML-PYR-16): those a decoder reads, and no other.
+ *
+ * @param {object} geometry from `pyramidGeometry`
+ * @param {number} level 0..maxLevel
+ * @param {{x: number, y: number, width: number, height: number}} region in level pixels, inside the level
+ * @returns {{columns: [number, number], rows: [number, number]}} first and last column and row, inclusive
+ * @throws {ScmlError} for a region that is not integer, empty or not inside the level
+ */
+export function tilesMeetingRegion(geometry, level, region) {
+  const size = geometry.levelSize(level);
+  const { x, y, width, height } = region;
+  if (![x, y, width, height].every(Number.isInteger) || x < 0 || y < 0 || width < 1 || height < 1
+    || x + width > size.width || y + height > size.height) {
+    throw new ScmlError(`region ${x},${y},${width},${height} is not inside level ${level} (${size.width} × ${size.height})`);
+  }
+  const T = geometry.tileSize;
+  return { columns: [Math.floor(x / T), Math.floor((x + width - 1) / T)], rows: [Math.floor(y / T), Math.floor((y + height - 1) / T)] };
+}
+
+/**
  * The texels of a region of one level of a pyramid image, assembled from the tiles whose cores
  * meet the region (no other tile is read).
  *
@@ -100,16 +120,12 @@ export function tilePath(uri, level, column, row, extension) {
  *   data: Uint8Array|Uint16Array}>} width·height·channels texels, rows from the top
  */
 export async function readRegion(geometry, level, region, readTile) {
-  const size = geometry.levelSize(level);
   const { x, y, width, height } = region;
-  if (![x, y, width, height].every(Number.isInteger) || x < 0 || y < 0 || width < 1 || height < 1
-    || x + width > size.width || y + height > size.height) {
-    throw new ScmlError(`region ${x},${y},${width},${height} is not inside level ${level} (${size.width} × ${size.height})`);
-  }
+  const { columns, rows } = tilesMeetingRegion(geometry, level, region);
   const T = geometry.tileSize;
   let out = null;
-  for (let row = Math.floor(y / T); row <= Math.floor((y + height - 1) / T); row += 1) {
-    for (let column = Math.floor(x / T); column <= Math.floor((x + width - 1) / T); column += 1) {
+  for (let row = rows[0]; row <= rows[1]; row += 1) {
+    for (let column = columns[0]; column <= columns[1]; column += 1) {
       const rect = geometry.tileRect(level, column, row);
       const tile = await readTile(column, row, rect);
       if (!out) {

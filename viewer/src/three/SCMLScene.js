@@ -1,7 +1,8 @@
 // The app-facing side of a loaded EXT_scml file: its views, models, bands and maps, and one state (model, style,
 // light) applied to every material, so tiles of a view always agree (SCML-TILE-4).
 
-import { Box3, OrthographicCamera, WebGLRenderTarget, FloatType, RGBAFormat, NearestFilter, Scene } from 'three';
+import { Box3, BufferGeometry, Float32BufferAttribute, FloatType, Mesh, NearestFilter, OrthographicCamera, RGBAFormat, Scene,
+	WebGLRenderTarget } from 'three';
 import { STYLES } from './glsl.js';
 import { PyramidTiles } from './pyramidTiles.js';
 
@@ -162,30 +163,87 @@ export class SCMLScene {
 		camera.position.set(0, 0, box.max.z + 10);
 		camera.updateMatrixWorld();
 		camera.updateProjectionMatrix();
-		const target = new WebGLRenderTarget(view.width, view.height, { type: FloatType, format: RGBAFormat,
-			minFilter: NearestFilter, magFilter: NearestFilter, depthBuffer: true });
 		const wrapper = new Scene();
 		const parent = sceneRoot.parent;
 		wrapper.add(sceneRoot);
-		const previous = renderer.getRenderTarget();
-		renderer.setRenderTarget(target);
-		renderer.setClearColor(0x000000, 0);
-		renderer.clear();
-		renderer.render(wrapper, camera);
-		const rows = new Float32Array(view.width * view.height * 4);
-		renderer.readRenderTargetPixels(target, 0, 0, view.width, view.height, rows);
-		renderer.setRenderTarget(previous);
-		if (parent) parent.add(sceneRoot);
-		target.dispose();
-		// GL rows start at the bottom; images start at the top.
-		const data = new Float32Array(rows.length);
-		const stride = view.width * 4;
-		for (let y = 0; y < view.height; y++) data.set(rows.subarray((view.height - 1 - y) * stride, (view.height - y) * stride), y * stride);
-		return { width: view.width, height: view.height, data };
+		try {
+			return { width: view.width, height: view.height, data: readBack(renderer, wrapper, camera, view.width, view.height) };
+		} finally {
+			if (parent) parent.add(sceneRoot);
+		}
+	}
+
+	/**
+	 * Render a region of one level of a pyramid view at that level's pixel size (SCML-PYR-14, SCML-PYR-16): one output
+	 * pixel per level pixel, each from the tile whose core holds it (SCML-PYR-15), with the view's shader.
+	 *
+	 * @param {object} renderer a THREE.WebGLRenderer (WebGL 2 with EXT_color_buffer_float)
+	 * @param {number} viewIndex a pyramid view
+	 * @param {number} level 0..maxLevel (DeepZoom numbering)
+	 * @param {{x: number, y: number, width: number, height: number}} region in level pixels, row 0 at the top
+	 * @returns {Promise<{width: number, height: number, data: Float32Array}>} RGBA floats, row 0 the region's top row
+	 */
+	async renderRegion(renderer, viewIndex, level, region) {
+		const tiles = this.pyramids.get(viewIndex);
+		if (!tiles) throw new Error(`view ${viewIndex} has no pyramid`);
+		await this.refined;
+		const entries = await tiles.regionTiles(level, region);
+		// Level pixels as world units, y up: the camera frames the region exactly, so pixel centres are texel centres.
+		const scene = new Scene();
+		const T = tiles.geometry.tileSize, size = tiles.geometry.levelSize(level);
+		const quads = [];
+		for (const { column, row, rect, mesh } of entries) {
+			const x0 = Math.max(region.x, column * T), x1 = Math.min(region.x + region.width, (column + 1) * T, size.width);
+			const y0 = Math.max(region.y, row * T), y1 = Math.min(region.y + region.height, (row + 1) * T, size.height);
+			const positions = [], uvs = [];
+			for (const [x, y] of [[x0, y0], [x1, y0], [x0, y1], [x1, y1]]) {
+				positions.push(x, -y, 0);
+				uvs.push((x - rect.x) / rect.width, (y - rect.y) / rect.height);
+			}
+			const quad = new BufferGeometry();
+			quad.setAttribute('position', new Float32BufferAttribute(positions, 3));
+			quad.setAttribute('uv', new Float32BufferAttribute(uvs, 2));
+			quad.setIndex([0, 2, 1, 1, 2, 3]);
+			quads.push(quad);
+			const core = new Mesh(quad, mesh.material); // the tile's textures, the view's shader and light
+			core.frustumCulled = false;
+			scene.add(core);
+		}
+		const camera = new OrthographicCamera(region.x, region.x + region.width, -region.y, -(region.y + region.height), 0.01, 100);
+		camera.position.set(0, 0, 10);
+		camera.updateMatrixWorld();
+		camera.updateProjectionMatrix();
+		try {
+			return { width: region.width, height: region.height, data: readBack(renderer, scene, camera, region.width, region.height) };
+		} finally {
+			for (const quad of quads) quad.dispose();
+		}
 	}
 
 	dispose() {
 		for (const tiles of this.pyramids.values()) tiles.dispose();
 		for (const controller of this.controllers) controller.dispose();
 	}
+}
+
+// Render a scene into a width × height float target and read it back, rows from the top (GL's start at the bottom).
+function readBack(renderer, scene, camera, width, height) {
+	const target = new WebGLRenderTarget(width, height, { type: FloatType, format: RGBAFormat,
+		minFilter: NearestFilter, magFilter: NearestFilter, depthBuffer: true });
+	const previous = renderer.getRenderTarget();
+	const rows = new Float32Array(width * height * 4);
+	try {
+		renderer.setRenderTarget(target);
+		renderer.setClearColor(0x000000, 0);
+		renderer.clear();
+		renderer.render(scene, camera);
+		renderer.readRenderTargetPixels(target, 0, 0, width, height, rows);
+	} finally {
+		renderer.setRenderTarget(previous);
+		target.dispose();
+	}
+	const data = new Float32Array(rows.length);
+	const stride = width * 4;
+	for (let y = 0; y < height; y++) data.set(rows.subarray((height - 1 - y) * stride, (height - y) * stride), y * stride);
+	return data;
 }

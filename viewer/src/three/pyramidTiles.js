@@ -4,7 +4,7 @@
 // screen (or the level) are aborted.
 
 import { BufferGeometry, Float32BufferAttribute, Mesh, ShaderMaterial, DoubleSide, Vector3 } from 'three';
-import { tileExtension, tilePath } from '../core/pyramid.js';
+import { tileExtension, tilePath, tilesMeetingRegion } from '../core/pyramid.js';
 import { decodeTexture, resolveInsideFolder } from './textures.js';
 
 /** Tiles kept (decoded, on the GPU) at most, visible ones included. */
@@ -28,6 +28,7 @@ export class PyramidTiles {
 		this.extensions = new Map(); // pyramid uri -> Promise of 'png' | 'jpg'
 		this.requested = []; // tile URLs fetched, in order (for tests and benchmarks)
 		this.clock = 0;
+		this.onScreen = new Set(); // keys of the tiles the last update wanted
 		this.uvToLocal = uvMapping(node.geometry);
 		controller.onApplied = () => this.clear(); // another style or model binds other textures
 	}
@@ -55,9 +56,42 @@ export class PyramidTiles {
 			if (keep) entry.used = this.clock;
 			else if (entry.abort) this.drop(key); // still loading and no longer on screen: cancel it
 		}
+		this.onScreen = wanted;
 		for (const key of wanted) if (!this.entries.has(key)) this.load(key, bindings);
 		this.evict(wanted);
 		return { level, wanted: [...wanted] };
+	}
+
+	/**
+	 * Load the tiles of one level whose cores meet a region (SCML-PYR-16), through the same cache as `update`,
+	 * for a read-back of that region at the level's pixel size (SCMLScene.renderRegion).
+	 *
+	 * @param {number} level 0..maxLevel, the levels at or below baseLevel included (every level has tiles)
+	 * @param {{x: number, y: number, width: number, height: number}} region in level pixels, inside the level
+	 * @returns {Promise<object[]>} the tiles' entries: {level, column, row, rect, mesh}
+	 * @throws {Error} when the region is not inside the level or a tile cannot be read
+	 */
+	async regionTiles(level, region) {
+		const bindings = this.controller.pyramidBindings;
+		if (!bindings) throw new Error('this state binds a texture without pyramid (the fallback?): no tiles to read');
+		const { columns, rows } = tilesMeetingRegion(this.geometry, level, region);
+		const keys = [];
+		for (let row = rows[0]; row <= rows[1]; row += 1) {
+			for (let column = columns[0]; column <= columns[1]; column += 1) keys.push(`${level}/${column}_${row}`);
+		}
+		this.clock += 1;
+		for (const key of keys) {
+			if (!this.entries.has(key) || this.entries.get(key).error) {
+				this.drop(key);
+				this.load(key, bindings);
+			}
+			this.entries.get(key).used = this.clock;
+		}
+		const entries = await Promise.all(keys.map((key) => this.entries.get(key).ready));
+		const failed = entries.find((entry) => !entry.mesh);
+		if (failed) throw new Error(`pyramid tile ${failed.level}/${failed.column}_${failed.row}: ${failed.error?.message ?? 'dropped while loading'}`);
+		this.evict(new Set(keys));
+		return entries.map((entry) => ({ ...entry, rect: this.geometry.tileRect(entry.level, entry.column, entry.row) }));
 	}
 
 	// The fitting level (the coarsest whose pixels are no larger than the screen's) and its tiles on screen.
@@ -98,11 +132,17 @@ export class PyramidTiles {
 		return manager ? manager.resolveURL(url) : url;
 	}
 
-	async load(key, bindings) {
+	load(key, bindings) {
 		const [level, column, row] = key.split(/[/_]/).map(Number);
 		const abort = new AbortController();
-		const entry = { level, column, row, abort, mesh: null, textures: [], used: this.clock };
+		const entry = { level, column, row, abort, mesh: null, textures: [], used: this.clock, error: null, ready: null };
 		this.entries.set(key, entry);
+		entry.ready = this.fill(key, entry, bindings).then(() => entry);
+	}
+
+	// Fetch and decode a tile's images into its entry (which stays empty, with its error, when that fails).
+	async fill(key, entry, bindings) {
+		const { level, column, row, abort } = entry;
 		const folder = this.controller.parser.options.path || './';
 		const rect = this.geometry.tileRect(level, column, row);
 		try {
@@ -126,12 +166,14 @@ export class PyramidTiles {
 			}
 			entry.textures = decoded.map(([, texture]) => texture);
 			entry.mesh = this.tileMesh(level, column, row, rect, decoded);
+			entry.mesh.visible = this.onScreen.has(key); // a tile read for a region only is not drawn on screen
 			entry.abort = null;
 			this.node.add(entry.mesh);
 			this.onChange();
 		} catch (error) {
 			if (this.entries.get(key) === entry) {
 				entry.abort = null; // failed: stays in the cache as an empty entry, so it is not requested again
+				entry.error = error;
 				if (error.name !== 'AbortError') console.warn(`pyramid tile ${key}: ${error.message}`);
 			}
 		}

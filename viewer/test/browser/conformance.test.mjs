@@ -40,6 +40,12 @@ function worstError(rendered, expected) {
 	return worst;
 }
 
+/** A case's output: the whole view, or for a pyramid view the case's region of its level, from that level's tiles. */
+function renderCase(entry, level = entry.level, region = entry.region) {
+	if (level === undefined) return session.page.evaluate(() => window.scmlHarness.render(0));
+	return session.page.evaluate(([l, r]) => window.scmlHarness.renderRegion(0, l, r), [level, region]);
+}
+
 test('the suite has decoder cases', () => assert.ok(cases.length >= 10, `only ${cases.length} decoder cases`));
 
 // The fallback case (SCML-COMPAT-7) is rendered too: the plugin draws the core material's unlit base colour.
@@ -56,7 +62,7 @@ for (const entry of cases) {
 				continue;
 			}
 			await session.page.evaluate((light) => window.scmlHarness.setLight(light), expectation.light);
-			const result = await session.page.evaluate(() => window.scmlHarness.render(0));
+			const result = await renderCase(entry);
 			const rendered = { width: result.width, height: result.height, data: floatsFromBase64(result.data) };
 			const expected = decode(fs.readFileSync(path.join(CONFORMANCE, expectation.image)));
 			const tolerance = (expectation.tolerance ?? entry.tolerance) + 1 / 65535;
@@ -86,6 +92,35 @@ test('a wrong HSH sign or a flipped image fails the comparison', { skip }, async
 	const broken = await session.page.evaluate(() => window.scmlHarness.render(0));
 	const wrong = worstError({ width: broken.width, height: broken.height, data: floatsFromBase64(broken.data) }, expected);
 	assert.ok(wrong > tolerance, `a Condon-Shortley sign on H_1 fails (max error ${wrong})`);
+});
+
+// A pyramid region is compared, not merely sized: its rows counted from the bottom, or the next finer level, fail;
+// and only the tiles whose cores meet the region are read (SCML-PYR-16).
+test('a pyramid region from the bottom or from the wrong level fails the comparison', { skip }, async () => {
+	const entry = cases.find((candidate) => candidate.id === 'decoder-pyramid-hsh1-region-8');
+	const expectation = entry.expected[0];
+	const expected = decode(fs.readFileSync(path.join(CONFORMANCE, expectation.image)));
+	const tolerance = entry.tolerance + 1 / 65535;
+	await session.page.evaluate((u) => window.scmlHarness.load(u, { outputSignal: 1, style: 'color' }), session.url + 'conformance/' + entry.path);
+	await session.page.evaluate((light) => window.scmlHarness.setLight(light), expectation.light);
+	const asRendered = (result) => ({ width: result.width, height: result.height, data: floatsFromBase64(result.data) });
+	assert.ok(worstError(asRendered(await renderCase(entry)), expected) <= tolerance, 'the unbroken decoder passes');
+	const requested = await session.page.evaluate(() => window.scmlHarness.requestedTiles(0));
+	const [x, y, width, height] = entry.region;
+	const gltf = JSON.parse(fs.readFileSync(path.join(CONFORMANCE, entry.path), 'utf8'));
+	const view = gltf.extensions.EXT_scml.views[0];
+	const T = view.pyramid.tileSize;
+	const planes = gltf.materials[0].extensions.EXT_scml.models[0].planes.length;
+	const cores = (Math.floor((x + width - 1) / T) - Math.floor(x / T) + 1) * (Math.floor((y + height - 1) / T) - Math.floor(y / T) + 1);
+	assert.equal(requested.length, cores * planes, `tiles read: ${requested.join(', ')}`);
+	assert.ok(requested.every((url) => url.includes(`_files/${entry.level}/`)), 'every tile of the case\'s level');
+	const maxLevel = Math.ceil(Math.log2(Math.max(view.width, view.height)));
+	const levelHeight = Math.ceil(view.height / 2 ** (maxLevel - entry.level));
+	const flipped = await renderCase(entry, entry.level, [x, levelHeight - y - height, width, height]);
+	assert.ok(worstError(asRendered(flipped), expected) > tolerance, 'rows counted from the bottom fail');
+	const finer = await renderCase(entry, entry.level + 1, entry.region);
+	assert.ok(worstError(asRendered(finer), expected) > tolerance, 'the next finer level fails');
+	assert.deepEqual(session.errors, [], 'no page errors');
 });
 
 // Every model type with every style it offers compiles and renders (three.js reports shader errors on the console).

@@ -56,5 +56,14 @@ window.scmlHarness = {
 		const { width, height, data } = loaded.userData.scml.renderPixels(renderer, loaded.scene, viewIndex);
 		return { width, height, data: toBase64(data) };
 	},
+	/** Render the region [x, y, width, height] (level pixels) of a level of a pyramid view, from its tiles; as render. */
+	async renderRegion(viewIndex, level, [x, y, width, height]) {
+		const result = await loaded.userData.scml.renderRegion(renderer, viewIndex, level, { x, y, width, height });
+		return { width: result.width, height: result.height, data: toBase64(result.data) };
+	},
+	/** The tile URLs the pyramid view has requested so far, in order. */
+	requestedTiles(viewIndex = 0) {
+		return [...(loaded.userData.scml.pyramids.get(viewIndex)?.requested ?? [])];
+	},
 };
 window.scmlHarnessReady = true;
