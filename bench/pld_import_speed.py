@@ -27,7 +27,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "bench" / "results"
 TARGET_BYTES = 24 * 10 ** 6
-RUNS = 3
+RUNS = 5
 FLOOR = """
 import struct, sys, zlib
 data = open(sys.argv[1], 'rb').read()

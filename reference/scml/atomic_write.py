@@ -1,4 +1,8 @@
-"""Atomic file output: a temporary file in the target folder, then a rename, so no partial file is ever left."""
+"""Atomic file output: a temporary file in the target folder, then a rename, so no partial file is ever left.
+
+Also the checks of an output path made before any work; this module imports nothing heavy, so commands run
+them before loading numpy or the glTF writer.
+"""
 from __future__ import annotations
 
 import os
@@ -10,8 +14,6 @@ from .errors import ScmlError
 
 def write_bytes_atomically(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` with the usual permissions (0666 less the umask); one-line ScmlError on failure."""
-    from .gltf.encode import current_umask
-
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
     try:
@@ -26,3 +28,28 @@ def write_bytes_atomically(path: Path, data: bytes) -> None:
     except OSError as error:
         Path(temporary).unlink(missing_ok=True)
         raise ScmlError(f"{path}: cannot write ({error.strerror})") from None
+
+
+def current_umask() -> int:
+    """The process umask (mkstemp creates files 0600; outputs get the usual permissions instead)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def check_output_path(path: Path, suffixes: tuple = (".gltf", ".glb")) -> Path:
+    """Raise :class:`ScmlError` unless ``path`` ends in one of ``suffixes`` and its folder exists and is writable.
+
+    Called before any work, so that a typo in the output path costs nothing.
+    """
+    path = Path(path)
+    if suffixes and path.suffix.lower() not in suffixes:
+        raise ScmlError(f"{path}: the output must end in {' or '.join(suffixes)}")
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise ScmlError(f"{folder}: output folder does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ScmlError(f"{folder}: output folder is not writable")
+    if path.is_dir():
+        raise ScmlError(f"{path}: is a folder, not a file")
+    return path

@@ -11,11 +11,15 @@ import os
 import sys
 import warnings
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from . import __version__
 from .errors import ScmlError, ScmlWarning
+
+# numpy and everything heavier are imported by the commands that use them: `scml --version`, `--help` and argument
+# errors then start in a tenth of the time (tests/test_startup_imports.py checks what each command loads).
+if TYPE_CHECKING:
+    import numpy as np
 
 EXAMPLES = {
     "encode": """examples:
@@ -37,6 +41,7 @@ DIRECTION_OPTIONS = ("--light", "--view-light")
 
 
 def _light(text: str) -> np.ndarray:
+    import numpy as np
     try:
         values = np.array([float(v) for v in text.split(",")])
     except ValueError:
@@ -281,7 +286,7 @@ def _pyramid_arguments(parser) -> None:
 
 def cmd_encode(args) -> int:
     from .acquisition import open_acquisition
-    from .gltf.encode import check_output_path
+    from .atomic_write import check_output_path
     from .pipeline import dublin_core_packet, encode_acquisition, load_annotations, parse_models
 
     check_output_path(args.output)
@@ -317,7 +322,7 @@ def cmd_encode(args) -> int:
 
 
 def cmd_refit(args) -> int:
-    from .gltf.encode import check_output_path
+    from .atomic_write import check_output_path
     from .refit import refit_file
 
     check_output_path(args.output)
@@ -352,13 +357,13 @@ def _choose(decoded, view_index: int, model_id: str | None):
 
 
 def _check_png_output(path: Path) -> Path:
-    from .gltf.encode import check_output_path
+    from .atomic_write import check_output_path
     return check_output_path(path, (".png",))
 
 
 def _check_output_folder(folder: Path) -> Path:
     """An output folder (created later if missing): its parent must exist and be writable."""
-    from .gltf.encode import check_output_path
+    from .atomic_write import check_output_path
     folder = Path(folder)
     if folder.is_dir():
         if not os.access(folder, os.W_OK | os.X_OK):
@@ -371,7 +376,6 @@ def _check_output_folder(folder: Path) -> Path:
 
 
 def _write_png_atomically(path: Path, pixels: np.ndarray, srgb: bool = False) -> None:
-    from .gltf.encode import current_umask
     from .atomic_write import write_bytes_atomically
     from .imageio import encode_png
 
@@ -395,6 +399,8 @@ def _region(text: str) -> tuple[int, int, int, int]:
 
 
 def cmd_relight(args) -> int:
+    import numpy as np
+
     from .gltf.decode import read_view
 
     _check_png_output(args.output)
@@ -409,6 +415,8 @@ def cmd_relight(args) -> int:
 
 
 def cmd_maps(args) -> int:
+    import numpy as np
+
     from .bases import linear_to_srgb
     from .gltf import read_file
 
@@ -511,7 +519,7 @@ def cmd_demo(args) -> int:
 
 
 def cmd_import(args) -> int:
-    from .gltf.encode import check_output_path
+    from .atomic_write import check_output_path
     from .legacy.importer import import_file
     check_output_path(args.output)
     files = import_file(args.source, args.output, maps=not args.no_maps)
@@ -531,7 +539,7 @@ def cmd_export(args) -> int:
             raise ScmlError(f"{args.output}: already exists and is not an empty folder")
         _check_output_folder(args.output)
     else:
-        from .gltf.encode import check_output_path
+        from .atomic_write import check_output_path
         check_output_path(args.output, (f".{args.to}",))
     if args.to == "ptm":
         export.export_ptm(args.file, args.output, args.model)

@@ -14,9 +14,10 @@ from pathlib import Path
 
 import deflate
 import numpy as np
-import png
-from PIL import Image
 from zlib_ng import zlib_ng
+
+# Pillow and pypng are imported by the functions that read images or write JPEG: writing PNGs, all that an import
+# or a PNG-only encode needs, then does not load them.
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -84,15 +85,18 @@ def _filter_up(rows: np.ndarray) -> np.ndarray:
 
 
 def _chunk(tag: bytes, data: bytes) -> bytes:
-    return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
+    # the CRC runs on tag then data without joining them: an IDAT holds megabytes
+    return b"".join((struct.pack(">I", len(data)), tag, data, struct.pack(">I", zlib.crc32(data, zlib.crc32(tag)) & 0xFFFFFFFF)))
 
 
 def decode_image(data: bytes) -> np.ndarray:
     """Texels H×W×C (uint8 or uint16) of PNG or JPEG ``data``, with no colour conversion."""
     if data[:8] == PNG_SIGNATURE and png_bit_depth(data) == 16:
+        import png
         width, height, rows, info = png.Reader(bytes=data).read_flat()
         planes = info["planes"]
         return np.asarray(rows, dtype=np.uint16).reshape(height, width, planes)
+    from PIL import Image
     with Image.open(io.BytesIO(data)) as image:
         image.load()
         if image.mode in ("P", "PA", "LA", "CMYK", "YCbCr", "1"):
@@ -111,6 +115,7 @@ def png_bit_depth(data: bytes) -> int:
 def encode_jpeg(pixels: np.ndarray, quality: int, progressive: bool = True) -> bytes:
     """JPEG bytes of uint8 grey or RGB ``pixels``: 4:4:4 sampling, no ICC profile (SCML-QUANT-9), optimised Huffman
     tables and, by default, progressive scans (SCML-QUANT-4 allows both; progressive is ~3.5 % smaller)."""
+    from PIL import Image
     buffer = io.BytesIO()
     image = Image.fromarray(pixels[..., 0] if pixels.ndim == 3 and pixels.shape[2] == 1 else pixels)
     # optimize: optimal Huffman tables, smaller files with the same decoded pixels

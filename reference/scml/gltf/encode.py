@@ -23,6 +23,7 @@ import numpy as np
 import pygltflib as g
 
 from .. import __version__
+from ..atomic_write import check_output_path, current_umask  # noqa: F401 - also used from here
 from ..bases import linear_to_srgb
 from ..errors import ScmlError
 from ..imageio import encode_jpeg, encode_png
@@ -103,16 +104,21 @@ class _Writer:
         self.stem, self.binary = stem, binary
         self.doc = g.GLTF2(asset=g.Asset(version="2.0", generator=GENERATOR), scene=0, scenes=[g.Scene(nodes=[])],
                            samplers=[g.Sampler(magFilter=NEAREST, minFilter=NEAREST, wrapS=CLAMP, wrapT=CLAMP)])
-        self.blob = bytearray()
+        # The binary buffer as the pieces appended (images are megabytes: they are written out, never joined)
+        self.pieces: list = []
+        self.blob_length = 0
         self.files: dict[str, bytes] = {}
         self.copies: dict[str, Path] = {}  # relative output name -> source file copied unchanged
         self._fallback_sampler: int | None = None
 
     def _append(self, data: bytes, target: int | None = None) -> int:
-        while len(self.blob) % 4:
-            self.blob.append(0)
-        view = g.BufferView(buffer=0, byteOffset=len(self.blob), byteLength=len(data), target=target)
-        self.blob.extend(data)
+        padding = -self.blob_length % 4
+        if padding:
+            self.pieces.append(bytes(padding))
+            self.blob_length += padding
+        view = g.BufferView(buffer=0, byteOffset=self.blob_length, byteLength=len(data), target=target)
+        self.pieces.append(data)
+        self.blob_length += len(data)
         self.doc.bufferViews.append(view)
         return len(self.doc.bufferViews) - 1
 
@@ -238,17 +244,17 @@ def _add_planes(writer: _Writer, submitted: list, bits: int, jpeg_quality: int |
     return planes, clipped
 
 
-def _exact_planes(writer: _Writer, texels: np.ndarray, offsets: list, scales: list, terms: int | None) -> list:
-    """8-bit PNG planes holding given texels with their exact offsets and scales (legacy transfer, SCML-PTM-4).
+def _submit_exact(pool, texels: np.ndarray, terms: int | None) -> list:
+    """Start compressing 8-bit PNG planes of given texels (legacy transfer, SCML-PTM-4); zlib releases the GIL."""
+    return [(group, pool.submit(lambda g=group: encode_png(np.ascontiguousarray(texels[..., g] if len(g) == 3 else texels[..., g[0]]))))
+            for group in channel_groups(texels.shape[-1], terms)]
 
-    The PNGs are compressed on all cores (zlib releases the GIL); textures are added in a fixed order.
-    """
-    groups = channel_groups(texels.shape[-1], terms)
-    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-        encoded = list(pool.map(lambda g: encode_png(np.ascontiguousarray(texels[..., g] if len(g) == 3 else texels[..., g[0]])), groups))
+
+def _exact_planes(writer: _Writer, submitted: list, offsets: list, scales: list) -> list:
+    """Plane entries of :func:`_submit_exact`'s work, with their exact offsets and scales; textures in group order."""
     planes = []
-    for group, data in zip(groups, encoded):
-        texture = writer.texture(data, "image/png")
+    for group, future in submitted:
+        texture = writer.texture(future.result(), "image/png")
         planes.append({"texture": {"index": texture}, "coefficients": group,
                        "offset": [short_float(offsets[i]) for i in group], "scale": [short_float(scales[i]) for i in group]})
     return planes
@@ -336,6 +342,58 @@ def _add_maps(writer: _Writer, submitted: list) -> list:
     return entries
 
 
+def _submit_view(pool, view: ViewContent, vectors: dict, bits: int, jpeg_quality: int | None) -> tuple[list, dict]:
+    """Start encoding a view's maps and the planes of its models: (map work, model id -> plane work)."""
+    map_work = [pool.submit(_map_image, data) for data in view.maps]
+    plane_work = {}
+    for model_id, (_, vector) in vectors.items():
+        if model_id in view.stored:
+            continue
+        if model_id in view.exact:
+            plane_work[model_id] = _submit_exact(pool, view.exact[model_id][0], terms_per_channel(view.models[model_id]))
+        elif vector is not None:
+            plane_work[model_id] = _submit_planes(pool, vector, bits, jpeg_quality, terms_per_channel(view.models[model_id]))
+    return map_work, plane_work
+
+
+def _add_view(writer: _Writer, index: int, view: ViewContent, side: str, maps: list, models: list, count: int,
+              root_views: list, placed: list) -> None:
+    """The material of view ``index`` (its EXT_scml extension and fallback textures) and its root view entry."""
+    extension = {"view": index}
+    if models:
+        extension["models"] = models
+    if maps:
+        extension["maps"] = maps
+    # SCML-FALLBACK-2: the first 8-bit sRGB albedo map, else such an ambient map
+    plain = [(m, d) for m, d in zip(maps, view.maps) if d.is_plain]
+    base = next((m["texture"]["index"] for m, d in plain if m["semantic"] == "albedo"), None)
+    if base is None:
+        base = next((m["texture"]["index"] for m, d in plain if m["semantic"] == "ambient"), None)
+    normal = next((m["texture"]["index"] for m in maps if m["semantic"] == "normal"), None)
+    pbr = g.PbrMetallicRoughness(metallicFactor=0.0, roughnessFactor=1.0)
+    if base is not None:
+        pbr.baseColorTexture = g.TextureInfo(index=writer.fallback_texture(base))
+    else:
+        pbr.baseColorFactor = [0.5, 0.5, 0.5, 1.0]
+    material = g.Material(pbrMetallicRoughness=pbr, extensions={"EXT_scml": extension})
+    if normal is not None:
+        material.normalTexture = g.NormalMaterialTexture(index=writer.fallback_texture(normal))
+    writer.doc.materials.append(material)
+    root_view = {"width": int(view.width), "height": int(view.height)}
+    if view.name:
+        root_view["name"] = view.name
+    if count > 1 or view.side:
+        root_view["side"] = side
+    if view.pixel_size:
+        root_view["pixelSize"] = float(view.pixel_size)
+    if view.acquisition is not None:
+        root_view["acquisition"] = view.acquisition
+    root_views.append(root_view)
+    unit = view.pixel_size or 1.0 / view.height
+    placed.append((root_view, view.width * unit, view.height * unit, CUBE_NET.get(side, (0, 0)),
+                   len(writer.doc.materials) - 1))
+
+
 def build(views: list[ViewContent], *, stem: str, binary: bool, bits: int = 8, jpeg_quality: int | None = None,
           acquisitions: list | None = None, processing: list | None = None, bands: list | None = None,
           metadata: dict | None = None, annotations: dict | None = None, viewer: dict | None = None,
@@ -351,27 +409,27 @@ def build(views: list[ViewContent], *, stem: str, binary: bool, bits: int = 8, j
         raise ScmlError(f"JPEG quality must be 1-100, not {jpeg_quality}")
     writer = _Writer(stem, binary)
     explicit_bands = bool(bands) and len(bands) > 1  # SCML-BAND-3
-    root_views, sides = [], set()
+    root_views, sides = [], []
     placed = []
     for index, view in enumerate(views):
         side = view.side or ("front" if len(views) == 1 else list(CUBE_NET)[index])
         if side in sides:
             raise ScmlError(f"two views on side {side!r}")
-        sides.add(side)
-        # Every map and plane of the view is encoded at once on all cores; textures are added in a fixed order.
-        with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-            map_work = [pool.submit(_map_image, data) for data in view.maps]
-            vectors = {model_id: model_vector(model) for model_id, model in view.models.items()}
-            plane_work = {model_id: _submit_planes(pool, vector, bits, jpeg_quality, terms_per_channel(view.models[model_id]))
-                          for model_id, (_, vector) in vectors.items()
-                          if vector is not None and model_id not in view.stored and model_id not in view.exact}
+        sides.append(side)
+    vectors = [{model_id: model_vector(model) for model_id, model in view.models.items()} for view in views]
+    # Every map and plane of every view is encoded at once on all cores (a view's last image no longer leaves
+    # the other cores idle); textures are still added in a fixed order, view by view.
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        work = [_submit_view(pool, view, view_vectors, bits, jpeg_quality) for view, view_vectors in zip(views, vectors)]
+        for index, view in enumerate(views):
+            side, (map_work, plane_work) = sides[index], work[index]
             maps = _add_maps(writer, map_work)
             if explicit_bands:
                 for entry in maps:
                     entry.setdefault("band", 0)
             models = []
             for model_id, model in view.models.items():
-                properties, vector = vectors[model_id]
+                properties, vector = vectors[index][model_id]
                 band = view.model_bands.get(model_id, 0)
                 entry = {"id": model_id, **({"band": band} if band or explicit_bands else {}), **properties}
                 if model_id in view.processing:
@@ -379,46 +437,15 @@ def build(views: list[ViewContent], *, stem: str, binary: bool, bits: int = 8, j
                 if model_id in view.stored:
                     entry["planes"] = [_stored_plane(writer, plane) for plane in view.stored[model_id]]
                 elif model_id in view.exact:
-                    entry["planes"] = _exact_planes(writer, *view.exact[model_id], terms_per_channel(model))
+                    _, offsets, scales = view.exact[model_id]
+                    entry["planes"] = _exact_planes(writer, plane_work[model_id], offsets, scales)
                 elif vector is not None:
                     entry["planes"], _ = _add_planes(writer, plane_work[model_id], bits, jpeg_quality)
                 else:
                     entry["normalMap"] = next(i for i, m in enumerate(maps) if m["semantic"] == "normal" and m.get("band", 0) == band)
                     entry["albedoMap"] = next(i for i, m in enumerate(maps) if m["semantic"] == "albedo" and m.get("band", 0) == band)
                 models.append(entry)
-        extension = {"view": index}
-        if models:
-            extension["models"] = models
-        if maps:
-            extension["maps"] = maps
-        # SCML-FALLBACK-2: the first 8-bit sRGB albedo map, else such an ambient map
-        plain = [(m, d) for m, d in zip(maps, view.maps) if d.is_plain]
-        base = next((m["texture"]["index"] for m, d in plain if m["semantic"] == "albedo"), None)
-        if base is None:
-            base = next((m["texture"]["index"] for m, d in plain if m["semantic"] == "ambient"), None)
-        normal = next((m["texture"]["index"] for m in maps if m["semantic"] == "normal"), None)
-        pbr = g.PbrMetallicRoughness(metallicFactor=0.0, roughnessFactor=1.0)
-        if base is not None:
-            pbr.baseColorTexture = g.TextureInfo(index=writer.fallback_texture(base))
-        else:
-            pbr.baseColorFactor = [0.5, 0.5, 0.5, 1.0]
-        material = g.Material(pbrMetallicRoughness=pbr, extensions={"EXT_scml": extension})
-        if normal is not None:
-            material.normalTexture = g.NormalMaterialTexture(index=writer.fallback_texture(normal))
-        writer.doc.materials.append(material)
-        root_view = {"width": int(view.width), "height": int(view.height)}
-        if view.name:
-            root_view["name"] = view.name
-        if len(views) > 1 or view.side:
-            root_view["side"] = side
-        if view.pixel_size:
-            root_view["pixelSize"] = float(view.pixel_size)
-        if view.acquisition is not None:
-            root_view["acquisition"] = view.acquisition
-        root_views.append(root_view)
-        unit = view.pixel_size or 1.0 / view.height
-        placed.append((root_view, view.width * unit, view.height * unit, CUBE_NET.get(side, (0, 0)),
-                       len(writer.doc.materials) - 1))
+            _add_view(writer, index, view, side, maps, models, len(views), root_views, placed)
     _place(writer, placed)
     for reference, source in kept_sources or []:
         writer.keep_source(reference, source)
@@ -458,7 +485,7 @@ def _place(writer: _Writer, placed: list) -> None:
 
 
 def _json_bytes(writer: _Writer, binary: bool) -> bytes:
-    writer.doc.buffers = [g.Buffer(byteLength=len(writer.blob), uri=None if binary else f"{writer.stem}.bin")]
+    writer.doc.buffers = [g.Buffer(byteLength=writer.blob_length, uri=None if binary else f"{writer.stem}.bin")]
     text = writer.doc.to_json(separators=(",", ":"))
     data = _without_defaults(json.loads(text))
     try:
@@ -483,37 +510,13 @@ def _without_defaults(data: dict) -> dict:
     return data
 
 
-def _glb(json_bytes: bytes, blob: bytes) -> bytes:
+def _glb(json_bytes: bytes, pieces: list, length: int) -> list:
+    """The pieces of a GLB file holding ``json_bytes`` and the binary buffer ``pieces`` of ``length`` bytes."""
     json_bytes += b" " * (-len(json_bytes) % 4)
-    blob = bytes(blob) + b"\0" * (-len(blob) % 4)
-    total = 12 + 8 + len(json_bytes) + 8 + len(blob)
-    return (struct.pack("<III", 0x46546C67, 2, total) + struct.pack("<II", len(json_bytes), 0x4E4F534A) + json_bytes
-            + struct.pack("<II", len(blob), 0x004E4942) + blob)
-
-
-def current_umask() -> int:
-    """The process umask (mkstemp creates files 0600; outputs get the usual permissions instead)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def check_output_path(path: Path, suffixes: tuple = (".gltf", ".glb")) -> Path:
-    """Raise :class:`ScmlError` unless ``path`` ends in one of ``suffixes`` and its folder exists and is writable.
-
-    Called before any work, so that a typo in the output path costs nothing.
-    """
-    path = Path(path)
-    if suffixes and path.suffix.lower() not in suffixes:
-        raise ScmlError(f"{path}: the output must end in {' or '.join(suffixes)}")
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise ScmlError(f"{folder}: output folder does not exist")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise ScmlError(f"{folder}: output folder is not writable")
-    if path.is_dir():
-        raise ScmlError(f"{path}: is a folder, not a file")
-    return path
+    padding = bytes(-length % 4)
+    total = 12 + 8 + len(json_bytes) + 8 + length + len(padding)
+    return [struct.pack("<III", 0x46546C67, 2, total) + struct.pack("<II", len(json_bytes), 0x4E4F534A) + json_bytes
+            + struct.pack("<II", length + len(padding), 0x004E4942), *pieces, padding]
 
 
 def file_sha256(path: Path) -> str:
@@ -565,8 +568,10 @@ def write_file(path: Path, views: list[ViewContent], pyramid=None, **options) ->
     if pyramid is not None:
         from ..pyramid.layout import annotate, move_into_place
         annotate(writer.doc, pyramid)
-    outputs = {path.name: _glb(_json_bytes(writer, True), writer.blob)} if binary else {
-        path.name: _json_bytes(writer, False), f"{path.stem}.bin": bytes(writer.blob), **writer.files}
+    # each output as a list of pieces, written one after the other
+    outputs = {path.name: _glb(_json_bytes(writer, True), writer.pieces, writer.blob_length)} if binary else {
+        path.name: [_json_bytes(writer, False)], f"{path.stem}.bin": writer.pieces,
+        **{name: [data] for name, data in writer.files.items()}}
     temporaries, created = [], None
     try:
         if writer.copies and not (folder / SOURCES_FOLDER).is_dir():
@@ -581,11 +586,11 @@ def write_file(path: Path, views: list[ViewContent], pyramid=None, **options) ->
             temporaries.append((Path(temporary), final))
             shutil.copyfile(source, temporary)
             os.chmod(temporary, 0o666 & ~current_umask())
-        for name, data in outputs.items():
+        for name, pieces in outputs.items():
             handle, temporary = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=folder)
             temporaries.append((Path(temporary), folder / name))
             with os.fdopen(handle, "wb") as stream:
-                stream.write(data)
+                stream.writelines(pieces)
             os.chmod(temporary, 0o666 & ~current_umask())
         if pyramid is not None:
             move_into_place(pyramid, folder)

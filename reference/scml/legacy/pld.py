@@ -131,7 +131,7 @@ def decode_normals(codes: np.ndarray) -> np.ndarray:
     global _TABLE
     if _TABLE is None:
         _TABLE = _normal_table()
-    return _TABLE[codes]
+    return np.take(_TABLE, codes, axis=0)
 
 
 def encode_normals(normals: np.ndarray) -> np.ndarray:

@@ -9,8 +9,10 @@ header value, so that an export writes the same file again.
 """
 from __future__ import annotations
 
+import os
 import threading
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -59,14 +61,13 @@ def _texel_table() -> tuple[np.ndarray, np.ndarray]:
     return _TEXEL_TABLE
 
 
-def _normal_texels(codes: np.ndarray, name: str, index: int) -> np.ndarray:
-    """16-bit normal-map texels H×W×3 (offset −1, scale 2) of PLD codes, by one table look-up per pixel."""
+def _normal_texels(codes: np.ndarray) -> tuple[np.ndarray, int]:
+    """(16-bit normal-map texels H×W×3 (offset −1, scale 2) of PLD codes, how many codes face away from the camera).
+
+    One table look-up per pixel; ``np.take`` gathers whole table rows, three times faster than fancy indexing.
+    """
     table, away = _texel_table()
-    count = int(np.count_nonzero(away[codes]))
-    if count:
-        warnings.warn(f"{name}: side {index} has {count} normals facing away from the camera; "
-                      f"they are stored on the horizon (z = 0)", ScmlWarning, stacklevel=2)
-    return table[codes]
+    return np.take(table, codes, axis=0), int(np.count_nonzero(np.take(away, codes)))
 
 
 def _header(pld: PLDFile, compressions: set) -> dict:
@@ -128,15 +129,23 @@ def import_pld(source: Path, output: Path) -> list[Path]:
     from ..gltf.encode import MapData, ViewContent, write_file
     from ..models import LambertianModel
     multispectral = _is_multispectral(pld)
+    normal_blocks = [(index, tag) for index, side in enumerate(pld.sides) for tag in side.normals]
+    _texel_table()  # once, before the threads share it
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:  # numpy's gather releases the GIL
+        converted = dict(zip(normal_blocks, pool.map(lambda block: _normal_texels(pld.sides[block[0]].normals[block[1]]),
+                                                      normal_blocks)))
     compressions = set()
     views = []
     for index, side in enumerate(pld.sides):
         maps, models, bands_of_models = [], {}, {}
-        for tag, codes in side.normals.items():
+        for tag in side.normals:
             compressions.add(NORMAL_TAGS[tag][0])
             band = NORMAL_TAGS[tag][1]
-            maps.append(MapData("normal", "photometricStereo", None, band=band, processing=0,
-                                texels=_normal_texels(codes, source.name, index)))
+            texels, away = converted[index, tag]
+            if away:
+                warnings.warn(f"{source.name}: side {index} has {away} normals facing away from the camera; "
+                              f"they are stored on the horizon (z = 0)", ScmlWarning, stacklevel=2)
+            maps.append(MapData("normal", "photometricStereo", None, band=band, processing=0, texels=texels))
         for tag, block in side.colours.items():
             semantic, compression, packed = COLOUR_TAGS[tag]
             compressions.add(compression)

@@ -18,7 +18,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from PIL import Image
 
 from ..errors import ScmlError
 from ..models import PTMModel
@@ -179,6 +178,8 @@ def _jpeg_planes(reader: _Reader, header: dict, count: int, width: int, height: 
     if sorted(order) != list(range(count)) or any(not -1 <= r < count for r in references):
         raise ScmlError(f"{reader.name}: inconsistent plane order or reference planes in the PTM header")
     reader.skip_newline()
+    from PIL import Image  # only JPEG PTMs need it
+
     planes = np.empty((count, height, width), np.uint8)
     side = []
     for index in range(count):
