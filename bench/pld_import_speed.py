@@ -7,8 +7,14 @@ ambient image, plus camera-like noise, sized so that the zlib-compressed
 file is about 24 MB.  Each run is a fresh process; the floor is a fresh
 process that reads the file and inflates every stream (the decoding every
 importer must do).  Best of N runs each, wall time and the child's CPU time
-(user + system), which a shared machine disturbs less.  Writes
-``bench/results/pld_import_speed.json``.
+(user + system), which a shared machine disturbs less.
+
+The children read compiled bytecode of the scml package from a private
+cache (``PYTHONPYCACHEPREFIX``, filled by one untimed run), as an installed
+package does; the import is also timed without it (each run compiles
+scml's modules from source, as under ``PYTHONDONTWRITEBYTECODE``).  Two
+small commands show the start-up every command pays: ``scml --version``
+and the import of a small PTM.  Writes ``bench/results/pld_import_speed.json``.
 """
 from __future__ import annotations
 
@@ -78,17 +84,18 @@ def generate(path: Path, edge: int) -> None:
     write_pld(path, PLDFile(sides, fields={"description": "generated benchmark tablet"}))
 
 
-def fresh(*command: str) -> tuple[float, float]:
+def fresh(*command: str, env: dict | None = None) -> tuple[float, float]:
     """(wall seconds, CPU seconds of the child: user + system) of one fresh process."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    subprocess.run(command, check=True, capture_output=True)
+    subprocess.run(command, check=True, capture_output=True, env=env)
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def main() -> int:
+    start_load = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="scml-pld-bench-") as folder:
         folder = Path(folder)
         source = folder / "tablet.zun"
@@ -98,11 +105,23 @@ def main() -> int:
         edge = int(edge * (TARGET_BYTES / source.stat().st_size) ** 0.5)
         generate(source, edge)
         output = folder / "tablet.glb"
-        imports, floors = [], []
+        small = folder / "small.ptm"
+        small.write_bytes(b"PTM_1.2\nPTM_FORMAT_RGB\n64\n48\n1 1 1 1 1 1\n0 0 0 0 0 0\n"
+                          + np.random.default_rng(3).integers(0, 256, 3 * 48 * 64 * 6, dtype=np.uint8).tobytes())
+        compiled = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+        compiled["PYTHONPYCACHEPREFIX"] = str(folder / "bytecode")
+        uncompiled = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
+        scml = (sys.executable, "-m", "scml.cli")
+        command = (*scml, "import", str(source), "-o", str(output), "--no-maps")
+        fresh(*command, env=compiled)  # fills the bytecode cache
+        imports, floors, sources, versions, ptms = [], [], [], [], []
         for _ in range(RUNS):
-            floors.append(fresh(sys.executable, "-c", FLOOR_ZLIB_NG, str(source)))
-            imports.append(fresh(sys.executable, "-m", "scml.cli", "import", str(source), "-o", str(output), "--no-maps"))
-        python = min(fresh(sys.executable, "-c", "pass") for _ in range(RUNS))
+            floors.append(fresh(sys.executable, "-c", FLOOR_ZLIB_NG, str(source), env=compiled))
+            imports.append(fresh(*command, env=compiled))
+            sources.append(fresh(*command, env=uncompiled))
+            versions.append(fresh(*scml, "--version", env=compiled))
+            ptms.append(fresh(*scml, "import", str(small), "-o", str(folder / "small.glb"), env=compiled))
+        python = min(fresh(sys.executable, "-c", "pass", env=compiled) for _ in range(RUNS))
         load = os.getloadavg()
         pixels = 6 * edge * (edge * 3 // 4)
         result = {
@@ -112,12 +131,21 @@ def main() -> int:
             "source": {"kind": "generated ZUN, 6 sides, NORZ + ALBZ + AMBZ, 8-bit", "bytes": source.stat().st_size,
                        "side": f"{edge}x{edge * 3 // 4}", "pixels": pixels},
             "command": "scml import tablet.zun -o tablet.glb --no-maps (fresh process)",
+            "bytecode": "scml's modules from a cache filled by one untimed run (PYTHONPYCACHEPREFIX), as installed",
             "load_average_1_5_15_min": [round(v, 1) for v in load],
+            "load_average_at_start": [round(v, 1) for v in start_load],
             "wall_seconds": {"import_best": round(min(imports)[0], 3), "import_runs": [round(t[0], 3) for t in imports],
                              "floor_best": round(min(floors)[0], 3), "floor_runs": [round(t[0], 3) for t in floors],
                              "python_startup": round(python[0], 3)},
             "cpu_seconds": {"import_best": round(min(t[1] for t in imports), 3),
                             "floor_best": round(min(t[1] for t in floors), 3), "python_startup": round(python[1], 3)},
+            "without_bytecode_cache": {"import_best_wall": round(min(sources)[0], 3),
+                                       "import_best_cpu": round(min(t[1] for t in sources), 3),
+                                       "runs_wall": [round(t[0], 3) for t in sources]},
+            "small_commands": {"scml_version_best_wall": round(min(versions)[0], 3),
+                               "scml_version_best_cpu": round(min(t[1] for t in versions), 3),
+                               "import_64x48_ptm_best_wall": round(min(ptms)[0], 3),
+                               "import_64x48_ptm_best_cpu": round(min(t[1] for t in ptms), 3)},
             "ratio_import_to_floor_wall": round(min(imports)[0] / min(floors)[0], 2),
             "ratio_import_to_floor_cpu": round(min(t[1] for t in imports) / min(t[1] for t in floors), 2),
             "output_bytes": output.stat().st_size,
