@@ -381,7 +381,7 @@ def read_pld(path: Path) -> PLDFile:
             if len(pld.sides) == MAX_SIDES:
                 raise ScmlError(f"{name}: more than {MAX_SIDES} sides")
             start = cursor.position
-            cursor.take(length, f"side {len(pld.sides)}")  # the whole chunk must be in the file
+            cursor.view(length, f"side {len(pld.sides)}")  # the whole chunk must be in the file (checked, not copied)
             pld.sides.append(_read_side(_Cursor(data, name, start, start + length), len(pld.sides), jobs))
         else:
             raise ScmlError(f"{name}: unknown chunk tag {tag!r} at byte {cursor.position - 7}")
