@@ -118,7 +118,7 @@ def _load_writer() -> None:
 def import_pld(source: Path, output: Path) -> list[Path]:
     """Convert a CUN or ZUN file to ``output`` (.gltf or .glb); returns the files written."""
     source = Path(source)
-    # The writer's modules (pygltflib, PIL, the models) take about as long to import as the streams take to inflate,
+    # The writer's modules (pygltflib, the models) take about as long to import as the streams take to inflate,
     # and inflating releases the GIL: importing them on a second thread meanwhile shortens the wall time.
     loader = threading.Thread(target=_load_writer, daemon=True)
     loader.start()
