@@ -88,6 +88,9 @@ def build_parser() -> argparse.ArgumentParser:
     encode.add_argument("-o", "--output", type=Path, required=True, help="output .gltf (external files) or .glb")
     encode.add_argument("--models", default="hsh2,ps",
                         help="comma-separated: ptm, ptm-lrgb, hsh1, hsh2, hsh3, rbf, rbf-ycc, ps, ps-ls, auto (default: hsh2,ps)")
+    encode.add_argument("--budget", type=float, metavar="BYTES_PER_PIXEL",
+                        help="with --models auto: the most values per pixel the chosen model may store (bytes per "
+                             "pixel at 8-bit planes: ps 6, hsh1 12, ptm 18, hsh2 27, rbf 27, hsh3 48)")
     encode.add_argument("--bits", type=int, choices=(8, 16), default=8, help="bits per coefficient texel (default 8)")
     encode.add_argument("--light-falloff", choices=("none", "plane"), default="none",
                         help="photometric stereo: divide out each light's brightness falloff across the image, "
@@ -157,6 +160,7 @@ def build_parser() -> argparse.ArgumentParser:
     importer.add_argument("--no-maps", action="store_true",
                           help="do not derive normal, albedo and ambient maps (faster; generic viewers then show grey); "
                                "PLD files hold these maps, so nothing is derived for them either way")
+    _pyramid_arguments(importer, "import")
 
     export = sub.add_parser("export", help="write an EXT_scml model back as a PTM, RTI, Relight web folder or PLD file",
                             epilog="examples:\n  scml export tablet.glb --to ptm -o tablet.ptm\n"
@@ -270,18 +274,21 @@ def _read_json(path: Path, what: str):
         raise ScmlError(f"{path}: cannot read {what} ({error})") from None
 
 
-def _pyramid_arguments(parser) -> None:
+def _pyramid_arguments(parser, command: str = "encode") -> None:
+    """The pyramid options that ``scml encode`` and ``scml import`` share."""
     from .pyramid.geometry import AUTO_THRESHOLD, DEFAULT_BUDGET_MIB, DEFAULT_OVERLAP, DEFAULT_TILE_SIZE
 
+    extra = ("; PTM, RTI, Relight and WebRTIViewer sources (PLD and pixel+ are always flat)" if command == "import" else "")
     parser.add_argument("--pyramid", choices=("auto", "always", "never"), default="auto",
                         help=f"write the view as a streamed DeepZoom pyramid: auto (default) when its larger side "
-                             f"exceeds {AUTO_THRESHOLD} px, always, or never")
+                             f"exceeds {AUTO_THRESHOLD} px, always, or never{extra}")
     parser.add_argument("--tile-size", type=int, default=DEFAULT_TILE_SIZE, metavar="PX",
                         help=f"pyramid tile size without overlap (default {DEFAULT_TILE_SIZE})")
     parser.add_argument("--overlap", type=int, default=DEFAULT_OVERLAP, metavar="PX",
                         help=f"pyramid tile overlap on each side (default {DEFAULT_OVERLAP})")
     parser.add_argument("--memory-budget", type=int, default=DEFAULT_BUDGET_MIB, metavar="MIB",
-                        help=f"working memory of a pyramid encode in MiB (default {DEFAULT_BUDGET_MIB})")
+                        help=f"working memory of a pyramid {command} in MiB (default {DEFAULT_BUDGET_MIB})"
+                             + ("; the decoded legacy planes come on top" if command == "import" else ""))
 
 
 def cmd_encode(args) -> int:
@@ -291,6 +298,8 @@ def cmd_encode(args) -> int:
 
     check_output_path(args.output)
     names = parse_models(args.models)
+    if args.budget is not None and (args.budget <= 0 or "auto" not in names):
+        raise ScmlError("--budget needs --models auto and a positive number of bytes per pixel")
     if args.jpeg is not None and not 1 <= args.jpeg <= 100:
         raise ScmlError(f"--jpeg quality must be 1-100, not {args.jpeg}")
     metadata = dublin_core_packet(_read_json(args.metadata, "metadata")) if args.metadata else None
@@ -307,10 +316,10 @@ def cmd_encode(args) -> int:
     report = encode_acquisition(acquisition, args.output, names, bits=args.bits, jpeg_quality=args.jpeg,
                                 metadata=metadata, annotations=annotations, viewer=viewer or None, maps=maps,
                                 record_sources=not args.no_sources, keep_sources=args.keep_sources, pyramid=pyramid,
-                                light_falloff=args.light_falloff)
+                                light_falloff=args.light_falloff, auto_budget=args.budget)
     if report.auto:
         scores = ", ".join(f"{k} {v:.2f}" for k, v in report.auto["scores"].items())
-        print(f"auto: chose {report.auto['chosen']} (cross-validated PSNR dB: {scores})")
+        print(f"auto: chose {report.auto['chosen']} (leave-one-light-out PSNR dB: {scores})")
     for name, row in report.models.items():
         print(f"{name:<10} fit {row['seconds']:6.2f} s   PSNR on fitting lights {row['fitPsnr']:6.2f} dB")
     size = sum(path.stat().st_size for path in report.files)
@@ -520,11 +529,16 @@ def cmd_demo(args) -> int:
 
 def cmd_import(args) -> int:
     from .atomic_write import check_output_path
-    from .legacy.importer import import_file
+    from .legacy.importer import import_with_report
+    from .pyramid import PyramidOptions
     check_output_path(args.output)
-    files = import_file(args.source, args.output, maps=not args.no_maps)
+    options = PyramidOptions(args.pyramid, args.tile_size, args.overlap, args.memory_budget)
+    files, pyramid = import_with_report(args.source, args.output, maps=not args.no_maps, pyramid=options)
     size = sum(path.stat().st_size for path in files)
     print(f"wrote {args.output} ({len(files)} file{'s' if len(files) > 1 else ''}, {size / 1024:.1f} KiB) from {args.source}")
+    if pyramid:
+        print(f"wrote {pyramid['folder']}/ ({pyramid['files']} tile and descriptor files, "
+              f"{pyramid['bytes'] / 1024:.1f} KiB of tiles)")
     return 0
 
 
@@ -550,7 +564,9 @@ def cmd_export(args) -> int:
         export_pld(args.file, args.output, "zlib" if args.to == "zun" else "bzip2")
     else:
         written = export.export_relight(args.file, args.output, args.model, args.jpeg_quality, args.lossless)
-        if written["layout"] == "deepzoom":
+        if written.get("detail"):
+            detail = written["detail"]
+        elif written["layout"] == "deepzoom":
             detail = "exact PNG DeepZoom planes; OpenLIME layout 'deepzoom'"
         elif written["copied"]:
             detail = "the file's JPEG planes copied unchanged; OpenLIME layout 'image'"
