@@ -1,4 +1,8 @@
-"""Atomic file output: a temporary file in the target folder, then a rename, so no partial file is ever left."""
+"""Atomic file output: a temporary file in the target folder, then a rename, so no partial file is ever left.
+
+Also the checks of an output path made before any work; this module imports nothing heavy, so commands run
+them before loading numpy or the glTF writer.
+"""
 from __future__ import annotations
 
 import os
@@ -6,6 +10,31 @@ import tempfile
 from pathlib import Path
 
 from .errors import ScmlError
+
+
+def write_bytes_atomically(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` with the usual permissions (0666 less the umask); one-line ScmlError on failure."""
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    try:
+        handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    except OSError as error:
+        raise ScmlError(f"{folder}: cannot write there ({error.strerror})") from None
+    try:
+        with os.fdopen(handle, "wb") as stream:
+            stream.write(data)
+        os.chmod(temporary, 0o666 & ~current_umask())
+        os.replace(temporary, path)
+    except OSError as error:
+        Path(temporary).unlink(missing_ok=True)
+        raise ScmlError(f"{path}: cannot write ({error.strerror})") from None
+
+
+def current_umask() -> int:
+    """The process umask (mkstemp creates files 0600; outputs get the usual permissions instead)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def check_output_path(path: Path, suffixes: tuple = (".gltf", ".glb")) -> Path:
@@ -24,23 +53,3 @@ def check_output_path(path: Path, suffixes: tuple = (".gltf", ".glb")) -> Path:
     if path.is_dir():
         raise ScmlError(f"{path}: is a folder, not a file")
     return path
-
-
-def write_bytes_atomically(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` with the usual permissions (0666 less the umask); one-line ScmlError on failure."""
-    from .gltf.encode import current_umask
-
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    try:
-        handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    except OSError as error:
-        raise ScmlError(f"{folder}: cannot write there ({error.strerror})") from None
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            stream.write(data)
-        os.chmod(temporary, 0o666 & ~current_umask())
-        os.replace(temporary, path)
-    except OSError as error:
-        Path(temporary).unlink(missing_ok=True)
-        raise ScmlError(f"{path}: cannot write ({error.strerror})") from None
