@@ -321,8 +321,11 @@ def encode_section() -> list[str]:
               "22.13 → 23.00 s, rbf 20.16 → 22.82 s, hsh2,ps 62.48 → 65.22 s, decode floor 6.36 s), and it looked "
               "faster only at load 8-22, where a process with more runnable threads wins a larger share of a busy "
               "machine.  So it is off (`scml.pipeline.OVERLAP_WRITING`, `scml.cli.EARLY_DECODING`); what stays is "
-              "the cheaper fit PSNR of photometric-stereo models described below.  The targets (2× the floor for ptm "
-              "and hsh2, 3× for rbf, 3.5× for hsh2,ps) are not met.", "",
+              "the cheaper fit PSNR of photometric-stereo models described below.  With the overlap off (the code as "
+              "merged) a later run at load 5-6 gave, best of two, ptm 21.86 → 25.33 s (CPU 18.3 → 18.4 s, the same "
+              "work: this machine's spread from run to run is ±15 %) and hsh2,ps 51.15 → 43.97 s (CPU 47.4 → 41.9 s) "
+              "against a 5.55 s floor.  The targets (2× the floor for ptm and hsh2, 3× for rbf, 3.5× for hsh2,ps) "
+              "are not met.", "",
               "Where the time went before these changes (`bench/encode_profile.py`, timers around the pipeline's "
               "phases, on this stack on 2026-12-16 at load averages of 4-15, so the seconds are stretched; CPU "
               "seconds of the encoder's process, decoding child apart): `--models ptm` imports 1.2, shared pass 6.8 "
