@@ -15,6 +15,7 @@ theme:
 hooks:
   - tools/docs_hooks.py
   - tools/mkdocs_viewer.py
+  - tools/docs_tables.py
 extra_css:
   - assets/site.css
   - assets/pygments.css

@@ -175,11 +175,11 @@ def real_captures(real: dict) -> list:
              "lights' second moments over 50 000 sampled pixels, and the best three of each kind and fitting space "
              "are scored as a viewer shows them, on 4 000 pixels); `rbf27-raw` stores the components as "
              "measured at the lights, fitted on linear values (the earlier fit). The fit step of the file records "
-             "the choice (`basisSmoothing`, `basisResampling`). The last column is the in-process fit time over the "
+             "the choice (`basisSmoothing`, `basisResampling`). The last column is rbf27's in-process fit time over the "
              "time to decode the item's photos once, both wall times on the shared 2-core machine, so noisy.", "",
              figure("realrti", "Held-out PSNR against bytes per pixel on each RealRTI item, Relight hollow"), "",
-             "| item | Relight PTM | Relight HSH | Relight RBF27 | " + " | ".join(settings) + " | auto chose "
-             "| rbf27 fit / decode floor |",
+             "| item | Relight PTM | Relight HSH | Relight RBF27 | " + " | ".join(settings) + " | auto "
+             "| fit ÷ floor |",
              "|---|---|---|---|" + "---|" * len(settings) + "---|---|"]
     for item, entry in real["items"].items():
         rows = {r["setting"]: r for r in entry["rows"]}
