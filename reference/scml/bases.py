@@ -68,13 +68,21 @@ _EOTF_STEPS = 1 << 14
 _EOTF_TABLE = None
 
 
-def srgb_to_linear_table(values: np.ndarray) -> np.ndarray:
-    """sRGB EOTF by a 16 385-entry table (float32 out, error < 1e-4): for derived maps over many relightings."""
+def srgb_eotf_table() -> np.ndarray:
+    """The sRGB EOTF sampled at 16 385 display values: entry i is the linear value of i / 16 384 (float32).
+
+    Built on first use and shared; compiled kernels index it as ``srgb_to_linear_table`` does (round to nearest).
+    """
     global _EOTF_TABLE
     if _EOTF_TABLE is None:
         _EOTF_TABLE = srgb_to_linear(np.linspace(0.0, 1.0, _EOTF_STEPS + 1)).astype(np.float32)
+    return _EOTF_TABLE
+
+
+def srgb_to_linear_table(values: np.ndarray) -> np.ndarray:
+    """sRGB EOTF by a 16 385-entry table (float32 out, error < 1e-4): for derived maps over many relightings."""
     index = np.clip(values, 0.0, 1.0) * np.float32(_EOTF_STEPS) + np.float32(0.5)
-    return np.take(_EOTF_TABLE, index.astype(np.int32))
+    return np.take(srgb_eotf_table(), index.astype(np.int32))
 
 
 def linear_to_srgb(values: np.ndarray) -> np.ndarray:

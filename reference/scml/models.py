@@ -226,9 +226,8 @@ class _PCAModel(ABC):
         from threadpoolctl import threadpool_limits
 
         from ._normals_kernel import project_responses
-        from .bases import RGB_FROM_YCC, RGB_FROM_YCOCG, srgb_to_linear_table
-        srgb_to_linear_table(np.zeros(1, np.float32))  # builds the table
-        from . import bases
+        from .bases import RGB_FROM_YCC, RGB_FROM_YCOCG, srgb_eotf_table
+        eotf_table = srgb_eotf_table()
         directions = self.sample_directions
         operator = np.ascontiguousarray(np.linalg.pinv(directions), np.float32)  # 3×N
         h, w, k = self.coefficients.shape
@@ -248,7 +247,7 @@ class _PCAModel(ABC):
         def chunk(start: int) -> None:
             values = flat[start:start + chunk_size].astype(np.float32) @ weights
             values += means
-            project_responses(values.reshape(-1, n, 3), self.signal == "srgb", bases._EOTF_TABLE, operator,
+            project_responses(values.reshape(-1, n, 3), self.signal == "srgb", eotf_table, operator,
                               out[start:start + chunk_size])
 
         with threadpool_limits(limits=1, user_api="blas"), ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
