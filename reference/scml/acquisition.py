@@ -420,33 +420,6 @@ class ArrayAcquisition(Acquisition):
         self.shape = self.stack.shape[1:]
         yield from self.stack
 
-    def _decodes_in_a_process(self, prefetch: int, slot_bytes: int) -> bool:
-        return (decode_process.available() and len(self.images) > prefetch
-                and slot_bytes * len(self.images) >= PROCESS_DECODE_BYTES)
-
-    def start_decoding(self, prefetch: int, hold: int) -> bool:
-        """Start decoding now, in a child process, for the next :meth:`iter_pixels` with these ``prefetch`` and
-        ``hold``: the first images decode while the caller still imports and prepares.
-
-        Only where :meth:`iter_pixels` would decode in a process; returns
-        whether decoding started.  A later :meth:`iter_pixels` with other
-        settings stops it and starts afresh; :meth:`stop_decoding` stops it
-        when no pass follows.
-        """
-        self.stop_decoding()
-        prefetch = max(1, prefetch)
-        slot_bytes = self.image_bytes()
-        if not self._decodes_in_a_process(prefetch, slot_bytes):
-            return False
-        self._early_decoding = decode_process.Decoding(self.images, slot_bytes, prefetch, hold)
-        return True
-
-    def stop_decoding(self) -> None:
-        """Stop the decoding :meth:`start_decoding` started, if no pass has taken it over."""
-        early = self.__dict__.pop("_early_decoding", None)
-        if early is not None:
-            early.close()
-
     def iter_images(self, linear: bool = False) -> Iterator[np.ndarray]:
         for image in self.iter_pixels():
             yield srgb_to_linear(image).astype(np.float32) if linear and self.signal == "srgb" else image
