@@ -9,10 +9,7 @@ own shader formulas, written out again here, not from the importer.
 """
 import io
 import json
-import math
 import struct
-import time
-import tracemalloc
 import zipfile
 from datetime import timedelta
 from pathlib import Path
@@ -22,9 +19,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 from PIL import Image
 
+from legacy_checks import (assert_import_refused, assert_only_one_line_errors, imported, mutated,
+                           pixelplus_hsh_weights, pixelplus_normals)
 from scml.batch.discover import find_items
 from scml.cli import main
-from scml.errors import ScmlError
 from scml.gltf import read_file
 from scml.legacy.pixelplus_zip import import_pixelplus_zip
 from test_legacy_formats import assert_clean
@@ -54,13 +52,6 @@ def encoded(pixels: np.ndarray, kind: str) -> bytes:
     else:
         Image.fromarray(pixels).save(buffer, format="PNG")
     return buffer.getvalue()
-
-
-def hsh_weights(light) -> list:
-    theta, phi = math.acos(light[2]), math.atan2(light[1], light[0]) % (2 * math.pi)
-    root = math.sqrt(max(math.cos(theta) - math.cos(theta) ** 2, 0))
-    return [1 / math.sqrt(2 * math.pi), math.sqrt(6 / math.pi) * math.cos(phi) * root,
-            math.sqrt(3 / (2 * math.pi)) * (2 * math.cos(theta) - 1), math.sqrt(6 / math.pi) * math.sin(phi) * root]
 
 
 class Archive:
@@ -131,16 +122,9 @@ def version_one(archive: Archive, pld=True, hsh=True, ptm=True, rotation=None) -
     return description
 
 
-def _import(source: Path, output: Path, capsys):
-    assert main(["import", str(source), "-o", str(output)]) == 0, capsys.readouterr().err
-    return read_file(output)
-
-
 def _maps_exact(view, archive: Archive) -> None:
     assert np.array_equal(np.rint(view.map("albedo").values * 255).astype(np.uint8), archive.truth["alb"])
-    expected = 2 * (archive.truth["nor"] / 255 - 0.5)
-    expected /= np.linalg.norm(expected, axis=-1, keepdims=True)
-    assert np.abs(view.map("normal").values - expected).max() < 1e-5
+    assert np.abs(view.map("normal").values - pixelplus_normals(archive.truth["nor"])).max() < 1e-5
     assert np.array_equal(np.rint(view.map("ambient").values * 255).astype(np.uint8), archive.truth["amb"])
 
 
@@ -149,13 +133,13 @@ def _maps_exact(view, archive: Archive) -> None:
 def test_a_zip_before_version_one_imports_pld_hsh_and_lrgb_ptm_exactly(tmp_path, capsys, kind, compression):
     archive = Archive(kind)
     source = archive.write(tmp_path / "object.scml", before_one(archive), compression)
-    decoded = _import(source, tmp_path / "object.glb", capsys)
+    decoded = imported(source, tmp_path / "object.glb", capsys)
     view, truth = decoded.views[0], archive.truth
     _maps_exact(view, archive)
     assert set(view.models) == {"ps", "hsh1", "ptm"}
     for light in LIGHTS:
         hsh = sum(w * (s * t / 255 + b) for w, s, b, t in
-                  zip(hsh_weights(light), truth["hsh_scale"], truth["hsh_bias"], (truth[f"hsh{k}"] for k in range(4))))
+                  zip(pixelplus_hsh_weights(light), truth["hsh_scale"], truth["hsh_bias"], (truth[f"hsh{k}"] for k in range(4))))
         assert np.abs(view.models["hsh1"].relight(light) - np.clip(hsh, 0, 1)).max() < 2e-5
         # pixel+'s ptm shader: texture j read as B, G, R; a = scale · (byte − bias); lum = Σ a P(l) / 255 (its
         # display gain aside); colour = lum · rgb / 255; P = lu², lv², lu·lv for texture 0 and lu, lv, 1 for texture 1.
@@ -178,7 +162,7 @@ def test_a_zip_before_version_one_imports_pld_hsh_and_lrgb_ptm_exactly(tmp_path,
 def test_each_part_of_a_zip_before_version_one_imports_alone(tmp_path, capsys, part):
     archive = Archive()
     source = archive.write(tmp_path / "part.scml", before_one(archive, **{p: p == part for p in ("pld", "hsh", "ptm")}))
-    decoded = _import(source, tmp_path / "part.glb", capsys)
+    decoded = imported(source, tmp_path / "part.glb", capsys)
     expected = {"pld": {"ps"}, "hsh": {"hsh1"}, "ptm": {"ptm"}}[part]
     assert set(decoded.views[0].models) == expected and decoded.root["viewer"]["model"] in expected
     assert_clean(tmp_path / "part.glb")
@@ -196,7 +180,7 @@ def test_a_version_one_zip_imports_relight_like_hsh_and_ptm_planes_exactly(tmp_p
     for light in LIGHTS:
         # pixel+'s scml shaders: coefficient of plane j, channel c = scale_c · (t / 255 − bias_c), summed with the
         # light's weights (hsh: planes 0..3 with the HSH weights; ptm: planes 0..5 with 1, lu, lv, lu², lu·lv, lv²).
-        for kind, weights in (("hsh", hsh_weights(light)), ("ptm", RELIGHT_PTM(light))):
+        for kind, weights in (("hsh", pixelplus_hsh_weights(light)), ("ptm", RELIGHT_PTM(light))):
             relit = sum(w * truth[f"{kind}_scale"][j] * (truth[f"{kind}{j}"] / 255 - truth[f"{kind}_bias"][j])
                         for j, w in enumerate(weights))
             model = view.models["hsh1" if kind == "hsh" else "ptm"]
@@ -228,7 +212,7 @@ def test_a_multispectral_version_one_zip_gives_five_bands(tmp_path, capsys):
     description = {"SCML Version": 1.0, "layout": "image",
                    "side_0": {"metadata": {"width": WIDTH, "height": HEIGHT}, "pld": pld}}
     source = archive.write(tmp_path / "ms.scml", description)
-    decoded = _import(source, tmp_path / "ms.glb", capsys)
+    decoded = imported(source, tmp_path / "ms.glb", capsys)
     assert [b["name"] for b in decoded.root["bands"]] == ["IR", "R", "G", "B", "UV"]
     view = decoded.views[0]
     assert set(view.models) == {"ps_IR", "ps_R", "ps_G", "ps_B", "ps_UV"}
@@ -250,7 +234,7 @@ def test_the_glTF_like_json_now_imports_its_lrgb_ptm(tmp_path, capsys):
         "ptmCoef1": [{"path": "ptm1.png", "scale": ",".join(map(str, scale[1])), "bias": ",".join(map(str, bias[1]))}],
         "ptmCoefRGB": [{"path": "ptmRGB.png", "scale": "1", "bias": "0"}]}]}
     (folder / "object.gltf").write_text(json.dumps(data))
-    decoded = _import(folder / "object.gltf", tmp_path / "ptm.glb", capsys)
+    decoded = imported(folder / "object.gltf", tmp_path / "ptm.glb", capsys)
     light = LIGHTS[2]
     terms = [[light[0] ** 2, light[1] ** 2, light[0] * light[1]], [light[0], light[1], 1.0]]
     lum = sum(scale[j][i] * (truth[str(j)][..., 2 - i].astype(float) - bias[j][i]) * terms[j][i]
@@ -310,6 +294,9 @@ def bad_archives(tmp_path: Path) -> dict:
     cases["deflate bomb"] = ((tmp_path / "bomb.scml").read_bytes(), "more than the")
     cases["lying small size"] = (_lie_about_size(tmp_path / "bomb.scml", "object/nor.png", 1000), "damaged")
     cases["lying large size"] = (_lie_about_size(valid, "object/alb.png", None), "bytes, not the")
+    cases["patched data entry"] = (_with_flag_bit(valid, "object/alb.png", 5), "is patched data (zip flag bit 5)")
+    cases["strongly encrypted entry"] = (_with_flag_bit(valid, "object/nor.png", 6),
+                                         "uses strong encryption (zip flag bit 6)")
     cases["description bomb"] = (_entries_with(tmp_path / "d.scml", {"object/object.scml": b" " * (17 << 20)}).read_bytes(),
                                  "more than the")
     cases["not json"] = (_entries_with(tmp_path / "j.scml", {"object/object.scml": b"{nope"}).read_bytes(), "is not JSON")
@@ -325,21 +312,32 @@ def bad_archives(tmp_path: Path) -> dict:
     return cases
 
 
-def _lie_about_size(path: Path, entry: str, size: int | None) -> bytes:
-    """The archive with ``entry``'s uncompressed size in its local and central headers replaced (None: doubled)."""
+def _with_header_field(path: Path, entry: str, field: str, local: int, central: int, value) -> bytes:
+    """The archive with one field (struct format ``field``) of ``entry``'s headers set to ``value(info)``: at byte
+    ``local`` of its local header and byte ``central`` of its central directory record."""
     data = bytearray(path.read_bytes())
     with zipfile.ZipFile(path) as archive:
         info = archive.getinfo(entry)
-    new = size if size is not None else info.file_size * 2
-    struct.pack_into("<I", data, info.header_offset + 22, new)
-    central = data.find(b"PK\x01\x02")
-    while central >= 0:
-        name_length = struct.unpack_from("<H", data, central + 28)[0]
-        if bytes(data[central + 46:central + 46 + name_length]) == entry.encode():
-            struct.pack_into("<I", data, central + 24, new)
+    new = value(info)
+    struct.pack_into(field, data, info.header_offset + local, new)
+    record = data.find(b"PK\x01\x02")
+    while record >= 0:
+        name_length = struct.unpack_from("<H", data, record + 28)[0]
+        if bytes(data[record + 46:record + 46 + name_length]) == entry.encode():
+            struct.pack_into(field, data, record + central, new)
             break
-        central = data.find(b"PK\x01\x02", central + 4)
+        record = data.find(b"PK\x01\x02", record + 4)
     return bytes(data)
+
+
+def _lie_about_size(path: Path, entry: str, size: int | None) -> bytes:
+    """The archive with ``entry``'s uncompressed size in its local and central headers replaced (None: doubled)."""
+    return _with_header_field(path, entry, "<I", 22, 24, lambda info: size if size is not None else info.file_size * 2)
+
+
+def _with_flag_bit(path: Path, entry: str, bit: int) -> bytes:
+    """The archive with general-purpose flag ``bit`` of ``entry`` set in its local and central headers."""
+    return _with_header_field(path, entry, "<H", 6, 8, lambda info: info.flag_bits | 1 << bit)
 
 
 @pytest.fixture(scope="module")
@@ -349,22 +347,15 @@ def hostile(tmp_path_factory):
 
 @pytest.mark.parametrize("case", ["truncated", "not a zip at all", "traversal entry name", "absolute entry name",
                                   "symbolic link entry", "no description", "missing image entry", "deflate bomb",
-                                  "lying small size", "lying large size", "description bomb", "not json",
+                                  "lying small size", "lying large size", "patched data entry",
+                                  "strongly encrypted entry", "description bomb", "not json",
                                   "unknown version", "deepzoom layout", "fractional width", "wrong image size"])
 def test_a_hostile_or_broken_zip_gives_one_line_and_no_output(tmp_path, capsys, hostile, case):
     data, message = hostile[case]
     source = tmp_path / "bad.scml"
     source.write_bytes(data)
-    tracemalloc.start()
-    try:
-        code = main(["import", str(source), "-o", str(tmp_path / "out.glb")])
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
-    error = capsys.readouterr().err
-    assert code == 1 and error.count("\n") == 1 and message in error, error
-    assert not any(p.name.startswith(("out", ".out")) for p in tmp_path.iterdir())
-    assert peak < 48 << 20, peak  # the 64 MiB bomb is refused on its declared size, before inflating
+    # 48 MiB: the 64 MiB bomb is refused on its declared size, before inflating.
+    assert_import_refused(source, tmp_path, capsys, message, 48 << 20)
 
 
 def test_a_scml_that_is_not_a_zip_is_refused_by_name(tmp_path, capsys):
@@ -388,24 +379,10 @@ def test_fuzzed_scml_zips_give_only_one_line_errors(tmp_path, deflated, cuts, fl
         archive = Archive()
         archive.write(seed, before_one(archive, pld=True, hsh=True, ptm=False),
                       zipfile.ZIP_DEFLATED if deflated else zipfile.ZIP_STORED)
-    data = bytearray(seed.read_bytes())
-    data = data[:len(data) - cuts] if cuts else data
-    for position, value in flips:
-        if data:
-            data[position % len(data)] = value
     source = tmp_path / "fuzz.scml"
-    source.write_bytes(bytes(data))
-    tracemalloc.start()
-    started = time.process_time()
-    try:
-        import_pixelplus_zip(source, tmp_path / "fuzz.glb")
-    except ScmlError as error:
-        assert "\n" not in str(error)
-    finally:
-        peak = tracemalloc.get_traced_memory()[1]
-        tracemalloc.stop()
-    assert peak < 64 << 20, f"{peak} bytes for a {len(data)}-byte file"
-    assert time.process_time() - started < 15  # CPU seconds: a hang bound, far above what one import takes
+    source.write_bytes(mutated(seed.read_bytes(), cuts, flips))
+    # 15 CPU seconds: a hang bound, far above what one import takes.
+    assert_only_one_line_errors(lambda: import_pixelplus_zip(source, tmp_path / "fuzz.glb"), 64 << 20, 15)
 
 
 # ---------------------------------------------------------------- batch discovery

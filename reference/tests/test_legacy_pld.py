@@ -10,8 +10,6 @@ import bz2
 import json
 import math
 import struct
-import time
-import tracemalloc
 import zlib
 from datetime import timedelta
 from pathlib import Path
@@ -20,8 +18,9 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
+from legacy_checks import (assert_import_refused, assert_only_one_line_errors, imported, mutated,
+                           pixelplus_hsh_weights, pixelplus_normals)
 from scml.cli import main
-from scml.errors import ScmlError
 from scml.gltf import read_file
 from scml.legacy.pld import (ColourBlock, PLDFile, Side, decode_normals, encode_normals, pld_bytes, read_pld,
                              write_pld)
@@ -106,16 +105,11 @@ VARIANTS = [  # compression, bands, sides, albedo bits, side version
 ]
 
 
-def _import(source: Path, output: Path, capsys) -> object:
-    assert main(["import", str(source), "-o", str(output)]) == 0, capsys.readouterr().err
-    return read_file(output)
-
-
 @pytest.mark.parametrize("compression, bands, sides, bits, version", VARIANTS)
 def test_pld_files_import_to_the_maps_they_were_built_from(tmp_path, compression, bands, sides, bits, version, capsys):
     suffix = "cun" if compression == "bzip2" else "zun"
     pld, truth = build(tmp_path / f"t.{suffix}", compression, bands, sides, bits, version)
-    decoded = _import(tmp_path / f"t.{suffix}", tmp_path / "t.glb", capsys)
+    decoded = imported(tmp_path / f"t.{suffix}", tmp_path / "t.glb", capsys)
     root = decoded.root
     assert [v.side for v in decoded.views] == list(SIDES[:sides])
     if bands == 1:
@@ -153,7 +147,7 @@ def test_export_round_trips_are_byte_exact(tmp_path, compression, bands, sides, 
     suffix = "cun" if compression == "bzip2" else "zun"
     source = tmp_path / f"t.{suffix}"
     build(source, compression, bands, sides, bits, version)
-    _import(source, tmp_path / "t.gltf", capsys)
+    imported(source, tmp_path / "t.gltf", capsys)
     assert main(["export", str(tmp_path / "t.gltf"), "--to", suffix, "-o", str(tmp_path / f"back.{suffix}")]) == 0
     assert (tmp_path / f"back.{suffix}").read_bytes() == source.read_bytes()
 
@@ -162,12 +156,12 @@ def test_export_round_trips_are_byte_exact(tmp_path, compression, bands, sides, 
 def test_changing_the_compression_keeps_every_map(tmp_path, compression, bands, sides, bits, version, capsys):
     source = tmp_path / ("t.cun" if compression == "bzip2" else "t.zun")
     build(source, compression, bands, sides, bits, version)
-    first = _import(source, tmp_path / "a.glb", capsys)
+    first = imported(source, tmp_path / "a.glb", capsys)
     other = "zun" if compression == "bzip2" else "cun"
     assert main(["export", str(tmp_path / "a.glb"), "--to", other, "-o", str(tmp_path / f"b.{other}")]) == 0
     tags = {t for s in read_pld(tmp_path / f"b.{other}").sides for t in s.order}
     assert tags <= ({"INFO", "NORZ", "ALBZ", "AMBZ"} if other == "zun" else {"INFO", "NORC", "ALBC", "AMBC"})
-    second = _import(tmp_path / f"b.{other}", tmp_path / "b.glb", capsys)
+    second = imported(tmp_path / f"b.{other}", tmp_path / "b.glb", capsys)
     for a, b in zip(first.views, second.views):
         assert [(m.semantic, m.band) for m in a.maps] == [(m.semantic, m.band) for m in b.maps]
         for x, y in zip(a.maps, b.maps):
@@ -191,7 +185,7 @@ def test_every_normal_code_survives_the_import_exactly(tmp_path, capsys):
     width = 256
     grid = np.resize(keep, (math.ceil(len(keep) / width) * width)).reshape(-1, width).astype(np.uint16)
     write_pld(tmp_path / "all.zun", PLDFile([Side(width, grid.shape[0], normals={"NORZ": grid})]))
-    decoded = _import(tmp_path / "all.zun", tmp_path / "all.glb", capsys)
+    decoded = imported(tmp_path / "all.zun", tmp_path / "all.glb", capsys)
     assert np.array_equal(encode_normals(decoded.views[0].map("normal").values), grid)
 
 
@@ -233,7 +227,7 @@ def test_a_hand_built_file_reads_as_pixelplus_lays_it_out(tmp_path):
 
 def test_header_values_metadata_and_the_cube_net(tmp_path, capsys):
     pld, _ = build(tmp_path / "t.zun", sides=6)
-    decoded = _import(tmp_path / "t.zun", tmp_path / "t.glb", capsys)
+    decoded = imported(tmp_path / "t.zun", tmp_path / "t.glb", capsys)
     gltf, root = decoded.gltf, decoded.root
     (step,) = root["processing"]
     assert step["operation"] == "import" and step["source"] == "t.zun (PLD ZUN, 6 sides)"
@@ -269,7 +263,7 @@ def test_header_values_metadata_and_the_cube_net(tmp_path, capsys):
 
 def test_the_lambertian_model_relights_from_the_maps(tmp_path, capsys):
     _, truth = build(tmp_path / "t.zun")
-    decoded = _import(tmp_path / "t.zun", tmp_path / "t.glb", capsys)
+    decoded = imported(tmp_path / "t.zun", tmp_path / "t.glb", capsys)
     light = np.array([0.3, -0.2, 0.93])
     light /= np.linalg.norm(light)
     albedo = truth[0]["albedo"][0] / 255.0
@@ -363,7 +357,7 @@ def _pixelplus_walk(data: bytes) -> list:
 
 def test_a_multispectral_file_cannot_go_to_cun_and_a_gap_in_the_sides_is_warned(tmp_path, capsys):
     build(tmp_path / "ms.zun", bands=5)
-    _import(tmp_path / "ms.zun", tmp_path / "ms.glb", capsys)
+    imported(tmp_path / "ms.zun", tmp_path / "ms.glb", capsys)
     assert main(["export", str(tmp_path / "ms.glb"), "--to", "cun", "-o", str(tmp_path / "ms.cun")]) == 1
     assert "hold one band" in capsys.readouterr().err and not (tmp_path / "ms.cun").exists()
     from scml.gltf.encode import MapData, ViewContent, write_file
@@ -466,16 +460,8 @@ def test_bad_pld_files_give_one_line_and_no_output(tmp_path, kind, message, caps
     build(tmp_path / "good.zun")
     bad = tmp_path / "bad.zun"
     bad.write_bytes(_damage(kind, (tmp_path / "good.zun").read_bytes()))
-    tracemalloc.start()
-    try:
-        code = main(["import", str(bad), "-o", str(tmp_path / "out.glb")])
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
-    error = capsys.readouterr().err
-    assert code == 1 and error.count("\n") == 1 and message in error, error
-    assert not any(p.name.startswith(("out", ".out")) for p in tmp_path.iterdir())
-    assert peak < 96 << 20  # the 64 MiB bombs are stopped after one bounded piece
+    # 96 MiB: the 64 MiB bombs are stopped after one bounded piece.
+    assert_import_refused(bad, tmp_path, capsys, message, 96 << 20)
 
 
 # ---------------------------------------------------------------- fuzzing: only one-line errors, bounded time and memory
@@ -485,40 +471,17 @@ MUTATIONS = (st.integers(0, 300), st.lists(st.tuples(st.integers(0, 120) | st.in
                                            max_size=6))
 
 
-def _fuzz(tmp_path: Path, compression: str, cuts: int, flips: list) -> None:
+@pytest.mark.parametrize("compression, suffix", [("zlib", "zun"), ("bzip2", "cun")])
+@FUZZ
+@given(*MUTATIONS)
+def test_fuzzed_pld_files_give_only_one_line_errors(tmp_path, compression, suffix, cuts, flips):
     source = tmp_path / f"seed.{compression}"
     if not source.exists():
         build(source, compression, sides=2, bits=8)
-    data = bytearray(source.read_bytes())
-    data = data[:len(data) - cuts] if cuts else data
-    for position, value in flips:
-        if data:
-            data[position % len(data)] = value
-    path = tmp_path / f"fuzz.{'cun' if compression == 'bzip2' else 'zun'}"
-    path.write_bytes(bytes(data))
-    tracemalloc.start()
-    started = time.process_time()
-    try:
-        read_pld(path)
-    except ScmlError as error:
-        assert "\n" not in str(error)
-    finally:
-        peak = tracemalloc.get_traced_memory()[1]
-        tracemalloc.stop()
-    assert peak < 32 << 20, f"{peak} bytes for a {len(data)}-byte file"
-    assert time.process_time() - started < 5  # CPU seconds: a hang bound, far above the milliseconds a read takes
-
-
-@FUZZ
-@given(*MUTATIONS)
-def test_fuzzed_zun_files_give_only_one_line_errors(tmp_path, cuts, flips):
-    _fuzz(tmp_path, "zlib", cuts, flips)
-
-
-@FUZZ
-@given(*MUTATIONS)
-def test_fuzzed_cun_files_give_only_one_line_errors(tmp_path, cuts, flips):
-    _fuzz(tmp_path, "bzip2", cuts, flips)
+    path = tmp_path / f"fuzz.{suffix}"
+    path.write_bytes(mutated(source.read_bytes(), cuts, flips))
+    # 5 CPU seconds: a hang bound, far above the milliseconds a read takes.
+    assert_only_one_line_errors(lambda: read_pld(path), 32 << 20, 5)
 
 
 # ---------------------------------------------------------------- the pixel+ viewer's glTF-like JSON
@@ -553,20 +516,14 @@ def write_pixelplus(folder: Path, width=20, height=14, hsh=True, pld=True) -> di
 
 def test_a_pixelplus_json_imports_its_maps_hsh_and_viewer_settings(tmp_path, capsys):
     truth = write_pixelplus(tmp_path / "pp")
-    decoded = _import(tmp_path / "pp" / "object.gltf", tmp_path / "pp.glb", capsys)
+    decoded = imported(tmp_path / "pp" / "object.gltf", tmp_path / "pp.glb", capsys)
     view = decoded.views[0]
     assert np.array_equal(np.rint(view.map("albedo").values * 255).astype(np.uint8), truth["albedo"])
-    normal = view.map("normal").values
-    expected = 2 * (truth["normal"] / 255 - 0.5)  # pixel+'s shader
-    expected /= np.linalg.norm(expected, axis=-1, keepdims=True)
-    assert np.abs(normal - expected).max() < 1e-5
+    assert np.abs(view.map("normal").values - pixelplus_normals(truth["normal"])).max() < 1e-5
     light = np.array([0.2, -0.3, 0.93])
     light /= np.linalg.norm(light)
-    theta, phi = math.acos(light[2]), math.atan2(light[1], light[0]) % (2 * math.pi)
-    weights = [1 / math.sqrt(2 * math.pi), math.sqrt(6 / math.pi) * math.cos(phi) * math.sqrt(math.cos(theta) - math.cos(theta) ** 2),
-               math.sqrt(3 / (2 * math.pi)) * (2 * math.cos(theta) - 1),
-               math.sqrt(6 / math.pi) * math.sin(phi) * math.sqrt(math.cos(theta) - math.cos(theta) ** 2)]
-    relit = sum(w * (s * t / 255 + b) for w, s, b, t in zip(weights, truth["scale"], truth["bias"], truth["hsh"]))
+    relit = sum(w * (s * t / 255 + b)
+                for w, s, b, t in zip(pixelplus_hsh_weights(light), truth["scale"], truth["bias"], truth["hsh"]))
     assert np.abs(view.models["hsh1"].relight(light) - np.clip(relit, 0, 1)).max() < 1e-5
     assert "ps" in view.models
     root = decoded.root
@@ -604,7 +561,7 @@ def test_normals_facing_away_are_laid_on_the_horizon_with_a_warning(tmp_path, ca
     codes = np.full((2, 3), (30 << 7) | 40, np.uint16)
     codes[0, 0] |= 0x2000  # z < 0
     write_pld(tmp_path / "away.zun", PLDFile([Side(3, 2, normals={"NORZ": codes})]))
-    decoded = _import(tmp_path / "away.zun", tmp_path / "away.glb", capsys)
+    decoded = imported(tmp_path / "away.zun", tmp_path / "away.glb", capsys)
     assert "1 normals facing away" in capsys.readouterr().err
     normal = decoded.views[0].map("normal").values
     assert abs(normal[0, 0, 2]) < 1e-4 and np.allclose(normal[0, 0, :2] / np.linalg.norm(normal[0, 0, :2]), [0.6, 0.8], atol=1e-4)

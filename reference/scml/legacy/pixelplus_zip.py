@@ -51,6 +51,8 @@ from .pld_convert import SPECTRAL_BANDS
 MAX_ENTRIES = 65535
 MAX_SIDE = 16384
 ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")
+# General-purpose flag bits of a zip entry (APPNOTE 4.4.4).
+ENCRYPTED, PATCHED_DATA, STRONG_ENCRYPTION = 1 << 0, 1 << 5, 1 << 6
 SPECTRAL_NORMALS = ("ir_nor", "r_nor", "g_nor", "b_nor", "uv_nor")  # in SPECTRAL_BANDS order
 # The packed colour textures of a multispectral side: R, G, B in one, IR and UV in the first two channels of the
 # other (as the PLD ALBZ/ALZ2 blocks pack them; pixel+ passes these textures to its shaders without saying so).
@@ -108,7 +110,12 @@ class ZipImages:
     def read_entry(self, info: zipfile.ZipInfo, what: str, limit: int) -> bytes:
         """The bytes of one entry, at most ``limit`` of them; sizes that lie or a damaged stream give one line."""
         label = f"{what} {info.filename[:80]!r}"
-        if info.flag_bits & 0x1:
+        # Refused here, in one line, rather than left to zipfile, which raises NotImplementedError on opening them.
+        if info.flag_bits & PATCHED_DATA:
+            raise ScmlError(f"{self.name}: {label} is patched data (zip flag bit 5), which is not read")
+        if info.flag_bits & STRONG_ENCRYPTION:
+            raise ScmlError(f"{self.name}: {label} uses strong encryption (zip flag bit 6), which is not read")
+        if info.flag_bits & ENCRYPTED:
             raise ScmlError(f"{self.name}: {label} is encrypted")
         if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
             raise ScmlError(f"{self.name}: {label} uses zip compression method {info.compress_type} "
@@ -118,7 +125,7 @@ class ZipImages:
         try:
             with self.archive.open(info) as stream:
                 data = stream.read(limit + 1)
-        except (zipfile.BadZipFile, EOFError, zlib.error, ValueError, NotImplementedError, RuntimeError) as error:
+        except (zipfile.BadZipFile, EOFError, zlib.error, ValueError, RuntimeError) as error:
             raise ScmlError(f"{self.name}: {label} is damaged ({str(error)[:80]})") from None
         except OSError as error:
             raise ScmlError(f"{self.name}: cannot read {label} ({error.strerror or error})") from None
