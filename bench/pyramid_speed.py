@@ -4,7 +4,7 @@ The capture is a synthetic relief (a sum of sinusoidal bumps with a
 patterned albedo and +-2 levels of sensor noise) shaded by a Lambertian law
 under 16 lights and saved as sRGB JPEGs (quality 90).  It is generated a band
 of rows at a time, so it needs little memory, and is cached under
-``build/pyramid_bench/`` (outside git) and reused.
+``--work DIR`` (default ``build/pyramid_bench/``, outside git) and reused.
 
 Two fresh processes are timed from outside, each with ``wait4`` (wall time,
 CPU time, peak resident set): the floor, which only decodes every photo once
@@ -12,10 +12,11 @@ CPU time, peak resident set): the floor, which only decodes every photo once
 always``.  Writes ``bench/results/pyramid_speed.json``: encode and floor
 seconds, their ratio, peak memory against the budget, the number of files
 and bytes written, and the bytes of the base level (the material's images).
-The encoded file stays in ``build/pyramid_bench/out/`` for the viewer's
-first-frame measurement.
+The encoded file stays in ``DIR/out/`` for the viewer's first-frame
+measurement (``bench/viewer_pyramid.py --file DIR/out/bench.gltf``).  The
+record carries the load average before and after, since the machine is shared.
 
-Usage: ``python bench/pyramid_speed.py [--size 16000] [--lights 16] [--models ptm] [--budget 1024]``.
+Usage: ``python bench/pyramid_speed.py [--size 16000] [--lights 16] [--models ptm] [--budget 1024] [--work DIR]``.
 """
 from __future__ import annotations
 
@@ -133,15 +134,19 @@ def main() -> int:
     parser.add_argument("--lights", type=int, default=16, help="number of lights (default 16)")
     parser.add_argument("--models", default="ptm", help="models to encode (default ptm)")
     parser.add_argument("--budget", type=int, default=1024, help="--memory-budget of the encode in MiB (default 1024)")
+    parser.add_argument("--work", type=Path, default=CACHE,
+                        help="folder for the generated capture (reused) and the encoded file (default build/pyramid_bench)")
     parser.add_argument("--output", type=Path, default=RESULTS / "pyramid_speed.json")
     args = parser.parse_args()
-    capture = CACHE / f"capture-{args.size}-{args.lights}"
+    work = args.work.resolve()
+    capture = work / f"capture-{args.size}-{args.lights}"
     lp = generate(capture, args.size, args.lights)
     photos = sorted(str(p) for p in capture.glob("light*.jpg"))
-    out = CACHE / "out"
+    out = work / "out"
     shutil.rmtree(out, ignore_errors=True)
     out.mkdir(parents=True)
     target = out / "bench.gltf"
+    load_before = os.getloadavg()
     floor = run([sys.executable, "-c", DECODE, *photos])
     scml = str(Path(sys.executable).with_name("scml"))
     encode = run([scml, "encode", str(lp), "-o", str(target), "--models", args.models, "--pyramid", "always",
@@ -151,7 +156,8 @@ def main() -> int:
     base_bytes = sum((out / image["uri"]).stat().st_size for image in document.get("images", []))
     result = {
         "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-        "machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
+        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
+                    "loadAverage1minBefore": round(load_before[0], 2), "loadAverage1minAfter": round(os.getloadavg()[0], 2)},
         "capture": {"width": args.size, "height": args.size, "lights": args.lights, "format": "JPEG Q90 sRGB",
                     "photoBytes": sum(Path(p).stat().st_size for p in photos)},
         "models": args.models, "memoryBudgetMiB": args.budget,
@@ -160,7 +166,7 @@ def main() -> int:
         "ratio": round(encode["seconds"] / floor["seconds"], 2),
         "cpuRatio": round(encode["cpuSeconds"] / floor["cpuSeconds"], 2),
         "files": len(files), "totalBytes": sum(p.stat().st_size for p in files), "baseLevelBytes": base_bytes,
-        "output": str(target.relative_to(ROOT)),
+        "output": str(target.relative_to(ROOT)) if target.is_relative_to(ROOT) else str(target),
     }
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(result, indent=1) + "\n")
