@@ -16,13 +16,7 @@ import path from 'node:path';
 import { serve } from '../viewer/test/browser/server.mjs';
 import { launch } from '../viewer/test/browser/browser.mjs';
 import { REPOSITORY } from '../viewer/test/browser/session.mjs';
-
-const LOADS = 5;
-
-function median(values) {
-	const sorted = [...values].sort((a, b) => a - b);
-	return sorted[Math.floor(sorted.length / 2)];
-}
+import { LOADS, median, openViewer, inFloorPage } from './viewer_bench.mjs';
 
 // Runs in the page: fetch the file and its images and decode every image natively; milliseconds from navigation.
 async function decodeFloor(url) {
@@ -56,11 +50,9 @@ async function measure(context, base, file) {
 	const firstFrames = [], exactFrames = [], floors = [], firstFrameBytes = [];
 	let relight = null;
 	for (let i = 0; i < LOADS; i++) {
-		const page = await context.newPage();
-		await page.goto(`${base}viewer/index.html?file=${encodeURIComponent(`/bench-files/${file}`)}`);
-		await page.waitForFunction(() => window.scmlViewer?.status.firstFrameMs != null || window.scmlViewer?.status.error, null, { timeout: 300000 });
-		let status = await page.evaluate(() => window.scmlViewer.status);
-		if (status.error) throw new Error(`${file}: ${status.error}`);
+		const opened = await openViewer(context, base, file);
+		const page = opened.page;
+		let status = opened.status;
 		firstFrames.push(status.firstFrameMs);
 		// Bytes of the file's resources that had arrived when the first frame was drawn (a pyramid's base level and
 		// the tiles on screen; a flat file's planes) and how many of them were pyramid tiles.
@@ -75,10 +67,7 @@ async function measure(context, base, file) {
 		exactFrames.push(status.exactMs);
 		if (i === LOADS - 1) relight = await page.evaluate(() => window.scmlViewer.relightFrameMs(9));
 		await page.close();
-		const floorPage = await context.newPage();
-		await floorPage.goto(`${base}viewer/test/browser/harness.html`);
-		floors.push(await floorPage.evaluate(decodeFloor, `${base}bench-files/${encodeURI(file)}`));
-		await floorPage.close();
+		floors.push(await inFloorPage(context, base, decodeFloor, `${base}bench-files/${encodeURI(file)}`));
 	}
 	return { firstFrames, exactFrames, floors, relight, firstFrameBytes };
 }

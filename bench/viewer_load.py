@@ -15,25 +15,24 @@ Files, each as ``.glb`` and as ``.gltf`` with external images:
 of 5 cold loads; drawn from browser-resized previews when the view is larger than the screen), ``exact_frame_ms``
 (the first frame from the exact full-resolution textures), ``first_frame_bytes`` (the file's bytes fetched by the
 first frame), ``relight_ms_per_mp`` (median frame time after a light change, per megapixel) and the floor in the
-same run (fetching the file and decoding its images in the page).  Writes ``bench/results/viewer_load.json``.
+same run (fetching the file and decoding its images in the page).  Writes ``bench/results/viewer_load.json`` (or
+``--output``).
 pixel+'s published times for the same classes of file: 42.4 s (48 MB LRGB PTM) and 56.9 s (64 MB HSH RTI).
 """
 from __future__ import annotations
 
 import argparse
 import json
-import platform
-import shutil
 import subprocess
 import sys
 import tempfile
-from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 
+from viewer_bench import add_output_argument, run_browser_half, write_record
+
 ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "bench" / "results"
 DATA = ROOT.parent / "shared" / "data"
 CAPTURE = DATA / "realrti" / "item1"
 RTI_SIDE = 1155  # 1155² px × 16 terms × 3 bytes ≈ 64 MB
@@ -101,11 +100,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--keep", type=Path, metavar="DIR",
                         help="build the files in DIR and keep them (a later run reuses them) instead of a temporary folder")
+    add_output_argument(parser, "viewer_load")
     arguments = parser.parse_args()
-    node = shutil.which("node")
-    if node is None:
-        print("error: Node.js is required", file=sys.stderr)
-        return 1
     with tempfile.TemporaryDirectory(prefix="scml-viewer-bench-") as temporary:
         folder = arguments.keep.resolve() if arguments.keep else Path(temporary)
         listing = folder / "files.json"
@@ -117,12 +113,7 @@ def main() -> int:
             listing.write_text(json.dumps(files))
         sources = {"tablet-ptm": folder / "tablet.ptm", "hsh-rti": folder / "hsh.rti"}  # legacy bytes beside each
         source_bytes = {name: path.stat().st_size for name, path in sources.items() if path.exists()}
-        result = subprocess.run([node, str(ROOT / "bench" / "viewer_load.mjs"), str(folder), *files],
-                                capture_output=True, text=True)
-        if result.returncode != 0:
-            print(result.stderr[-3000:], file=sys.stderr)
-            return 1
-        records = json.loads(result.stdout)
+        records = run_browser_half("viewer_load.mjs", str(folder), *files)
     for record in records:
         name = Path(record["file"]).stem.removesuffix("-pyramid")
         if name in PIXEL_PLUS_SECONDS:
@@ -130,13 +121,7 @@ def main() -> int:
             record["pixel_plus_published_s"] = PIXEL_PLUS_SECONDS[name]
             record["speedup_vs_pixel_plus"] = round(PIXEL_PLUS_SECONDS[name] * 1000 / record["first_frame_ms"], 1)
         record["ratio_to_floor"] = round(record["first_frame_ms"] / max(1, record["floor_ms"]), 2)
-    report = {"benchmark": "viewer_load", "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-              "browser": "Debian chromium, headless, SwiftShader WebGL 2 (no GPU)",
-              "machine": f"{platform.machine()}, {__import__('os').cpu_count()} cores, shared with other jobs",
-              "load_average_at_end": [round(value, 2) for value in __import__('os').getloadavg()],
-              "records": records}
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "viewer_load.json").write_text(json.dumps(report, indent=2) + "\n")
+    write_record("viewer_load", arguments.output, records=records)
     print(f"{'file':48s} {'MB':>7s} {'1st MB':>7s} {'first frame':>12s} {'exact':>8s} {'floor':>8s} {'relight':>11s}  pixel+")
     for record in records:
         legacy = f"{record['pixel_plus_published_s']} s" if "pixel_plus_published_s" in record else ""

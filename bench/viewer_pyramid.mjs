@@ -14,13 +14,7 @@
 import { serve } from '../viewer/test/browser/server.mjs';
 import { launch } from '../viewer/test/browser/browser.mjs';
 import { REPOSITORY } from '../viewer/test/browser/session.mjs';
-
-const LOADS = 5;
-
-function median(values) {
-	const sorted = [...values].sort((a, b) => a - b);
-	return sorted[Math.floor(sorted.length / 2)];
-}
+import { LOADS, median, openViewer, inFloorPage } from './viewer_bench.mjs';
 
 // Runs in the page: bytes of the responses from the file's folder until now, and the URLs.
 function fetched() {
@@ -42,11 +36,7 @@ async function decodeFloor(urls) {
 async function measure(browser, server, folder, file, query) {
 	const runs = [];
 	for (let i = 0; i < LOADS; i++) {
-		const page = await browser.context.newPage();
-		await page.goto(`${server.url}viewer/index.html?file=${encodeURIComponent(`/bench-files/${file}`)}${query}`);
-		await page.waitForFunction(() => window.scmlViewer?.status.firstFrameMs != null || window.scmlViewer?.status.error, null, { timeout: 300000 });
-		const first = await page.evaluate(() => window.scmlViewer.status);
-		if (first.error) throw new Error(`${file}: ${first.error}`);
+		const { page, status: first } = await openViewer(browser.context, server.url, file, query);
 		const firstFetched = await page.evaluate(fetched);
 		await page.waitForFunction(() => {
 			const tiles = window.scmlViewer.scml.pyramids.get(0);
@@ -63,10 +53,7 @@ async function measure(browser, server, folder, file, query) {
 		const tilesFetched = await page.evaluate(fetched);
 		const viewSize = await page.evaluate(() => ({ width: window.scmlViewer.scml.views[0].width, height: window.scmlViewer.scml.views[0].height }));
 		await page.close();
-		const floorPage = await browser.context.newPage();
-		await floorPage.goto(`${server.url}viewer/test/browser/harness.html`);
-		const floor = await floorPage.evaluate(decodeFloor, tilesFetched.urls);
-		await floorPage.close();
+		const floor = await inFloorPage(browser.context, server.url, decodeFloor, tilesFetched.urls);
 		runs.push({ first: first.firstFrameMs, firstBytes: firstFetched.bytes, tiles, tilesBytes: tilesFetched.bytes, floor, viewSize });
 		process.stderr.write(`${query || '(fit)'} load ${i + 1}: first frame ${Math.round(first.firstFrameMs)} ms (${firstFetched.bytes} B), level ${tiles.level} `
 			+ `${tiles.drawn} tiles ${Math.round(tiles.ms)} ms (${tilesFetched.bytes} B), floor ${Math.round(floor)} ms\n`);

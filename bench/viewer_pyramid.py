@@ -9,24 +9,20 @@ means as the spec says, written plane by plane (one plane's levels in memory at 
 its centre zoomed 8 times) and records, as medians: the first relit frame (the base level, from the material's own textures) with the bytes fetched by then; the frame with every
 on-screen tile of the level that fits the canvas drawn, with the bytes and tile requests by then; and, in the same
 run, the floor: fetching the same base images and tiles and decoding them with the browser's decoder, nothing else.
-Writes ``bench/results/viewer_pyramid.json``.
+Writes ``bench/results/viewer_pyramid.json`` (or ``--output``), with the file's name, count and bytes.
 """
 from __future__ import annotations
 
 import argparse
-import json
-import platform
-import shutil
-import subprocess
 import sys
 import tempfile
-from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 
+from viewer_bench import add_output_argument, run_browser_half, write_record
+
 ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "bench" / "results"
 sys.path.insert(0, str(ROOT / "tools"))
 
 WIDTH, HEIGHT = 8192, 6144
@@ -111,11 +107,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--file", type=Path, help="a pyramid .gltf to measure instead of the generated one")
     parser.add_argument("--keep", type=Path, metavar="DIR", help="generate into DIR and keep it (reused when present)")
+    add_output_argument(parser, "viewer_pyramid")
     arguments = parser.parse_args()
-    node = shutil.which("node")
-    if node is None:
-        print("error: Node.js is required", file=sys.stderr)
-        return 1
     with tempfile.TemporaryDirectory(prefix="scml-viewer-pyramid-") as temporary:
         if arguments.file:
             gltf = arguments.file.resolve()
@@ -126,20 +119,10 @@ def main() -> int:
                 folder.mkdir(parents=True, exist_ok=True)
                 gltf = build(folder)
         files = [p for p in gltf.parent.rglob("*") if p.is_file()]
-        result = subprocess.run([node, str(ROOT / "bench" / "viewer_pyramid.mjs"), str(gltf.parent), gltf.name],
-                                capture_output=True, text=True)
-        if result.returncode != 0:
-            print(result.stderr[-3000:], file=sys.stderr)
-            return 1
-        record = json.loads(result.stdout)
+        record = run_browser_half("viewer_pyramid.mjs", str(gltf.parent), gltf.name)
         record["file_count"] = len(files)
         record["file_bytes"] = sum(p.stat().st_size for p in files)
-    report = {"benchmark": "viewer_pyramid", "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-              "browser": "Debian chromium, headless, SwiftShader WebGL 2 (no GPU)",
-              "machine": f"{platform.machine()}, {__import__('os').cpu_count()} cores, shared with other jobs",
-              "record": record}
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "viewer_pyramid.json").write_text(json.dumps(report, indent=2) + "\n")
+    write_record("viewer_pyramid", arguments.output, record=record)
     print(f"{record['file']}: {record['file_count']} files, {record['file_bytes'] / 1e6:.1f} MB")
     print(f"{'scene':24s} {'first frame':>12s} {'MB by then':>10s} {'level':>5s} {'tiles':>5s} {'requests':>8s} "
           f"{'all drawn':>10s} {'MB':>6s} {'floor':>8s}")
