@@ -11,8 +11,12 @@ VIEWER_STAMP := viewer/node_modules/.installed
 # The headless browser of the browser tests: Debian's chromium package (nothing is downloaded from elsewhere).
 BROWSER := /usr/bin/chromium
 PYTEST_ARGS ?=
+# Every evidence and benchmark target leaves its JSON where the docs cite it (bench/results/ is for ad hoc runs);
+# the benchmark targets then redraw their charts and the pages.
+EVIDENCE := docs/evidence
+BENCH_PAGES := $(BIN)/python tools/evidence_pages.py --bench-charts
 
-.PHONY: setup demo test docs examples generated evidence evidence-quick evidence-encode bench-viewer clean
+.PHONY: setup demo test docs examples generated evidence evidence-quick evidence-encode bench-viewer bench-pyramid clean
 
 $(PY_STAMP): constraints.txt requirements-dev.txt reference/pyproject.toml validator/pyproject.toml conformance/pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -56,25 +60,35 @@ generated: $(PY_STAMP)
 
 # Re-measure the evidence pages of the docs (the full run; results depend on the machine).
 evidence: $(PY_STAMP)
-	$(BIN)/scml bench -o docs/evidence
-	$(BIN)/python bench/realrti.py --out docs/evidence
+	$(BIN)/scml bench -o $(EVIDENCE)
+	$(BIN)/python bench/realrti.py --out $(EVIDENCE)
 	$(BIN)/python tools/evidence_pages.py
 
 # The same in about a minute, with fewer settings and scenes.
 evidence-quick: $(PY_STAMP)
-	$(BIN)/scml bench --quick -o docs/evidence
-	$(BIN)/python bench/realrti.py --quick --out docs/evidence
+	$(BIN)/scml bench --quick -o $(EVIDENCE)
+	$(BIN)/python bench/realrti.py --quick --out $(EVIDENCE)
 	$(BIN)/python tools/evidence_pages.py
 
-# Open the benchmark files in headless Chromium: bench/results/viewer_load.json (first frame, relight speed).
+# Open the benchmark files in headless Chromium: first frame, exact frame, relight speed (viewer_load.json).
 bench-viewer: setup
-	$(BIN)/python bench/viewer_load.py
+	$(BIN)/python bench/viewer_load.py --output $(EVIDENCE)/viewer_load.json
+	$(BENCH_PAGES)
+
+# The 16 000 x 16 000 x 16-light pyramid encode against its decode floor (tens of minutes; the capture and the
+# 3.8 GB output stay in build/pyramid_bench), then the viewer's first frames of that file and of a generated
+# 8192 x 6144 pyramid (pyramid_speed.json, viewer_pyramid_16k.json, viewer_pyramid.json).
+bench-pyramid: setup
+	$(BIN)/python bench/pyramid_speed.py --output $(EVIDENCE)/pyramid_speed.json
+	$(BIN)/python bench/viewer_pyramid.py --file build/pyramid_bench/out/bench.gltf --output $(EVIDENCE)/viewer_pyramid_16k.json
+	$(BIN)/python bench/viewer_pyramid.py --output $(EVIDENCE)/viewer_pyramid.json
+	$(BENCH_PAGES)
 
 # Time the whole scml encode against the decode floor on the 8 MP x 60 stack (several minutes), then the pages.
 evidence-encode: $(PY_STAMP)
-	$(BIN)/python bench/encode_speed.py --output docs/evidence/encode_speed.json
-	$(BIN)/python bench/encode_speed.py --relight --output docs/evidence/encode_vs_relight.json
-	$(BIN)/python tools/evidence_pages.py --encode-charts
+	$(BIN)/python bench/encode_speed.py --output $(EVIDENCE)/encode_speed.json
+	$(BIN)/python bench/encode_speed.py --relight --output $(EVIDENCE)/encode_vs_relight.json
+	$(BENCH_PAGES)
 
 clean:
 	rm -rf build .pytest_cache

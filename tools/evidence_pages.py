@@ -3,7 +3,10 @@
 ``docs/choosing-a-method.md`` and ``docs/performance.md`` are generated, never
 edited by hand: run ``scml bench -o docs/evidence`` and then
 ``python tools/evidence_pages.py`` (``make evidence`` does both);
-``--charts`` redraws the charts from the committed results alone.
+``--charts`` redraws the charts from the committed results alone, and
+``--bench-charts`` only those of the benchmarks whose JSON the ``make bench-*``
+and ``evidence-encode`` targets leave in ``docs/evidence/`` (encode, viewer,
+pyramid).
 """
 from __future__ import annotations
 
@@ -248,6 +251,7 @@ def performance(results: dict) -> str:
     lines += encode_section()
     lines += relight_section()
     lines += viewer_section()
+    lines += pyramid_section()
     lines += ["", "Legacy import speed "
               "(`bench/import_speed.py`) and validator speed against the Khronos glTF-Validator (`bench/validate_speed.py`) "
               "are produced by those scripts.", ""]
@@ -389,6 +393,7 @@ def viewer_section() -> list[str]:
              "its images, nothing else); `first MB` is what the page had fetched by the first frame. pixel+'s "
              "published times for the same classes of legacy file are 42.4 s (48 MB LRGB PTM) and 56.9 s (64 MB HSH "
              "RTI). Details and where the time goes: [Viewing files](viewing.md#speed).", "",
+             figure("viewer-load", "First relit frame, exact frame and fetch-and-decode floor per file"), "",
              "| file | MB | first MB | first frame ms | exact ms | floor ms | × floor | relight ms/MP | pixel+ s |",
              "|---|---|---|---|---|---|---|---|---|"]
     for r in bench["records"]:
@@ -396,6 +401,135 @@ def viewer_section() -> list[str]:
                      f"{r['first_frame_ms']} | {r['exact_frame_ms']} | {r['floor_ms']} | {r['ratio_to_floor']:.2f} | "
                      f"{r['relight_ms_per_mp']:.0f} | {r.get('pixel_plus_published_s', '')} |")
     return lines
+
+
+# The pyramid files' first frames, largest first: the 16 000² encode benchmark's output, then the generated 8192².
+PYRAMID_VIEWER_RUNS = ("viewer_pyramid_16k.json", "viewer_pyramid.json")
+
+
+def _pyramid_viewer_runs() -> list[dict]:
+    return [json.loads((EVIDENCE / name).read_text()) for name in PYRAMID_VIEWER_RUNS if (EVIDENCE / name).exists()]
+
+
+def _scene_name(scene: dict) -> str:
+    return "whole view" if not scene["query"] else scene["query"].replace("&zoom=", "zoom ").replace("&center=", " at ")
+
+
+def pyramid_section() -> list[str]:
+    """The 16 000² pyramid encode against its decode floor (``docs/evidence/pyramid_speed.json``) and the viewer's
+    first frames of pyramid files (``docs/evidence/viewer_pyramid*.json``), when present."""
+    path = EVIDENCE / "pyramid_speed.json"
+    runs = _pyramid_viewer_runs()
+    if not path.exists() and not runs:
+        return []
+    lines = ["", "## A 16 000 × 16 000 pyramid: encode and first frame", ""]
+    if path.exists():
+        bench = json.loads(path.read_text())
+        capture, floor, encode = bench["capture"], bench["decodeFloor"], bench["encode"]
+        machine = bench["machine"]
+        lines += [f"`bench/pyramid_speed.py` ({bench['date']}, {machine['cpus']} cores shared with other jobs, 1-minute "
+                  f"load average {machine['loadAverage1minBefore']:.1f} before and {machine['loadAverage1minAfter']:.1f} "
+                  f"after): a generated capture of {capture['width']} × {capture['height']} pixels × {capture['lights']} "
+                  f"lights ({capture['photoBytes'] / 1e6:.0f} MB of {capture['format']}) through `scml encode --models "
+                  f"{bench['models']} --pyramid always --memory-budget {bench['memoryBudgetMiB']}`, both timed as fresh "
+                  "processes against the floor of the same run (libvips decoding every photo once, nothing else). "
+                  "Details: [Large captures](large-captures.md#benchmark).", ""]
+        if runs:  # the chart needs both halves (viewer_charts)
+            lines += [figure("pyramid-bench", "Encode against the decode floor, peak memory against the budget, and "
+                                              "the viewer's first frames of pyramid files against their floor"), ""]
+        lines += ["| measure | decode floor | encode | encode ÷ floor |", "|---|---|---|---|",
+                  f"| wall s | {floor['seconds']:.1f} | {encode['seconds']:.1f} | {bench['ratio']:.2f} |",
+                  f"| CPU s | {floor['cpuSeconds']:.1f} | {encode['cpuSeconds']:.1f} | {bench['cpuRatio']:.2f} |",
+                  f"| peak resident MiB | {floor['peakRssMiB']:.0f} | {encode['peakRssMiB']:.0f} (budget "
+                  f"{bench['memoryBudgetMiB']}) | |", "",
+                  f"Written: {bench['files']} files, {bench['totalBytes'] / 1e9:.2f} GB, of which "
+                  f"{bench['baseLevelBytes'] / 1e6:.1f} MB are the base level (the material's own images; tiles of "
+                  f"{bench['pyramid']['tileSize']} + {bench['pyramid']['overlap']} overlap, base level "
+                  f"{bench['pyramid']['baseLevel']}).", ""]
+    if runs:
+        lines += ["The viewer's first frames of pyramid files (`bench/viewer_pyramid.py`, headless Chromium, an "
+                  "800 × 600 canvas, medians of 5 cold loads): the first relit frame is drawn from the base level, then "
+                  "the tiles of the level that fits the canvas; the floor, in the same run, fetches the same images "
+                  "and tiles and decodes them, nothing else.", "",
+                  "| file | view px | files | MB | scene | first frame ms | MB by then | floor ms | × floor | level | "
+                  "tiles (requests) | all drawn ms | MB by then | run, load at end |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for run in runs:
+            record = run["record"]
+            load = ", ".join(f"{v:.1f}" for v in run.get("load_average_at_end", [])) or "not recorded"
+            for scene in record["scenes"]:
+                level = "base" if scene["level"] is None else str(scene["level"])
+                lines.append(f"| `{record['file']}` | {scene['width']} × {scene['height']} | {record['file_count']} | "
+                             f"{record['file_bytes'] / 1e6:.0f} | {_scene_name(scene)} | {scene['first_frame_ms']} | "
+                             f"{scene['first_frame_bytes'] / 1e6:.2f} | {scene['floor_ms']} | "
+                             f"{scene['first_frame_ms'] / max(1, scene['floor_ms']):.2f} | {level} | "
+                             f"{scene['tiles_drawn']} ({scene['tile_requests']}) | {scene['tiles_ms']} | "
+                             f"{scene['tiles_bytes'] / 1e6:.2f} | {run['date'][:16]}, {load} |")
+    return lines
+
+
+def viewer_charts(folder: Path) -> list:
+    """The viewer's first frames against their floor (``viewer_load.json``) and the 16 000² pyramid benchmark
+    (``pyramid_speed.json``, ``viewer_pyramid*.json``), from the files that exist in ``folder``."""
+    from scml.benchmark import _grid, _save
+    paths = []
+    path = folder / "viewer_load.json"
+    if path.exists():
+        records = json.loads(path.read_text())["records"]
+        figure, (axis,) = _grid(1, 1, 0.5 * len(records) + 1.2)
+        positions = list(range(len(records)))
+        for offset, key, colour, label in ((-0.27, "first_frame_ms", "C0", "first relit frame"),
+                                           (0.0, "exact_frame_ms", "C2", "exact frame"),
+                                           (0.27, "floor_ms", "grey", "fetch-and-decode floor")):
+            axis.barh([p + offset for p in positions], [r[key] / 1000 for r in records], height=0.27, color=colour,
+                      label=label)
+        axis.set_yticks(positions, [r["file"].split("/")[-1] for r in records])
+        axis.invert_yaxis()
+        axis.set_xlabel("seconds from navigation start (median of 5 cold loads)")
+        axis.legend(loc="lower right", frameon=False)
+        axis.grid(axis="x", alpha=0.3)
+        paths += _save(figure, folder, "viewer-load")
+    path = folder / "pyramid_speed.json"
+    runs = [json.loads((folder / name).read_text()) for name in PYRAMID_VIEWER_RUNS if (folder / name).exists()]
+    if path.exists() and runs:
+        bench = json.loads(path.read_text())
+        figure, (encode_axis, memory_axis, viewer_axis) = _grid(3, 3, 3.0)
+        kinds = ("wall", "CPU")
+        encode_axis.bar([0 - 0.2, 1 - 0.2], [bench["decodeFloor"]["seconds"], bench["decodeFloor"]["cpuSeconds"]],
+                        width=0.4, color="grey", label="decode floor")
+        encode_axis.bar([0 + 0.2, 1 + 0.2], [bench["encode"]["seconds"], bench["encode"]["cpuSeconds"]], width=0.4,
+                        color="C0", label="scml encode")
+        encode_axis.set_xticks([0, 1], kinds)
+        encode_axis.set_ylabel("seconds")
+        encode_axis.set_title(f"{bench['capture']['width']}² × {bench['capture']['lights']} lights")
+        encode_axis.legend(loc="upper left", frameon=False)
+        memory_axis.bar([0], [bench["encode"]["peakRssMiB"]], width=0.5, color="C0")
+        memory_axis.axhline(bench["memoryBudgetMiB"], color="black", linestyle="--", linewidth=0.8,
+                            label=f"--memory-budget {bench['memoryBudgetMiB']}")
+        memory_axis.set_xticks([0], ["encode peak"])
+        memory_axis.set_ylabel("MiB resident")
+        memory_axis.set_ylim(0, max(bench["encode"]["peakRssMiB"], bench["memoryBudgetMiB"]) * 1.3)
+        memory_axis.legend(loc="upper right", frameon=False)
+        scenes = [(run["record"], scene) for run in runs for scene in run["record"]["scenes"]]
+        positions = list(range(len(scenes)))
+        viewer_axis.barh([p - 0.2 for p in positions], [scene["first_frame_ms"] / 1000 for _, scene in scenes],
+                         height=0.4, color="C0", label="first frame")
+        viewer_axis.barh([p + 0.2 for p in positions], [scene["floor_ms"] / 1000 for _, scene in scenes], height=0.4,
+                         color="grey", label="floor")
+        viewer_axis.set_yticks(positions, [f"{record['scenes'][0]['width']}², {_scene_name(scene)}"
+                                           for record, scene in scenes])
+        viewer_axis.invert_yaxis()
+        viewer_axis.set_xlabel("seconds")
+        viewer_axis.legend(loc="lower right", frameon=False)
+        for axis in (encode_axis, memory_axis, viewer_axis):
+            axis.grid(axis="x" if axis is viewer_axis else "y", alpha=0.3)
+        paths += _save(figure, folder, "pyramid-bench")
+    return paths
+
+
+def bench_charts(folder: Path) -> list:
+    """Every chart drawn from the benchmarks' own JSON in ``folder`` (encode, viewer, pyramid)."""
+    return encode_charts(folder) + viewer_charts(folder)
 
 
 def encode_charts(folder: Path) -> list:
@@ -469,15 +603,16 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="exit 1 when a page is stale, writing nothing")
     parser.add_argument("--charts", action="store_true", help="also redraw the charts from results.json")
-    parser.add_argument("--encode-charts", action="store_true", help="also redraw the encode charts only")
+    parser.add_argument("--bench-charts", "--encode-charts", dest="bench_charts", action="store_true",
+                        help="also redraw the charts of the benchmarks' own JSON only (encode, viewer, pyramid)")
     args = parser.parse_args(argv)
     results = json.loads((EVIDENCE / "results.json").read_text())
     if args.charts:
         from scml.benchmark import charts
         charts(results, EVIDENCE)
-        encode_charts(EVIDENCE)
-    elif args.encode_charts:
-        encode_charts(EVIDENCE)
+        bench_charts(EVIDENCE)
+    elif args.bench_charts:
+        bench_charts(EVIDENCE)
     stale = []
     for path, text in render(results).items():
         if not path.exists() or path.read_text() != text:
