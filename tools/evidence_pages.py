@@ -412,7 +412,7 @@ def _pyramid_viewer_runs() -> list[dict]:
 
 
 def _scene_name(scene: dict) -> str:
-    return "whole view" if not scene["query"] else scene["query"].replace("&zoom=", "zoom ").replace("&center=", " at ")
+    return "whole view" if not scene["query"] else scene["query"].replace("&zoom=", "zoomed ").replace("&center=", "× at ")
 
 
 def pyramid_section() -> list[str]:
@@ -451,8 +451,8 @@ def pyramid_section() -> list[str]:
                   "800 × 600 canvas, medians of 5 cold loads): the first relit frame is drawn from the base level, then "
                   "the tiles of the level that fits the canvas; the floor, in the same run, fetches the same images "
                   "and tiles and decodes them, nothing else.", "",
-                  "| file | view px | files | MB | scene | first frame ms | MB by then | floor ms | × floor | level | "
-                  "tiles (requests) | all drawn ms | MB by then | run, load at end |",
+                  "| file | view px | files | MB | scene | first frame ms | MB by then (% of file) | floor ms | × floor | "
+                  "level | tiles (requests) | all drawn ms | MB by then | run, load at end |",
                   "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for run in runs:
             record = run["record"]
@@ -461,7 +461,8 @@ def pyramid_section() -> list[str]:
                 level = "base" if scene["level"] is None else str(scene["level"])
                 lines.append(f"| `{record['file']}` | {scene['width']} × {scene['height']} | {record['file_count']} | "
                              f"{record['file_bytes'] / 1e6:.0f} | {_scene_name(scene)} | {scene['first_frame_ms']} | "
-                             f"{scene['first_frame_bytes'] / 1e6:.2f} | {scene['floor_ms']} | "
+                             f"{scene['first_frame_bytes'] / 1e6:.2f} "
+                             f"({100 * scene['first_frame_bytes'] / record['file_bytes']:.1f} %) | {scene['floor_ms']} | "
                              f"{scene['first_frame_ms'] / max(1, scene['floor_ms']):.2f} | {level} | "
                              f"{scene['tiles_drawn']} ({scene['tile_requests']}) | {scene['tiles_ms']} | "
                              f"{scene['tiles_bytes'] / 1e6:.2f} | {run['date'][:16]}, {load} |")
@@ -493,36 +494,47 @@ def viewer_charts(folder: Path) -> list:
     runs = [json.loads((folder / name).read_text()) for name in PYRAMID_VIEWER_RUNS if (folder / name).exists()]
     if path.exists() and runs:
         bench = json.loads(path.read_text())
-        figure, (encode_axis, memory_axis, viewer_axis) = _grid(3, 3, 3.0)
-        kinds = ("wall", "CPU")
-        encode_axis.bar([0 - 0.2, 1 - 0.2], [bench["decodeFloor"]["seconds"], bench["decodeFloor"]["cpuSeconds"]],
-                        width=0.4, color="grey", label="decode floor")
-        encode_axis.bar([0 + 0.2, 1 + 0.2], [bench["encode"]["seconds"], bench["encode"]["cpuSeconds"]], width=0.4,
-                        color="C0", label="scml encode")
-        encode_axis.set_xticks([0, 1], kinds)
+        import matplotlib.pyplot as plt
+        from scml.benchmark import PAGE_WIDTH_INCHES
+        scenes = [(run["record"], scene) for run in runs for scene in run["record"]["scenes"]]
+        figure = plt.figure(figsize=(PAGE_WIDTH_INCHES, 3.2 + 0.45 * len(scenes)))
+        grid = figure.add_gridspec(2, 2, height_ratios=(3.0, 0.45 * len(scenes) + 0.8))
+        encode_axis, memory_axis, viewer_axis = (figure.add_subplot(grid[0, 0]), figure.add_subplot(grid[0, 1]),
+                                                 figure.add_subplot(grid[1, :]))
+        floor, encode = bench["decodeFloor"], bench["encode"]
+        encode_axis.bar([-0.2, 0.8], [floor["seconds"], floor["cpuSeconds"]], width=0.4, color="grey",
+                        label="decode floor")
+        encode_axis.bar([0.2, 1.2], [encode["seconds"], encode["cpuSeconds"]], width=0.4, color="C0",
+                        label="scml encode")
+        encode_axis.set_xticks([0, 1], ["wall", "CPU"])
         encode_axis.set_ylabel("seconds")
-        encode_axis.set_title(f"{bench['capture']['width']}² × {bench['capture']['lights']} lights")
-        encode_axis.legend(loc="upper left", frameon=False)
-        memory_axis.bar([0], [bench["encode"]["peakRssMiB"]], width=0.5, color="C0")
+        encode_axis.set_ylim(0, max(encode["seconds"], encode["cpuSeconds"]) * 1.35)
+        encode_axis.set_title(f"encode, {bench['capture']['width']}² px × {bench['capture']['lights']} lights")
+        encode_axis.legend(loc="upper right", frameon=False)
+        memory_axis.bar([0], [encode["peakRssMiB"]], width=0.6, color="C0", label="encode, peak resident")
         memory_axis.axhline(bench["memoryBudgetMiB"], color="black", linestyle="--", linewidth=0.8,
                             label=f"--memory-budget {bench['memoryBudgetMiB']}")
-        memory_axis.set_xticks([0], ["encode peak"])
-        memory_axis.set_ylabel("MiB resident")
-        memory_axis.set_ylim(0, max(bench["encode"]["peakRssMiB"], bench["memoryBudgetMiB"]) * 1.3)
+        memory_axis.set_xlim(-1, 1)
+        memory_axis.set_xticks([])
+        memory_axis.set_ylabel("MiB")
+        memory_axis.set_ylim(0, max(encode["peakRssMiB"], bench["memoryBudgetMiB"]) * 1.4)
+        memory_axis.set_title("memory")
         memory_axis.legend(loc="upper right", frameon=False)
-        scenes = [(run["record"], scene) for run in runs for scene in run["record"]["scenes"]]
         positions = list(range(len(scenes)))
         viewer_axis.barh([p - 0.2 for p in positions], [scene["first_frame_ms"] / 1000 for _, scene in scenes],
-                         height=0.4, color="C0", label="first frame")
+                         height=0.4, color="C0", label="first relit frame")
         viewer_axis.barh([p + 0.2 for p in positions], [scene["floor_ms"] / 1000 for _, scene in scenes], height=0.4,
-                         color="grey", label="floor")
-        viewer_axis.set_yticks(positions, [f"{record['scenes'][0]['width']}², {_scene_name(scene)}"
-                                           for record, scene in scenes])
+                         color="grey", label="fetch-and-decode floor")
+        viewer_axis.set_yticks(positions, [f"{scene['width']} × {scene['height']}, {_scene_name(scene)}"
+                                           for _, scene in scenes])
         viewer_axis.invert_yaxis()
-        viewer_axis.set_xlabel("seconds")
+        viewer_axis.set_xlim(0, max(scene["first_frame_ms"] for _, scene in scenes) / 1000 * 1.45)
+        viewer_axis.set_xlabel("seconds from navigation start (median of 5 cold loads)")
+        viewer_axis.set_title("viewer, first frame of the pyramid file")
         viewer_axis.legend(loc="lower right", frameon=False)
-        for axis in (encode_axis, memory_axis, viewer_axis):
-            axis.grid(axis="x" if axis is viewer_axis else "y", alpha=0.3)
+        for axis in (encode_axis, memory_axis):
+            axis.grid(axis="y", alpha=0.3)
+        viewer_axis.grid(axis="x", alpha=0.3)
         paths += _save(figure, folder, "pyramid-bench")
     return paths
 
