@@ -127,6 +127,7 @@ def encoded(capture, tmp_path_factory):
     scml("encode", capture, "-o", folder / "hsh.gltf", "--models", "hsh2,rbf", "--pyramid", "always",
          "--tile-size", "100", "--overlap", "2", "--bits", "16", "--maps", "normal,ambient")
     scml("encode", capture, "-o", folder / "flat.gltf", "--models", "ptm,ps", "--pyramid", "never")
+    scml("encode", capture, "-o", folder / "flat-rbf.gltf", "--models", "rbf", "--pyramid", "never", "--maps", "none")
     return folder
 
 
@@ -145,6 +146,19 @@ def test_pyramid_files_pass_scml_validate_and_the_khronos_validator(encoded):
         assert result.returncode == 0 and " 0 errors, 0 warnings" in result.stdout, result.stdout + result.stderr
     for path, report in zip(paths, khronos(paths)):
         assert report["issues"]["numErrors"] == 0 and report["issues"]["numWarnings"] == 0, (path, report["issues"])
+
+
+def fit_parameters(path: Path, model: str) -> dict:
+    steps = json.loads(path.read_text())["extensions"]["EXT_scml"]["processing"]
+    return next(step["parameters"] for step in steps if step.get("operation") == "fit"
+                and step["parameters"].get("model") == model)
+
+
+def test_a_pyramid_rbf_is_the_same_fit_as_the_flat_one(encoded):
+    """`--models rbf` means one model whatever the layout: its components and per-scene basis choice."""
+    pyramid, flat = fit_parameters(encoded / "hsh.gltf", "rbf"), fit_parameters(encoded / "flat-rbf.gltf", "rbf")
+    assert pyramid["components"] == flat["components"]
+    assert pyramid.get("basisSmoothing") == flat.get("basisSmoothing")
 
 
 def test_every_level_is_complete_and_derived_from_the_finer_one(encoded):

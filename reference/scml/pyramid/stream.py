@@ -64,8 +64,8 @@ PLAN_FACTORIES = {
     "hsh1": lambda a: hsh_plan(a, 1),
     "hsh2": lambda a: hsh_plan(a, 2),
     "hsh3": lambda a: hsh_plan(a, 3),
-    "rbf": lambda a: rbf_plan(a, 18, linear=True),
-    "rbf-ycc": lambda a: rbf_plan(a, 18, color_model="ycc", linear=True),
+    "rbf": lambda a: rbf_plan(a, 27, linear=None),
+    "rbf-ycc": lambda a: rbf_plan(a, 18, color_model="ycc", linear=None),
 }
 PHOTOMETRIC_STEREO = {"ps": "robust", "ps-ls": "ls"}
 
