@@ -30,6 +30,18 @@ def write_bytes_atomically(path: Path, data: bytes) -> None:
         raise ScmlError(f"{path}: cannot write ({error.strerror})") from None
 
 
+def temporary_output_folder(parent: Path, prefix: str, suffix: str = "") -> Path:
+    """A new empty folder in ``parent`` to be renamed into place once complete, with the usual permissions.
+
+    mkdtemp creates folders 0700, which a web server running as another user
+    cannot read once the folder is renamed to its final name; this gives it
+    0777 less the umask, as a plain ``mkdir`` would.
+    """
+    folder = Path(tempfile.mkdtemp(prefix=prefix, suffix=suffix, dir=parent))
+    os.chmod(folder, 0o777 & ~current_umask())
+    return folder
+
+
 def current_umask() -> int:
     """The process umask (mkstemp creates files 0600; outputs get the usual permissions instead)."""
     mask = os.umask(0)

@@ -8,6 +8,8 @@ peak resident set (VmHWM) of fresh processes.
 """
 import json
 import math
+import os
+import stat
 import subprocess
 import sys
 from pathlib import Path
@@ -159,6 +161,18 @@ def test_a_pyramid_rbf_is_the_same_fit_as_the_flat_one(encoded):
     pyramid, flat = fit_parameters(encoded / "hsh.gltf", "rbf"), fit_parameters(encoded / "flat-rbf.gltf", "rbf")
     assert pyramid["components"] == flat["components"]
     assert pyramid.get("basisSmoothing") == flat.get("basisSmoothing")
+
+
+def test_pyramid_folders_and_tiles_have_the_usual_permissions(encoded):
+    """A web server running as another user must read the tiles: folders 0777 and files 0666 less the umask."""
+    mask = os.umask(0)
+    os.umask(mask)
+    folders = [path for path in encoded.glob("*_pyramid") if path.is_dir()]
+    assert folders
+    for folder in folders:
+        for path in [folder, *folder.rglob("*")]:
+            expected = (0o777 if path.is_dir() else 0o666) & ~mask
+            assert stat.S_IMODE(path.stat().st_mode) == expected, path
 
 
 def test_every_level_is_complete_and_derived_from_the_finer_one(encoded):

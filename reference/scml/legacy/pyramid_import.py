@@ -12,7 +12,6 @@ texel the flat import's planes.
 from __future__ import annotations
 
 import shutil
-import tempfile
 import time
 import urllib.parse
 from dataclasses import dataclass, replace
@@ -20,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic_write import temporary_output_folder
 from ..bases import linear_to_srgb
 from ..errors import ScmlError
 from ..gltf.encode import MapData, StoredPlane, _channels, channel_groups, terms_per_channel
@@ -104,7 +104,7 @@ def pyramid_import(width: int, height: int, model_id: str, model, planes: list[P
     check_options(options)
     output = Path(output)
     parent = output.parent if str(output.parent) else Path(".")
-    folder = Path(tempfile.mkdtemp(prefix=f".{output.stem}_pyramid.", suffix=".tmp", dir=parent))
+    folder = temporary_output_folder(parent, f".{output.stem}_pyramid.", ".tmp")
     final_name = pyramid_folder_name(output)
     level = base_level(width, height, options.base_target)
     sink = TileSink()

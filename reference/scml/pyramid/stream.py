@@ -23,7 +23,6 @@ that the file writer renames into place at the very end.
 from __future__ import annotations
 
 import shutil
-import tempfile
 import time
 import urllib.parse
 import warnings
@@ -34,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from ..acquisition import Acquisition
+from ..atomic_write import temporary_output_folder
 from ..bases import linear_to_srgb
 from ..errors import ScmlError
 from ..fit._streaming import FitPlan, LinearFold, run_pass, solve_operator
@@ -174,7 +174,7 @@ def stream_encode(acquisition: Acquisition, names: list[str], maps: tuple, outpu
 
     output = Path(output)
     parent = output.parent if str(output.parent) else Path(".")
-    folder = Path(tempfile.mkdtemp(prefix=f".{output.stem}_pyramid.", suffix=".tmp", dir=parent))
+    folder = temporary_output_folder(parent, f".{output.stem}_pyramid.", ".tmp")
     final_name = pyramid_folder_name(output)
     level = base_level(width, height, options.base_target)
     view_pyramid = {"tileSize": options.tile_size, "overlap": options.overlap, "baseLevel": level}
