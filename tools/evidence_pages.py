@@ -170,7 +170,8 @@ def real_captures(real: dict) -> list:
              "`-I srgb`, relit by Relight); size in the chart is coefficient bytes per pixel at 8-bit planes.", "",
              "`rbf18` and `rbf27` are PCA-RBF as `scml encode --models rbf` fits it: the basis stored at the kernel "
              "centres is resampled from ridge-fitted hemispherical harmonics of each principal component, whose "
-             "order, ridge weight and fitting space (sRGB or linear values) leave-one-light-out cross-validation "
+             "order (8 or 10: a lower truncation order fits a dome's elevation rings but not the directions between "
+             "them), ridge weight and fitting space (sRGB or linear values) leave-one-light-out cross-validation "
              "picks per scene, the measured components competing (every candidate is ranked in closed form from the "
              "lights' second moments over 50 000 sampled pixels, and the best three of each kind and fitting space "
              "are scored as a viewer shows them, on 4 000 pixels); `rbf27-raw` stores the components as "

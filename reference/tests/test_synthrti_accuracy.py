@@ -99,9 +99,6 @@ def test_robust_normals_beat_trimmed_and_plain_least_squares(scene):
     assert robust <= EARLIER_ROBUST_NORMALS[scene] + 0.1, robust
 
 
-@pytest.mark.parametrize("scene", [pytest.param(scene, marks=pytest.mark.xfail(
-    strict=True, reason="issue 21 gap (b): leave-one-light-out prefers the smoothed basis on Multi/Object1, whose "
-    "Test lights lie between the Dome's elevation rings where no left-out light probes it (30.32 dB)"))
-    if scene == "Multi/Object1" else scene for scene in SCENES])
+@pytest.mark.parametrize("scene", SCENES)
 def test_the_encoders_rbf_does_not_regress_by_more_than_0_1_db(scene):
     assert scores(scene)["rbf27"] >= EARLIER_RBF27[scene] - 0.1, scores(scene)

@@ -86,8 +86,8 @@ def fit_rbf(acquisition: Acquisition, components: int = 18, color_model: str = "
     σ (unless given) is the candidate whose blend reproduces the smooth
     functions best.  The measured components, blended at each σ of
     :data:`SIGMA_FACTORS`, compete in the same cross-validation and are kept
-    where they predict the left-out lights better (SynthRTI Multi/Object1,
-    whose cast shadows no smooth function follows).  On the ten RealRTI items (``bench/realrti.py``, rank
+    where they predict the left-out lights better (on none of the SynthRTI
+    and RealRTI scenes measured).  On the ten RealRTI items (``bench/realrti.py``, rank
     27) this raised held-out PSNR by 5.4 dB on average (2.0 to 11.6) over the
     measured-component basis.  Without ``smooth`` the basis is the measured
     components, which the blend reproduces exactly at the lights when σ is
