@@ -287,8 +287,10 @@ def _pyramid_arguments(parser, command: str = "encode") -> None:
     parser.add_argument("--overlap", type=int, default=DEFAULT_OVERLAP, metavar="PX",
                         help=f"pyramid tile overlap on each side (default {DEFAULT_OVERLAP})")
     parser.add_argument("--memory-budget", type=int, default=DEFAULT_BUDGET_MIB, metavar="MIB",
-                        help=f"working memory of a pyramid {command} in MiB (default {DEFAULT_BUDGET_MIB})"
-                             + ("; the decoded legacy planes come on top" if command == "import" else ""))
+                        help=(f"peak memory of a pyramid encode, the whole process, in MiB (default {DEFAULT_BUDGET_MIB})"
+                              if command == "encode" else
+                              f"working memory of a pyramid import's tiling in MiB (default {DEFAULT_BUDGET_MIB}); "
+                              "the decoded legacy planes and the interpreter come on top"))
 
 
 # Models whose encode begins with the shared full-size pass over the photos (PCA-RBF samples at a reduced size

@@ -9,6 +9,8 @@ second.  Elsewhere, and for small arrays, this is plain ``numpy.zeros``.
 from __future__ import annotations
 
 import mmap
+import os
+from pathlib import Path
 
 import numpy as np
 
@@ -37,3 +39,11 @@ def block_images(block_bytes: int, image_bytes: int, lights: int) -> int:
     """Images per folded block of the shared pass: the decoder holds a block being folded and decodes the next
     one meanwhile, 2 · block + 1 images in all, within ``block_bytes`` (at least one image per block)."""
     return max(1, min(lights, (block_bytes // max(image_bytes, 1) - 1) // 2))
+
+
+def resident_bytes() -> int:
+    """The process's resident set now, in bytes (0 where ``/proc/self/statm`` is not available)."""
+    try:
+        return int(Path("/proc/self/statm").read_text().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return 0

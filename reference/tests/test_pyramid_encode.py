@@ -260,7 +260,7 @@ def test_a_corrupt_photo_mid_stream_leaves_no_output(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     result = scml("encode", lp, "-o", out / "broken.gltf", "--models", "ptm", "--pyramid", "always",
-                  "--tile-size", "62", "--memory-budget", "16", check=False)
+                  "--tile-size", "62", "--memory-budget", "256", check=False)
     assert result.returncode != 0
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "p05.jpg" in lines[0] and "Traceback" not in result.stderr, result.stderr
@@ -279,31 +279,34 @@ def peak():
         if line.startswith("VmHWM:"):
             return int(line.split()[1]) * 1024
 before = peak()
-options = PyramidOptions("always", 126, 1, int(sys.argv[3]), base_target=128)
+# The budget bounds the whole process: the libraries' share plus argv[3] MiB for the work.
+budget = -(-before // (1 << 20)) + int(sys.argv[3])
+options = PyramidOptions("always", 126, 1, budget, base_target=128)
 encode_acquisition(open_acquisition(Path(sys.argv[1])), Path(sys.argv[2]), ["ptm"], maps=("normal", "ambient"),
                    pyramid=options)
-print(json.dumps({"before": before, "peak": peak()}))
+print(json.dumps({"before": before, "peak": peak(), "budget": budget << 20}))
 """
 
 
-def peak_of(lp: Path, output: Path, budget_mib: int) -> int:
-    result = subprocess.run([sys.executable, "-c", MEMORY_CHILD, str(lp), str(output), str(budget_mib)],
+def peak_of(lp: Path, output: Path, work_mib: int) -> tuple[int, int]:
+    """(peak resident bytes above the libraries' baseline, peak minus the whole-process budget) of one encode."""
+    result = subprocess.run([sys.executable, "-c", MEMORY_CHILD, str(lp), str(output), str(work_mib)],
                             capture_output=True, text=True, timeout=900)
     assert result.returncode == 0, result.stderr
     numbers = json.loads(result.stdout.strip().splitlines()[-1])
-    return numbers["peak"] - numbers["before"]
+    return numbers["peak"] - numbers["before"], numbers["peak"] - numbers["budget"]
 
 
 def test_peak_memory_does_not_grow_with_the_image_at_a_fixed_budget_and_does_without_one(tmp_path):
     small = write_capture(tmp_path / "small", 384, 384, seed=3)
     large = write_capture(tmp_path / "large", 1152, 1152, seed=3)  # 9 times the pixels
-    budget = 32
-    bounded_small = peak_of(small, tmp_path / "s.gltf", budget)
-    bounded_large = peak_of(large, tmp_path / "l.gltf", budget)
+    work = 32
+    bounded_small, _ = peak_of(small, tmp_path / "s.gltf", work)
+    bounded_large, over_budget = peak_of(large, tmp_path / "l.gltf", work)
     MiB = 1 << 20
-    assert bounded_large < budget * MiB, bounded_large / MiB
+    assert over_budget < 0, f"the process peaked {over_budget / MiB:.1f} MiB above --memory-budget"
     assert bounded_large - bounded_small < 12 * MiB, (bounded_small / MiB, bounded_large / MiB)
     # with the budget lifted, a band is the whole image: memory grows with it, so the bound above is the budget's
-    unbounded_small = peak_of(small, tmp_path / "us.gltf", 1 << 20)
-    unbounded_large = peak_of(large, tmp_path / "ul.gltf", 1 << 20)
+    unbounded_small, _ = peak_of(small, tmp_path / "us.gltf", 1 << 20)
+    unbounded_large, _ = peak_of(large, tmp_path / "ul.gltf", 1 << 20)
     assert unbounded_large - unbounded_small > 100 * MiB, (unbounded_small / MiB, unbounded_large / MiB)

@@ -22,7 +22,7 @@ def normals_of(path, level=None):
     return next(m for m in view.maps if m.semantic == "normal").values
 
 
-def test_a_pyramid_encode_divides_the_falloff_out_like_the_flat_encode(tmp_path):
+def test_a_pyramid_encode_divides_the_falloff_out_like_the_flat_encode(tmp_path, monkeypatch):
     size = 128
     scene, directions, images, truth = near_light_stack(size=size)
     acquisition = ArrayAcquisition(directions, images, "linear")
@@ -30,6 +30,8 @@ def test_a_pyramid_encode_divides_the_falloff_out_like_the_flat_encode(tmp_path)
     sizing = PyramidOptions("always", tile_size=40, overlap=1)
     reserve = fixed_bytes(len(directions), size, 3, 4, sizing)
     per_pixel = bytes_per_pixel(len(directions), 3, 4, 3 * 3 + 9)
+    # the budget bounds the whole process: counting none of it as held, the budget sizes the band alone
+    monkeypatch.setattr("scml.pyramid.stream.resident_bytes", lambda: 0)
     options = replace(sizing, budget_mib=-(-(reserve + 40 * size * per_pixel) // MiB))
     encode_acquisition(acquisition, tmp_path / "plain.gltf", ["ps"], maps=("normal", "albedo"), pyramid=options)
     report = encode_acquisition(acquisition, tmp_path / "tiled.gltf", ["ps"], maps=("normal", "albedo"),

@@ -45,11 +45,12 @@ from ..gltf.encode import MapData, StoredPlane, _channels, channel_groups, model
 from ..horizon import raise_to_horizon
 from ..imageio import encode_png
 from ..maps import ambient_fold, ambient_values
+from ..memory import resident_bytes
 from ..models import LambertianModel, PTMModel, ptm_normals
 from ..progress import progress_bar
 from .bands import READ_ROWS, BandReader, reduced_stack
 from .derive import halve_normals, halve_srgb, halve_texels
-from .geometry import BASE_LIMIT, PyramidOptions, base_level
+from .geometry import BASE_LIMIT, PyramidOptions, base_level, level_size
 from .tiler import IN_FLIGHT_TILES, PyramidWriter, TileSink
 
 MiB = 1 << 20
@@ -159,16 +160,26 @@ def stream_encode(acquisition: Acquisition, names: list[str], maps: tuple, outpu
     reader = BandReader(acquisition)
     height, width, channels = reader.shape
     lights = len(acquisition)
-    budget = options.budget_mib * MiB
+    # The budget bounds the whole process: what it holds already (interpreter, libraries, open decoders) is spent.
+    held = resident_bytes()
+    budget = options.budget_mib * MiB - held
+    if budget < 16 * MiB:
+        raise ScmlError(f"--memory-budget {options.budget_mib} MiB is too small: the process already holds "
+                        f"{held / MiB:.0f} MiB (interpreter, libraries, decoders); give at least "
+                        f"{-(-(held + 16 * MiB) // MiB)} MiB")
     started = time.perf_counter()
     prepass = _prepass(acquisition, reader, names, budget, bits, light_falloff == "plane" and "ps" in names)
     seconds = {"prepass": time.perf_counter() - started}
     coefficient_count = sum(sum(len(g) for g in groups) for groups, _ in prepass.ranges.values())
     per_pixel = bytes_per_pixel(lights, channels, reader.dtype.itemsize, coefficient_count + 3 * channels + 9)
-    reserve = fixed_bytes(lights, width, channels, reader.dtype.itemsize, options)
+    level = base_level(width, height, options.base_target)
+    base_width, base_height = level_size(width, height, level)
+    # Every plane's and map's base-level texels stay in memory until the file is written.
+    base_bytes = base_width * base_height * (coefficient_count * (2 if bits == 16 else 1) + 3 + 2 * channels)
+    reserve = fixed_bytes(lights, width, channels, reader.dtype.itemsize, options) + base_bytes
     if reserve + 2 * width * per_pixel > budget:
         raise ScmlError(f"--memory-budget {options.budget_mib} MiB is too small for {lights} photos {width} px wide: "
-                        f"give at least {-(-(reserve + 2 * width * per_pixel) // MiB)} MiB")
+                        f"give at least {-(-(held + reserve + 2 * width * per_pixel) // MiB)} MiB")
     rows = max(2, min(height, (budget - reserve) // max(1, width * per_pixel)))
     rows -= rows % 2 if rows < height else 0
 
@@ -176,7 +187,6 @@ def stream_encode(acquisition: Acquisition, names: list[str], maps: tuple, outpu
     parent = output.parent if str(output.parent) else Path(".")
     folder = temporary_output_folder(parent, f".{output.stem}_pyramid.", ".tmp")
     final_name = pyramid_folder_name(output)
-    level = base_level(width, height, options.base_target)
     view_pyramid = {"tileSize": options.tile_size, "overlap": options.overlap, "baseLevel": level}
     sink = TileSink()
     writers: list[PyramidWriter] = []
