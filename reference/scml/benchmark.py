@@ -277,7 +277,9 @@ def _save(figure, folder: Path, stem: str, legend_below: float = 0.0) -> list:
     figure.tight_layout(rect=(0, legend_below, 1, 1))
     paths = [folder / f"{stem}.{suffix}" for suffix in ("png", "svg")]
     figure.savefig(paths[0], dpi=192)
-    figure.savefig(paths[1], metadata={"Date": None})
+    # A fixed salt: the SVG's clip-path ids are otherwise random, so every redraw of unchanged data was a diff.
+    with plt.rc_context({"svg.hashsalt": stem}):
+        figure.savefig(paths[1], metadata={"Date": None})
     plt.close(figure)
     return paths
 

@@ -38,3 +38,20 @@ def test_pareto_front_and_ssim():
     image = np.random.default_rng(0).random((16, 16, 3))
     assert ssim(image, image) == 1.0
     assert ssim(image, np.clip(image + 0.2, 0, 1)) < 1.0
+
+
+def test_a_redrawn_chart_is_byte_identical(tmp_path):
+    """Charts are committed: drawing the same data twice must not differ (matplotlib's SVG ids are random unless salted)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from scml.benchmark import _save
+    drawn = []
+    for attempt in range(2):
+        figure, axis = plt.subplots()
+        axis.plot([0, 1], [1, 0])
+        axis.set_xlim(0, 0.5)  # clipped lines give the SVG clip paths whose ids were random
+        folder = tmp_path / str(attempt)
+        folder.mkdir()
+        drawn.append([path.read_bytes() for path in _save(figure, folder, "chart")])
+    assert drawn[0][1] == drawn[1][1]
