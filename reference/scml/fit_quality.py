@@ -28,11 +28,21 @@ from .models import BilinearModel, HSHModel, LambertianModel, PTMModel, RBFModel
 
 PSNR_LIGHTS = 16
 BAND_VALUES = 1 << 16  # texel values per band and light: a band's relit values stay in the caches
+# Texel values scored per light at most (every k-th row): on the 8-megapixel benchmark stack the sampled score
+# differed from the full one by under 0.01 dB (see the Performance page), at a twelfth of the work.
+PSNR_SAMPLE_VALUES = 1 << 21
 
 
 def psnr_lights(lights: int, limit: int = PSNR_LIGHTS) -> list[int]:
     """Indices of the fitting lights the fit PSNR is measured at: every ``lights // limit``-th one, from the first."""
     return list(range(0, lights, max(1, lights // limit)))
+
+
+def psnr_row_step(shape) -> int:
+    """k, the fit PSNR scoring every k-th image row from row 0, for photos of H×W(×C) ``shape``: the smallest k
+    that scores at most :data:`PSNR_SAMPLE_VALUES` texel values per light (1, every row, for photos up to that)."""
+    height, row_values = int(shape[0]), max(1, int(np.prod(shape[1:])))
+    return max(1, -(-height // max(1, PSNR_SAMPLE_VALUES // row_values)))
 
 
 def fit_psnrs(models: list, acquisition: Acquisition, spool, workers: int | None = None) -> list[float]:
@@ -43,8 +53,11 @@ def fit_psnrs(models: list, acquisition: Acquisition, spool, workers: int | None
     photo's values in [0, 1] (divided by the light's intensity when given);
     the score is the mean over the lights.  A light at or below the horizon
     is evaluated raised to it (:func:`~scml.horizon.raise_to_horizon`), as
-    the file stores it.  ``spool`` holds the texels (at least those of the
-    PSNR lights).
+    the file stores it.  The MSE is taken over every k-th image row from
+    row 0, k from :func:`psnr_row_step` (all rows for photos of up to 2²¹
+    texel values; on larger ones the sample is a systematic one of about
+    that many values per light).  ``spool`` holds the texels (at least those
+    of the PSNR lights, at least those rows).
     """
     lights = [light for light in psnr_lights(len(acquisition)) if light in spool]
     directions = raise_to_horizon(acquisition.directions)  # models are evaluated above the horizon only
@@ -53,8 +66,10 @@ def fit_psnrs(models: list, acquisition: Acquisition, spool, workers: int | None
         raise FitError("the acquisition has no images")
     height, width, channels = spool.shape
     dtype = np.dtype(spool.dtype)
+    step = psnr_row_step(spool.shape)
+    sampled_rows = -(-height // step)
     rows = max(1, BAND_VALUES // max(1, width * channels))
-    bands = [(top, min(height, top + rows)) for top in range(0, height, rows)]
+    bands = [(first * step, min(height, (first + rows) * step)) for first in range(0, sampled_rows, rows)]
 
     forms = [linear_form(model, directions[lights]) for model in models]
     # Lambertian models are relit inside the compiled comparison too: albedo · max(0, n·l), then the same encoding.
@@ -68,19 +83,19 @@ def fit_psnrs(models: list, acquisition: Acquisition, spool, workers: int | None
     def band_errors(band) -> np.ndarray:
         top, bottom = band
         errors = np.zeros((len(models), len(lights)))
-        rows_read = spool.read_rows(slots, top, bottom)
+        rows_read = spool.read_rows(slots, top, bottom, step)
         band_texels = rows_read.reshape(len(slots), -1, channels)
         for row, (model, form) in enumerate(zip(models, forms)):
             if form is None and isinstance(model, LambertianModel) and lights:
                 add_lambertian_squared_errors(
-                    np.ascontiguousarray(model.normal[top:bottom].reshape(-1, 3), np.float32),
-                    np.ascontiguousarray(model.albedo[top:bottom].reshape(-1, channels), np.float32),
+                    np.ascontiguousarray(model.normal[top:bottom:step].reshape(-1, 3), np.float32),
+                    np.ascontiguousarray(model.albedo[top:bottom:step].reshape(-1, channels), np.float32),
                     lambertian, band_texels, slot_array, scale, encode[row], oetf, errors[row])
                 continue
             if form is None:
                 continue
             # One GEMM relights the band at every scored light; the compiled loop compares with the texels.
-            relit = _relit_band(form, _rows(model, top, bottom).coefficients, len(lights), channels)
+            relit = _relit_band(form, _rows(model, top, bottom, step).coefficients, len(lights), channels)
             add_squared_errors(relit, band_texels, slot_array, scale, encode[row], oetf, errors[row])
         generic = [row for row, form in enumerate(forms) if form is None and not isinstance(models[row], LambertianModel)]
         for column, light in enumerate(lights):
@@ -88,7 +103,7 @@ def fit_psnrs(models: list, acquisition: Acquisition, spool, workers: int | None
                 break
             photo = _photo(acquisition, light, rows_read[column])
             for row in generic:
-                relit = _rows(models[row], top, bottom).relight(directions[light])
+                relit = _rows(models[row], top, bottom, step).relight(directions[light])
                 if encode[row]:
                     relit = linear_to_srgb(relit).astype(np.float32)
                 difference = np.subtract(relit, photo, dtype=np.float32)
@@ -99,7 +114,7 @@ def fit_psnrs(models: list, acquisition: Acquisition, spool, workers: int | None
     # Each band's BLAS products are small: a multi-threaded BLAS inside every worker only oversubscribes the cores.
     with threadpool_limits(limits=1, user_api="blas"), ThreadPoolExecutor(max_workers=workers) as pool:
         total = sum(pool.map(band_errors, bands))
-    count = height * width * channels
+    count = sampled_rows * width * channels
     scores = []
     for row in range(len(models)):
         mse = np.asarray(total[row], np.float64) / count if len(lights) else np.zeros(0)
@@ -182,10 +197,11 @@ def _relight(model, direction) -> np.ndarray:
     return model.relight(direction)
 
 
-def _rows(model, top: int, bottom: int):
-    """The model restricted to image rows [top, bottom): a view of its per-pixel arrays."""
+def _rows(model, top: int, bottom: int, step: int = 1):
+    """The model restricted to image rows ``range(top, bottom, step)``: a view of its per-pixel arrays."""
+    rows = slice(top, bottom, step)
     if isinstance(model, (PTMModel, HSHModel, RBFModel, BilinearModel)):
-        return replace(model, coefficients=model.coefficients[top:bottom])
+        return replace(model, coefficients=model.coefficients[rows])
     if isinstance(model, LambertianModel):
-        return replace(model, normal=model.normal[top:bottom], albedo=model.albedo[top:bottom])
+        return replace(model, normal=model.normal[rows], albedo=model.albedo[rows])
     raise TypeError(f"cannot score a model of type {type(model).__name__}")

@@ -22,7 +22,7 @@ from .fit._streaming import ImageSpool, run_pass
 from .fit.auto import choose_model
 from .fit.linear import hsh_plan, ptm_plan
 from .fit.rbf import rbf_plan, sample_reduction
-from .fit_quality import fit_psnrs, psnr_lights
+from .fit_quality import fit_psnrs, psnr_lights, psnr_row_step
 from .gltf.encode import (MapData, ViewContent, check_kept_sources, check_output_path, file_sha256, start_planes,
                           write_file)
 from .horizon import fit_record, raise_to_horizon
@@ -91,7 +91,7 @@ def fit_psnr(model, acquisition: Acquisition, limit: int = 16) -> float:
 
     An encode measures the same from its shared pass instead (see :func:`fit_models`).
     """
-    spool = ImageSpool(psnr_lights(len(acquisition), limit))
+    spool = ImageSpool(psnr_lights(len(acquisition), limit), row_step=psnr_row_step)
     try:
         run_pass(acquisition, spool=spool)
         return fit_psnrs([model], acquisition, spool)[0]
@@ -136,8 +136,9 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
                     others.append(name)
             caught[name] = [str(w.message) for w in recorded]
             seconds[name] = time.perf_counter() - start
-        lights = range(len(acquisition)) if others else psnr_lights(len(acquisition))
-        spool = ImageSpool(lights)
+        # Photometric stereo reads every light and row back; the fit PSNR only its lights' sampled rows.
+        spool = ImageSpool(range(len(acquisition)), 1) if others else ImageSpool(psnr_lights(len(acquisition)),
+                                                                                  psnr_row_step)
         try:
             folds = [f for p in plans.values() for f in p.folds]
             ambient_consumer = ambient_fold(acquisition) if ambient else None

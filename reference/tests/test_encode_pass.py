@@ -164,3 +164,64 @@ def test_spool_rows_read_back_equal_the_spooled_photos(photos):
         assert spool.read_rows([1], 35, 99).shape[1] == photos_read[1].shape[0] - 35  # clipped at the bottom
     finally:
         spool.close()
+
+
+def test_sampled_fit_psnr_scores_every_kth_row_as_defined(photos, monkeypatch):
+    """Above PSNR_SAMPLE_VALUES texel values the score is the definition taken over rows 0, k, 2k, ...: the
+    encoder's spool keeps only those rows, a whole spool gives the same score, and all rows would differ."""
+    import scml.fit_quality as fit_quality
+    acquisition = open_lp(photos)
+    models = [fit_hsh(acquisition, 2), fit_lambertian(acquisition, "ls")]
+    height, width, channels = next(iter(acquisition.iter_pixels())).shape
+    monkeypatch.setattr(fit_quality, "PSNR_SAMPLE_VALUES", height * width * channels // 3)
+    step = fit_quality.psnr_row_step((height, width, channels))
+    assert step == 4  # 3 would keep more values than the threshold allows
+    lights = psnr_lights(len(acquisition))
+    expected = []
+    for model in models:
+        scores = []
+        for index, image in enumerate(acquisition.iter_images()):
+            if index in lights:
+                relit = model.relight(acquisition.directions[index])
+                if model.signal == "linear" and acquisition.signal == "srgb":
+                    relit = linear_to_srgb(relit)
+                scores.append(psnr(relit[::step], image[::step]))
+        expected.append(float(np.mean(scores)))
+    sampled, whole = ImageSpool(lights, fit_quality.psnr_row_step), ImageSpool(lights)
+    run_pass(acquisition, spool=sampled)
+    run_pass(acquisition, spool=whole)
+    try:
+        assert sampled.row_step == step and whole.row_step == 1
+        assert sampled.backing.seek(0, 2) == len(lights) * -(-height // step) * width * channels
+        from_sampled = fit_psnrs(models, acquisition, sampled)
+        from_whole = fit_psnrs(models, acquisition, whole)
+        with pytest.raises(ValueError):
+            sampled.read_rows([0], 1, 9)  # rows the sampled spool did not keep
+        with pytest.raises(ValueError):
+            sampled.acquisition(acquisition)
+    finally:
+        sampled.close()
+        whole.close()
+    np.testing.assert_allclose(from_sampled, expected, atol=1e-3)
+    np.testing.assert_allclose(from_whole, expected, atol=1e-3)
+    monkeypatch.setattr(fit_quality, "PSNR_SAMPLE_VALUES", 1 << 40)
+    every_row = _spooled(acquisition, lights)
+    try:
+        assert abs(fit_psnrs(models[:1], acquisition, every_row)[0] - expected[0]) > 1e-3
+    finally:
+        every_row.close()
+
+
+def test_strided_spool_rows_equal_the_photos_rows(photos):
+    acquisition = open_lp(photos)
+    photos_read = [p for i, p in enumerate(acquisition.iter_pixels()) if i in (0, 5)]
+    for spool in (ImageSpool([0, 5]), ImageSpool([0, 5], 3)):
+        try:
+            run_pass(acquisition, spool=spool)
+            band = spool.read_rows([1, 0], 6, 31, 6)
+            np.testing.assert_array_equal(band[0], photos_read[1][6:31:6])
+            np.testing.assert_array_equal(band[1], photos_read[0][6:31:6])
+            tail = spool.read_rows([0], 33, 99, 3)
+            np.testing.assert_array_equal(tail[0], photos_read[0][33::3])
+        finally:
+            spool.close()

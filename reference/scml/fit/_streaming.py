@@ -93,18 +93,25 @@ class ImageSpool:
 
     The file is unlinked from the start, so it disappears with the process
     whatever happens; its pages live in the kernel's page cache, not in the
-    process's memory.  :meth:`band` reads rows of every spooled light back
+    process's memory.  :meth:`read_rows` reads rows of spooled lights back
     without decoding; :meth:`acquisition` wraps the spool as an
-    :class:`~scml.acquisition.Acquisition` when every light was spooled.
+    :class:`~scml.acquisition.Acquisition` when every light and row was
+    spooled.  ``row_step`` > 1 (or a callable giving it from the first
+    photo's H×W×C shape) keeps only every ``row_step``-th row of each photo,
+    from row 0: all that the sampled fit PSNR reads (see
+    :func:`~scml.fit_quality.psnr_row_step`).
     """
 
-    def __init__(self, lights):
+    def __init__(self, lights, row_step=1):
         self.lights = sorted(set(int(light) for light in lights))
         self._slot = {light: slot for slot, light in enumerate(self.lights)}
         self._file = None
         self._texels = None
-        self.shape: tuple | None = None
+        self.shape: tuple | None = None  # the photos' H×W×C
         self.dtype = None
+        # Every row_step-th image row is kept (from row 0); a callable picks it from the first photo's shape.
+        self._row_step = row_step
+        self.row_step = row_step if isinstance(row_step, int) else None
 
     def __contains__(self, light: int) -> bool:
         return light in self._slot
@@ -117,8 +124,16 @@ class ImageSpool:
         if self._file is None:
             self._file = tempfile.TemporaryFile(prefix="scml-spool-")
             self.shape, self.dtype = pixels.shape, pixels.dtype
-        data = np.ascontiguousarray(pixels)
+            if self.row_step is None:
+                self.row_step = max(1, int(self._row_step(pixels.shape)))
+        data = np.ascontiguousarray(pixels[::self.row_step])
         os.pwrite(self._file.fileno(), memoryview(data.reshape(-1)).cast("B"), slot * data.nbytes)
+
+    @property
+    def stored_shape(self) -> tuple:
+        """H'×W×C of each spooled photo as kept: H' = ceil(H / row_step) rows."""
+        height = -(-self.shape[0] // self.row_step)
+        return (height,) + tuple(self.shape[1:])
 
     @property
     def backing(self):
@@ -130,38 +145,52 @@ class ImageSpool:
         if self._texels is None:
             if self._file is None:
                 raise FitError("the acquisition has no images")
-            self._texels = np.memmap(self._file, dtype=self.dtype, mode="r", shape=(len(self.lights),) + self.shape)
+            self._texels = np.memmap(self._file, dtype=self.dtype, mode="r",
+                                     shape=(len(self.lights),) + self.stored_shape)
         return self._texels
 
-    def read_rows(self, slots, top: int, bottom: int) -> np.ndarray:
-        """Texels J×r×W×C of image rows [top, bottom) of the spool ``slots``, read into a new array.
+    def read_rows(self, slots, top: int, bottom: int, step: int = 1) -> np.ndarray:
+        """Texels J×r×W×C of image rows ``range(top, bottom, step)`` of the spool ``slots``, read into a new array.
 
-        Plain reads rather than the memory map of :meth:`texels`: the pages
-        read stay in the page cache, out of the process's resident memory.
+        Only kept rows can be read: ``top`` and ``step`` must be multiples of
+        :attr:`row_step`.  Plain reads rather than the memory map of
+        :meth:`texels`: the pages read stay in the page cache, out of the
+        process's resident memory.
         """
         if self._file is None:
             raise FitError("the acquisition has no images")
+        if top % self.row_step or step % self.row_step:
+            raise ValueError(f"the spool keeps every {self.row_step}-th row only")
         height, width, channels = self.shape
-        rows = max(0, min(bottom, height) - top)
-        band = np.empty((len(slots), rows, width, channels), self.dtype)
+        stored = range(top // self.row_step, -(-min(bottom, height) // self.row_step), step // self.row_step)
+        band = np.empty((len(slots), len(stored), width, channels), self.dtype)
         row_bytes = width * channels * self.dtype.itemsize
+        slot_bytes = self.stored_shape[0] * row_bytes
         descriptor = self._file.fileno()
+        # Contiguous rows come in one read per slot; strided rows one read each.
+        runs = [(stored.start, len(stored))] if stored.step == 1 else [(row, 1) for row in stored]
         for index, slot in enumerate(slots):
-            offset = int(slot) * height * row_bytes + top * row_bytes
-            if hasattr(os, "preadv"):
-                got = os.preadv(descriptor, [memoryview(band[index]).cast("B")], offset)
-            else:
-                data = os.pread(descriptor, rows * row_bytes, offset)
-                got = len(data)
-                band[index] = np.frombuffer(data, self.dtype).reshape(band[index].shape)
-            if got != rows * row_bytes:
-                raise FitError(f"the photo spool was cut short (slot {slot}, rows {top}-{bottom})")
+            at = 0
+            for first, count in runs:
+                if not count:
+                    continue
+                target = memoryview(band[index, at:at + count]).cast("B")
+                offset = int(slot) * slot_bytes + first * row_bytes
+                if hasattr(os, "preadv"):
+                    got = os.preadv(descriptor, [target], offset)
+                else:
+                    data = os.pread(descriptor, count * row_bytes, offset)
+                    got = len(data)
+                    target[:got] = data
+                if got != count * row_bytes:
+                    raise FitError(f"the photo spool was cut short (slot {slot}, rows {top}-{bottom})")
+                at += count
         return band
 
     def acquisition(self, source: Acquisition) -> Acquisition:
         """``source`` with its images read from this spool (every light must be spooled)."""
-        if self.lights != list(range(len(source))):
-            raise ValueError("only a spool of every light stands in for its acquisition")
+        if self.lights != list(range(len(source))) or self.row_step != 1:
+            raise ValueError("only a spool of every light and row stands in for its acquisition")
         return SpooledAcquisition(source, self)
 
     def close(self) -> None:
