@@ -114,3 +114,13 @@ def test_a_jpeg_ptm_still_finds_pillow(tmp_path):
     assert status == 0 and output.is_file()
     assert "PIL" in modules
     assert struct.unpack("<I", output.read_bytes()[:4])[0] == 0x46546C67  # a GLB
+
+
+def test_a_ptm_encode_loads_neither_scipy_special_nor_the_rbf_smoothing(tmp_path):
+    """scipy.special (the RBF smoothing's Legendre functions) is a large part of an encode's start-up."""
+    from scml.scenes import sphere, synthrti_dome, write_acquisition
+    write_acquisition(sphere(size=16, seed=1), synthrti_dome(), tmp_path, fmt="png")
+    status, modules = loaded("encode", str(tmp_path / "dirs.lp"), "-o", str(tmp_path / "p.glb"), "--models", "ptm")
+    assert status == 0 and (tmp_path / "p.glb").is_file()
+    assert "scml.fit._streaming" in modules  # the probe sees the fit really ran
+    assert "scipy.special" not in modules

@@ -20,7 +20,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.special import lpmv
 
 from ..bases import HSH_THETA_CLAMP, median_nearest_chord, srgb_to_linear
 
@@ -41,6 +40,9 @@ def harmonics(directions: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarra
     SCML-HSH-2 clamps it, so lights at or below the horizon are evaluated
     at the clamp.  The columns are not normalised (see :class:`Smoother`).
     """
+    # scipy.special costs a noticeable part of an encode's start-up: only RBF fits (and auto) import it, here.
+    from scipy.special import lpmv
+
     directions = np.asarray(directions, np.float64)
     x = 2 * np.maximum(directions[..., 2], _COS_CLAMP) - 1
     phi = np.arctan2(directions[..., 1], directions[..., 0])
