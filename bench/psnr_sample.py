@@ -7,7 +7,7 @@ definition) and over the sampled rows the encoder scores.  Prints the two
 scores, their difference in dB and the CPU seconds of each scoring, and
 writes the records to ``--output`` (JSON).
 
-Usage: ``python bench/psnr_sample.py STACK.lp [STACK.lp ...] [--output FILE]``.
+Usage: ``python bench/psnr_sample.py STACK.lp [STACK.lp ...] [--sample-values N] [--output FILE]``.
 """
 from __future__ import annotations
 
@@ -40,7 +40,10 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("stacks", nargs="+", type=Path)
     parser.add_argument("--output", type=Path, default=Path("bench/results/psnr_sample.json"))
+    parser.add_argument("--sample-values", type=int, help="texel values scored per light (default: the encoder's)")
     args = parser.parse_args()
+    if args.sample_values:
+        fit_quality.PSNR_SAMPLE_VALUES = args.sample_values
     records = []
     print(f"{'stack':<28} {'size':>11} {'k':>3} {'model':<6} {'full dB':>9} {'sampled dB':>10} {'diff dB':>8}"
           f" {'full CPU s':>10} {'sampled CPU s':>13}")

@@ -22,8 +22,12 @@ from zlib_ng import zlib_ng
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
-def encode_png(pixels: np.ndarray, srgb: bool = False, level: int = 6, fast: bool = False) -> bytes:
+def encode_png(pixels: np.ndarray, srgb: bool = False, level: int = 6, fast: bool = False,
+               row_filter: str = "up") -> bytes:
     """PNG bytes of H×W, H×W×1, ×3 or ×4 uint8/uint16 ``pixels``; an ``sRGB`` chunk only when asked.
+
+    Every row gets the same ``row_filter``: ``"up"`` (type 2) or ``"paeth"``
+    (type 4, compiled; see :mod:`scml.gltf._png_filter_kernel`).
 
     The image data is deflated by libdeflate at ``level`` (1-12): at level 6
     its output was 0.8 % smaller than zlib's level 6 on the eight planes of
@@ -43,7 +47,14 @@ def encode_png(pixels: np.ndarray, srgb: bool = False, level: int = 6, fast: boo
     depth = 16 if pixels.dtype == np.uint16 else 8
     colour_type = {1: 0, 3: 2, 4: 6}[channels]
     rows = np.ascontiguousarray(pixels.astype(">u2") if depth == 16 else pixels).reshape(height, -1).view(np.uint8)
-    filtered = _filter_up(rows)
+    if row_filter == "paeth":
+        from .gltf._png_filter_kernel import paeth_filter  # numba: only the encoder's planes and maps load it
+        filtered = np.empty((rows.shape[0], rows.shape[1] + 1), np.uint8)
+        paeth_filter(rows, channels * (depth // 8), filtered)
+    elif row_filter == "up":
+        filtered = _filter_up(rows)
+    else:
+        raise ValueError(f"unknown PNG row filter {row_filter!r}")
     chunks = [_chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, depth, colour_type, 0, 0, 0))]
     if srgb:
         chunks.append(_chunk(b"sRGB", b"\x00"))

@@ -34,6 +34,10 @@ NEAREST, LINEAR, LINEAR_MIPMAP_LINEAR, CLAMP = 9728, 9729, 9987, 33071
 SOURCES_FOLDER = "sources"
 CUBE_NET = {"front": (0, 0), "top": (0, 1), "bottom": (0, -1), "left": (-1, 0), "right": (1, 0), "back": (2, 0)}
 GENERATOR = f"scml {__version__} (EXT_scml reference encoder)"
+# How the encoder deflates the PNGs of fitted models' coefficient planes: chosen from bench/png_sweep.py on the
+# planes of 8-megapixel encodes (see the Performance page).  Maps, which legacy imports derive too, keep
+# encode_png's defaults, so that imports stay byte-for-byte and free of the compiled filter.
+PNG_OPTIONS = {"level": 6, "row_filter": "up"}
 
 
 @dataclass
@@ -209,7 +213,7 @@ def _plane_image(values: np.ndarray, bits: int, jpeg_quality: int | None) -> tup
     texels, offset, scale, fraction = quantize(values, 8 if jpeg_quality else bits)
     if jpeg_quality:
         return encode_jpeg(texels, jpeg_quality), "image/jpeg", offset, scale, fraction
-    return encode_png(texels), "image/png", offset, scale, fraction
+    return encode_png(texels, **PNG_OPTIONS), "image/png", offset, scale, fraction
 
 
 def _submit_planes(pool, coefficients: np.ndarray, bits: int, jpeg_quality: int | None,
