@@ -28,9 +28,10 @@ from .models import BilinearModel, HSHModel, LambertianModel, PTMModel, RBFModel
 
 PSNR_LIGHTS = 16
 BAND_VALUES = 1 << 16  # texel values per band and light: a band's relit values stay in the caches
-# Texel values scored per light at most (every k-th row): on the 8-megapixel benchmark stack the sampled score
-# differed from the full one by under 0.01 dB (see the Performance page), at a twelfth of the work.
-PSNR_SAMPLE_VALUES = 1 << 21
+# Texel values scored per light at most (every k-th row, see psnr_row_step): on the 8-megapixel benchmark stack
+# and RealRTI item1 upscaled 6x the sampled score was within 0.01 dB of the full one (bench/psnr_sample.py,
+# the Performance page) at a tenth of the CPU time.
+PSNR_SAMPLE_VALUES = 1 << 22
 
 
 def psnr_lights(lights: int, limit: int = PSNR_LIGHTS) -> list[int]:
@@ -40,9 +41,19 @@ def psnr_lights(lights: int, limit: int = PSNR_LIGHTS) -> list[int]:
 
 def psnr_row_step(shape) -> int:
     """k, the fit PSNR scoring every k-th image row from row 0, for photos of H×W(×C) ``shape``: the smallest k
-    that scores at most :data:`PSNR_SAMPLE_VALUES` texel values per light (1, every row, for photos up to that)."""
+    prime to 6 that scores at most :data:`PSNR_SAMPLE_VALUES` texel values per light (1, every row, for photos up
+    to that).
+
+    Prime to 6 so that the sample meets every phase of the periodic row structure photos have (JPEG's 8-row
+    blocks and 16-row chroma, Bayer's 2 rows, integer upscaling): on RealRTI item1 upscaled 6×, every 12th row
+    scored 0.07-0.18 dB above the full PSNR, every 13th 0.01-0.03 dB, every 7th (this default there) under
+    0.01 dB.
+    """
     height, row_values = int(shape[0]), max(1, int(np.prod(shape[1:])))
-    return max(1, -(-height // max(1, PSNR_SAMPLE_VALUES // row_values)))
+    step = max(1, -(-height // max(1, PSNR_SAMPLE_VALUES // row_values)))
+    while step > 1 and (step % 2 == 0 or step % 3 == 0):
+        step += 1
+    return step
 
 
 def fit_psnrs(models: list, acquisition: Acquisition, spool, workers: int | None = None) -> list[float]:
@@ -54,9 +65,9 @@ def fit_psnrs(models: list, acquisition: Acquisition, spool, workers: int | None
     the score is the mean over the lights.  A light at or below the horizon
     is evaluated raised to it (:func:`~scml.horizon.raise_to_horizon`), as
     the file stores it.  The MSE is taken over every k-th image row from
-    row 0, k from :func:`psnr_row_step` (all rows for photos of up to 2²¹
-    texel values; on larger ones the sample is a systematic one of about
-    that many values per light).  ``spool`` holds the texels (at least those
+    row 0, k from :func:`psnr_row_step` (all rows for photos of up to 2²²
+    texel values, about 1.4 megapixels of RGB; on larger ones a systematic
+    sample of at most that many values per light).  ``spool`` holds the texels (at least those
     of the PSNR lights, at least those rows).
     """
     lights = [light for light in psnr_lights(len(acquisition)) if light in spool]

@@ -175,7 +175,7 @@ def test_sampled_fit_psnr_scores_every_kth_row_as_defined(photos, monkeypatch):
     height, width, channels = next(iter(acquisition.iter_pixels())).shape
     monkeypatch.setattr(fit_quality, "PSNR_SAMPLE_VALUES", height * width * channels // 3)
     step = fit_quality.psnr_row_step((height, width, channels))
-    assert step == 4  # 3 would keep more values than the threshold allows
+    assert step == 5  # 3 would keep more values than the threshold allows, 4 is not prime to 6
     lights = psnr_lights(len(acquisition))
     expected = []
     for model in models:
