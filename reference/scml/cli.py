@@ -294,7 +294,7 @@ def _pyramid_arguments(parser, command: str = "encode") -> None:
 # Models whose encode begins with the shared full-size pass over the photos (PCA-RBF samples at a reduced size
 # first, auto cross-validates first): for these the decoding can start before the fitting code is imported.
 EARLY_DECODE_MODELS = ("ptm", "ptm-lrgb", "hsh1", "hsh2", "hsh3", "ps", "ps-ls")
-# Off with the pipeline's OVERLAP_WRITING: not measured faster at moderate load (see the Performance page).
+# Off: not measured faster at moderate load (see the Performance page).
 EARLY_DECODING = False
 
 

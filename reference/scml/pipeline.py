@@ -5,7 +5,6 @@ import json
 import os
 import time
 import warnings
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -23,7 +22,7 @@ from .fit.auto import choose_model
 from .fit.linear import hsh_plan, ptm_plan
 from .fit.rbf import rbf_plan, sample_reduction
 from .fit_quality import fit_psnrs, psnr_lights, psnr_row_step
-from .gltf.encode import (MapData, ViewContent, check_kept_sources, check_output_path, file_sha256, start_planes,
+from .gltf.encode import (MapData, ViewContent, check_kept_sources, check_output_path, file_sha256,
                           write_file)
 from .horizon import fit_record, raise_to_horizon
 from .maps import ambient_fold, ambient_values, depth_from_normals
@@ -55,10 +54,6 @@ MODEL_PLANS = {
     "rbf-ycc": lambda a, bar: rbf_plan(a, 18, color_model="ycc", linear=None, progress=bar),
 }
 PS_METHODS = {"ps": "robust", "ps-ls": "ls"}
-# Off: compressing the planes (and PTM's normals) beside the fit PSNR, and loading the robust-PS kernel during the
-# pass, gave byte-identical files but measured 4-13 % slower end to end at load 5-7 on the 2-core benchmark machine
-# (faster only under heavy load, where more threads win a larger share); see the Performance page.
-OVERLAP_WRITING = False
 AUTO_NAMES = {"ps": "ps", "hsh1": "hsh1", "ptm": "ptm", "hsh2": "hsh2", "hsh3": "hsh3", "rbf": "rbf"}
 NORMAL_METHODS = {"ptm": "ptmMaximum", "hsh": "hshThreeLight", "rbf": "rbfPhotometricStereo"}
 MAP_NAMES = ("normal", "albedo", "ambient", "depth")
@@ -100,7 +95,7 @@ def fit_psnr(model, acquisition: Acquisition, limit: int = 16) -> float:
 
 
 def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False,
-               light_falloff: str = "none", on_fitted=None) -> tuple[dict, np.ndarray | None]:
+               light_falloff: str = "none") -> tuple[dict, np.ndarray | None]:
     """Fit every model of ``names`` with each photo decoded once; returns ({name: (model, seconds, fit PSNR,
     warnings)}, the ambient map or None).
 
@@ -116,13 +111,6 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
     both its passes read the spool instead.  ``seconds`` is the shared pass
     plus the model's own work.  ``light_falloff`` is the photometric-stereo
     fits' falloff correction (see :func:`~scml.fit.fit_lambertian`).
-
-    ``on_fitted(name, model)`` is called for each model before the fit PSNR
-    is measured, once every model is fitted (robust photometric stereo needs
-    both cores to itself): an encoder starts writing the models there, so
-    that their planes compress while the scoring runs.  While the pass decodes, the
-    robust photometric-stereo kernel is loaded on a thread when it will be
-    needed, so that its compiled code is ready when the pass ends.
     """
     caught, plans, others, seconds = {}, {}, [], {}
     with progress_bar(len(acquisition), "read and fit") as bar:
@@ -142,17 +130,9 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
         try:
             folds = [f for p in plans.values() for f in p.folds]
             ambient_consumer = ambient_fold(acquisition) if ambient else None
-            kernel = None
-            if OVERLAP_WRITING and any(PS_METHODS.get(name) == "robust" for name in names):
-                from .fit._robust_kernel import load_in_background
-                kernel = load_in_background()
             start = time.perf_counter()
-            try:
-                run_pass(acquisition, folds + ([ambient_consumer] if ambient_consumer else []),
-                         [f for p in plans.values() for f in p.mixed], spool, bar)
-            finally:
-                if kernel is not None:
-                    kernel.join()
+            run_pass(acquisition, folds + ([ambient_consumer] if ambient_consumer else []),
+                     [f for p in plans.values() for f in p.mixed], spool, bar)
             shared = time.perf_counter() - start
             fitted_models = {}
             for name in [*plans, *others]:
@@ -169,11 +149,6 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
                             fitted_models[name] = MODEL_FITTERS[name][1](spooled)
                 caught[name] += [str(w.message) for w in recorded]
                 seconds[name] += time.perf_counter() - start + (shared if name in plans else 0.0)
-            # Only once every fit is done: robust PS splits its pixels evenly between the cores, so planes
-            # compressing beside it would hold back one half while the other core waits.
-            for name in fitted_models:
-                if on_fitted is not None:
-                    on_fitted(name, fitted_models[name])
             models = {name: fitted_models[name] for name in names}
             scores = fit_psnrs([models[name] for name in names], acquisition, spool)
         finally:
@@ -283,34 +258,17 @@ def _encode_fitted(acquisition, output, names, report, streamed, bits, jpeg_qual
                    acquisition_properties, light_falloff) -> EncodeReport:
     """The rest of :func:`encode_acquisition`: fit (unless ``streamed`` did), record the steps, write the file.
 
-    Each model's planes start compressing (and PTM's normals, when they make
-    the normal map, start computing) once the models are fitted, while the
-    fit PSNR is measured, so that the second core does not wait for it.
+    The planes compress on every core once the file is written (see
+    :func:`~scml.gltf.encode.write_file`).  Compressing them beside the fit
+    PSNR was tried and removed: it measured no faster, and the sampled fit
+    PSNR (see :func:`~scml.fit_quality.fit_psnrs`) left too little to
+    overlap.
     """
-    workers = max(2, os.cpu_count() or 1)
-    with ThreadPoolExecutor(max_workers=workers) as planes, ThreadPoolExecutor(max_workers=1) as derived:
-        pending, normals = {}, {}
-        # PTM normals are elementwise work on their own threads; HSH and PCA normals are BLAS products, whose
-        # threads contended with the scoring's (rbf 20 -> 46 s in one measured round): those stay after the scoring.
-        wants_normals = (("normal" in maps or "depth" in maps) and not any(n in PS_METHODS for n in names)
-                         and MODEL_FITTERS[names[0]][0] == "ptm")
-
-        def on_fitted(name, model) -> None:
-            pending[name] = start_planes(planes, model, bits, jpeg_quality)
-            if wants_normals and name == names[0]:
-                normals[name] = derived.submit(model.normals)
-        try:
-            fitted, ambient = (streamed.fitted, None) if streamed else fit_models(
-                acquisition, names, "ambient" in maps, light_falloff, on_fitted if OVERLAP_WRITING else None)
-            return _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata,
-                                     annotations, viewer, maps, image_records, file_records, kept, date, processing,
-                                     models, view_processing, earlier, acquisition_properties, fitted, ambient,
-                                     {n: w for n, w in pending.items() if w is not None},
-                                     {n: f.result() for n, f in normals.items()})
-        except BaseException:
-            for work in [*(f for w in pending.values() if w for _, f in w), *normals.values()]:
-                work.cancel()
-            raise
+    fitted, ambient = (streamed.fitted, None) if streamed else fit_models(
+        acquisition, names, "ambient" in maps, light_falloff)
+    return _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata,
+                             annotations, viewer, maps, image_records, file_records, kept, date, processing,
+                             models, view_processing, earlier, acquisition_properties, fitted, ambient, {}, {})
 
 
 def _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata, annotations, viewer,

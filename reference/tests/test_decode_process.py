@@ -104,9 +104,7 @@ def test_an_encode_started_early_decodes_each_photo_once_and_writes_the_same_fil
     from scml.scenes import sphere, synthrti_dome, write_acquisition
 
     import scml.cli
-    import scml.pipeline
-    monkeypatch.setattr(scml.cli, "EARLY_DECODING", True)  # off by default (see scml.pipeline.OVERLAP_WRITING)
-    monkeypatch.setattr(scml.pipeline, "OVERLAP_WRITING", True)
+    monkeypatch.setattr(scml.cli, "EARLY_DECODING", True)  # off by default (see scml.cli)
     write_acquisition(sphere(size=40, seed=3, specular=0.3), synthrti_dome(), tmp_path, fmt="jpg")
     monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
     log = tmp_path / "decodes.txt"
@@ -129,7 +127,7 @@ def test_an_encode_started_early_decodes_each_photo_once_and_writes_the_same_fil
     assert sorted(names) == sorted(set(names)) and len(names) == lights  # every photo once
     assert len(started) == 1  # the early decoder served the pass: no second one was started
     log.unlink()
-    monkeypatch.setattr(scml.pipeline, "OVERLAP_WRITING", False)  # and the file of the plain, step-by-step writer
+    # and the file of the plain, step-by-step API
     encode_acquisition(open_lp(tmp_path / "dirs.lp"), tmp_path / "api.glb", ["hsh2", "ps"])
     assert (tmp_path / "cli.glb").read_bytes() == (tmp_path / "api.glb").read_bytes()
     assert not multiprocessing.active_children()
