@@ -37,7 +37,7 @@ GENERATOR = f"scml {__version__} (EXT_scml reference encoder)"
 # How the encoder deflates the PNGs of fitted models' coefficient planes: chosen from bench/png_sweep.py on the
 # planes of 8-megapixel encodes (see the Performance page).  Maps, which legacy imports derive too, keep
 # encode_png's defaults, so that imports stay byte-for-byte and free of the compiled filter.
-PNG_OPTIONS = {"level": 6, "row_filter": "up"}
+PNG_OPTIONS = {"level": 2, "row_filter": "up"}
 
 
 @dataclass
