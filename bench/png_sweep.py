@@ -53,22 +53,23 @@ def filtered(pixels: np.ndarray, kind: str) -> np.ndarray:
         pixels = pixels[:, :, None]
     step = pixels.shape[2] * pixels.dtype.itemsize
     rows = np.ascontiguousarray(pixels.astype(">u2") if pixels.dtype == np.uint16 else pixels)
-    raw = rows.reshape(rows.shape[0], -1).view(np.uint8).astype(np.int16)
+    flat = np.ascontiguousarray(rows.reshape(rows.shape[0], -1).view(np.uint8))
+    if kind == "up":  # the encoder's filter
+        from scml.imageio import _filter_up
+        return _filter_up(flat)
+    if kind == "paeth":  # the encoder's compiled filter
+        from scml.gltf._png_filter_kernel import paeth_filter
+        out = np.empty((flat.shape[0], flat.shape[1] + 1), np.uint8)
+        paeth_filter(flat, step, out)
+        return out
+    # The rest in numpy (slow: their filter seconds say nothing about a compiled filter's).
+    raw = flat.astype(np.int16)
     left = np.zeros_like(raw)
     left[:, step:] = raw[:, :-step]
     up = np.zeros_like(raw)
     up[1:] = raw[:-1]
     upper_left = np.zeros_like(raw)
     upper_left[1:, step:] = raw[:-1, :-step]
-    if kind == "up":  # the encoder's filter
-        from scml.imageio import _filter_up
-        return _filter_up(np.ascontiguousarray(rows.reshape(rows.shape[0], -1).view(np.uint8)))
-    if kind == "paeth":  # the encoder's compiled filter
-        from scml.gltf._png_filter_kernel import paeth_filter
-        flat = np.ascontiguousarray(rows.reshape(rows.shape[0], -1).view(np.uint8))
-        out = np.empty((flat.shape[0], flat.shape[1] + 1), np.uint8)
-        paeth_filter(flat, step, out)
-        return out
     if kind == "adaptive":
         estimate = left + up - upper_left
         to_left, to_up, to_corner = np.abs(estimate - left), np.abs(estimate - up), np.abs(estimate - upper_left)
@@ -108,6 +109,7 @@ def main() -> int:
         levels = [int(v) for v in args.levels.split(",")]
     filters = args.filters.split(",")
     records = []
+    args.output.parent.mkdir(parents=True, exist_ok=True)
     for path in args.files:
         planes = planes_of(path)
         megapixels = sum(p.shape[0] * p.shape[1] for p in planes) / 1e6
@@ -132,8 +134,7 @@ def main() -> int:
             records.append({"file": path.name, "planes": len(planes), "megapixels": round(megapixels, 2),
                             "filter": kind, "level": level, "bytes": total, "filter_cpu_s": round(filter_cpu, 3),
                             "deflate_cpu_s": round(deflate_cpu, 3)})
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    args.output.write_text(json.dumps(records, indent=1) + "\n")
+            args.output.write_text(json.dumps(records, indent=1) + "\n")  # after every run: a long sweep can stop
     return 0
 
 
