@@ -313,37 +313,70 @@ def encode_section() -> list[str]:
     lines += _encode_rows(bench)
     lines += ["", "The floor is one core's work: the encoder decodes in a child process and fits, scores and writes in "
               "its own, so on two cores it can come close to the floor only if its own work overlaps the decoding and "
-              "keeps both cores busy afterwards.  An overlap was tried and measured (rows of the committed run above "
-              "and a later run): the decoder started before the fitters are imported, the robust photometric-stereo "
-              "kernel loaded on a thread during the pass, and the planes (and PTM's normals) compressed while the fit "
-              "PSNR is scored.  The files stayed byte-for-byte the same (`reference/tests/test_codec.py`, "
-              "`test_decode_process.py`), but at load 5-7 every command was 4-13 % slower (ptm 18.96 → 20.62 s, hsh2 "
-              "22.13 → 23.00 s, rbf 20.16 → 22.82 s, hsh2,ps 62.48 → 65.22 s, decode floor 6.36 s), and it looked "
-              "faster only at load 8-22, where a process with more runnable threads wins a larger share of a busy "
-              "machine.  So it is off (`scml.pipeline.OVERLAP_WRITING`, `scml.cli.EARLY_DECODING`); what stays is "
-              "the cheaper fit PSNR of photometric-stereo models described below.  With the overlap off (the code as "
-              "merged) a later run at load 5-6 gave, best of two, ptm 21.86 → 25.33 s (CPU 18.3 → 18.4 s, the same "
-              "work: this machine's spread from run to run is ±15 %) and hsh2,ps 51.15 → 43.97 s (CPU 47.4 → 41.9 s) "
-              "against a 5.55 s floor.  The targets (2× the floor for ptm and hsh2, 3× for rbf, 3.5× for hsh2,ps) "
-              "are not met.", "",
-              "Where the time went before these changes (`bench/encode_profile.py`, timers around the pipeline's "
-              "phases, on this stack on 2026-12-16 at load averages of 4-15, so the seconds are stretched; CPU "
-              "seconds of the encoder's process, decoding child apart): `--models ptm` imports 1.2, shared pass 6.8 "
-              "(folds 5.2, the rest mostly spooling the 16 scored photos) beside 4.4 of decoding, fit PSNR 5.2, "
-              "normals 1.3, writing 9.8 (eight PNGs, libdeflate 1.2-1.4 s each); `hsh2` pass 10.3 (folds 8.3) beside "
-              "5.9 of decoding, fit PSNR 5.6, normals 2.3, writing 13.7; `rbf` sampling pass, PCA and fit PSNR 20.3, "
-              "pass 12.0 beside 5.1, normals 12.3 on one thread, writing 10.9; `hsh2,ps` pass 9.4 beside 4.8, robust "
-              "photometric stereo and the fit PSNR 47.8, writing 13.2.  The fit PSNR of a photometric-stereo model "
-              "relit each scored light with numpy and encoded it to sRGB with a power function; it is now relit "
-              "inside the compiled comparison with the interpolated encoding table (2.9 → 0.5 CPU s on a 1-megapixel "
-              "stack, the PSNR within 4e-6 dB), and the scored photos' rows are read from the spool file rather than "
-              "mapped, so they do not count in the encoder's resident memory.", "",
+              "keeps both cores busy afterwards.  An overlap was tried and measured in an earlier session: the "
+              "decoder started before the fitters are imported, the robust photometric-stereo kernel loaded on a "
+              "thread during the pass, and the planes compressed while the fit PSNR is scored.  The files stayed "
+              "byte-for-byte the same, but at load 5-7 every command was 4-13 % slower (ptm 18.96 → 20.62 s, hsh2 "
+              "22.13 → 23.00 s, rbf 20.16 → 22.82 s, hsh2,ps 62.48 → 65.22 s, decode floor 6.36 s).  Now that the "
+              "fit PSNR is scored on a sample (below) there is little left to overlap the planes with, so that part "
+              "is removed; starting the decoder early stays, off (`scml.cli.EARLY_DECODING`).", "",
+              "The CPU seconds go, per phase (`bench/encode_profile.py`, timers around the pipeline's phases, CPU "
+              "seconds of the encoder's process, the decoding child apart; on this stack at load 3, before this "
+              "session's changes): `--models ptm` imports 2.4, shared pass 6.7 (folds 5.1) beside 4.7 of decoding, "
+              "fit PSNR 3.8, normals 0.9, writing 8.7 (PNG compression 6.6, quantisation 1.4); `--models hsh2` at "
+              "load 5.6: imports 1.4, pass 9.0 (folds 7.7) beside 5.5 of decoding, fit PSNR 5.1, normals 2.4, writing "
+              "12.1 (PNG 9.6, quantisation 2.1).  Three of these are cut:", "",
+              "- **The fit PSNR is scored on every k-th row** (from row 0) of its 16 lights, k the smallest number "
+              "prime to 6 that keeps at most 2²² texel values per light (about 1.4 megapixels of RGB; smaller photos "
+              "keep every row, so small stacks score as before), and the encode's spool keeps only those rows unless "
+              "photometric stereo needs the whole photos.  k is prime to 6 so that the sample meets every phase of "
+              "the rows' periodic structure (JPEG's 8-row blocks, 2-row Bayer patterns, integer upscaling): on RealRTI "
+              "item1 upscaled 6× every 12th row scored 0.07-0.18 dB above the full PSNR, every 13th 0.01-0.03 dB.  "
+              "Measured by `bench/psnr_sample.py` against the full definition on the same spool (table below), the "
+              "sampled score is within 0.01 dB at an eighth to a tenth of the CPU time.",
+              "- **Model planes are deflated at libdeflate level 2** instead of 6, with the same Up row filter "
+              "(`scml.gltf.encode.PNG_OPTIONS`): 7.0-7.3 % more plane bytes for 2.2-2.5× less deflate CPU "
+              "(`bench/png_sweep.py`, table below).  Level 1 would save another fifth of level 6's time for another "
+              "3 % of bytes; level 3 costs 20-36 % more deflate time than level 2 for 2.5 % fewer bytes.  Paeth "
+              "compresses 1-3 % better than Up at the same level, but its filter, compiled, took 0.32-0.39 CPU s per "
+              "8-megapixel plane against Up's 0.01 s, about level 2's whole deflate time per plane (0.42 s); a fixed "
+              "Up filter stays.  Maps (normal, "
+              "ambient, albedo, depth) keep level 6: legacy imports derive the same maps and stay byte-for-byte.",
+              "- **scipy.special** (the RBF smoothing's Legendre functions) is imported only by RBF fits: PTM and HSH "
+              "encodes no longer load it at start-up (`reference/tests/test_startup_imports.py`).", "",
+              "A compiled fold kernel (converting each block's integer texels and updating every fold's coefficients "
+              "in one loop) was tried and measured against the present float conversion and single-threaded sgemm: "
+              "two loop orders were 2.9× and 4.5× slower than the sgemm.  Stacking the ambient map's "
+              "weights onto the model's in one sgemm call saved 15-25 % of the fold time in a micro-benchmark, but "
+              "the folds would then share one coefficient array, and every consumer of a model's coefficients "
+              "would copy them out of the strided view; not done.", "",
+              "Fit PSNR over every row against the sampled one (`bench/psnr_sample.py`, PTM, HSH order 2 and "
+              "least-squares photometric stereo fitted in one pass; CPU seconds of the scoring of the three models; "
+              "at load 8-15):", "",
+              "| stack | k | ptm full → sampled dB | hsh2 | ps-ls | CPU s full → sampled |",
+              "|---|---|---|---|---|---|",
+              "| benchmark stack 3264×2448 × 60 | 7 | 26.0733 → 26.0711 | 33.1663 → 33.1629 | 40.6032 → 40.5981 | 13.65 → 1.69 |",
+              "| RealRTI item1 upscaled 6×, 2922×2634 × 60 | 7 | 34.2568 → 34.2660 | 37.5000 → 37.5003 | 30.9251 → 30.9339 | 13.41 → 1.27 |",
+              "| the same, every 13th row | 13 | 34.2568 → 34.2671 | 37.5000 → 37.5201 | 30.9251 → 30.9524 | 14.77 → 1.28 |",
+              "| the same, every 12th row (not prime to 6) | 12 | 34.2568 → 34.3586 | 37.5000 → 37.6755 | 30.9251 → 30.9978 | 15.41 → 0.89 |",
+              "| RealRTI item1, item7 (487×439, 310×310) | 1 | equal | equal | equal | - |", "",
+              "Deflate levels and row filters on the planes of this stack's encodes (`bench/png_sweep.py` on the "
+              "files written with level 6; one thread, CPU seconds of the deflate alone; at load 8-15, so compare "
+              "within a column; ptm: six planes, 47.9 megapixels, hsh2: nine, 71.9 megapixels):", "",
+              "| filter, level | ptm bytes × Up 6 | ptm deflate CPU s | hsh2 bytes × Up 6 | hsh2 deflate CPU s |",
+              "|---|---|---|---|---|",
+              "| Up 1 | 1.103 | 1.36 | 1.104 | 2.16 |",
+              "| **Up 2 (default)** | **1.070** | **2.52** | **1.073** | **4.00** |",
+              "| Up 3 | 1.042 | 3.43 | 1.046 | 4.81 |",
+              "| Up 4 | 1.030 | 4.02 | 1.031 | 6.06 |",
+              "| Up 6 (before) | 1.000 | 5.44 | 1.000 | 10.08 |",
+              "| Up 5, 7, 8, 9 (an earlier run, Up 6 6.26 s) | 1.013, 0.984, 0.961, 0.953 | 4.77, 10.72, 22.04, 36.80 | - | - |",
+              "| Paeth 1, 2, 3, 4, 6 | 1.094, 1.061, 1.019, 1.002, 0.981 | 1.37, 2.55, 3.51, 4.39, 7.16 | - | - |",
+              "| None, Sub, Average 6 (earlier run) | 1.648, 1.145, 1.076 | 4.46, 6.76, 4.82 | - | - |", "",
               "Each photo is decoded once per encode: one shared pass feeds every fit, the ambient map and a spool "
               "of the photos the fit PSNR (and photometric stereo) read back; only PCA-RBF adds a sampling pass at a "
-              "quarter of the photos' size.  PNG planes are deflated by libdeflate at level 6, on every core: on the "
-              "eight 8-megapixel images of a PTM encode it wrote 0.8 % fewer bytes than zlib's level 6 in a third of "
-              "the time (3.3 s against 10.7 s on one core); its level 5 was faster still (2.0 s) but 0.8 % larger "
-              "than zlib, level 7 2.6 % smaller but twice as slow, so level 6 is the default."]
+              "quarter of the photos' size.  PNG planes are deflated by libdeflate on every core (it releases the "
+              "GIL); at level 6 it wrote 0.8 % fewer bytes than zlib's level 6 in a third of the time."]
     return lines
 
 
