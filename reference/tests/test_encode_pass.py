@@ -171,7 +171,8 @@ def test_sampled_fit_psnr_scores_every_kth_row_as_defined(photos, monkeypatch):
     encoder's spool keeps only those rows, a whole spool gives the same score, and all rows would differ."""
     import scml.fit_quality as fit_quality
     acquisition = open_lp(photos)
-    models = [fit_hsh(acquisition, 2), fit_lambertian(acquisition, "ls")]
+    # One of each scoring path: a linear form (HSH), the Lambertian kernel, and light-by-light relighting (LRGB).
+    models = [fit_hsh(acquisition, 2), fit_lambertian(acquisition, "ls"), fit_ptm(acquisition, "lrgb")]
     height, width, channels = next(iter(acquisition.iter_pixels())).shape
     monkeypatch.setattr(fit_quality, "PSNR_SAMPLE_VALUES", height * width * channels // 3)
     step = fit_quality.psnr_row_step((height, width, channels))
