@@ -344,6 +344,19 @@ def encode_section() -> list[str]:
               "ambient, albedo, depth) keep level 6: legacy imports derive the same maps and stay byte-for-byte.",
               "- **scipy.special** (the RBF smoothing's Legendre functions) is imported only by RBF fits: PTM and HSH "
               "encodes no longer load it at start-up (`reference/tests/test_startup_imports.py`).", "",
+              "Measured with `bench/encode_speed.py` on this stack on 2026-12-17 (02:31-02:54 UTC) while other jobs "
+              "kept the load average at 6-15, so the wall seconds are stretched and the CPU seconds the steadier "
+              "figure; \"before\" is the package before these changes, run in the same rounds.  ptm and hsh2 best of "
+              "two rounds, floor 20.83 s wall and 4.50 CPU s: ptm 60.77 → 41.15 s (2.92 → 1.98× the floor), CPU "
+              "22.73 → 14.69 s; hsh2 64.25 → 41.53 s (3.08 → 1.99×), CPU 23.55 → 17.92 s; files 28.2 → 30.0 MB and "
+              "40.4 → 43.1 MB; peaks unchanged (1.27 and 1.63 GiB).  rbf and hsh2,ps one round, floor 19.10 s: rbf "
+              "89.16 → 109.14 s, CPU 37.91 → 38.92 s (no change beyond the noise: its CPU goes to the sampling pass, "
+              "the PCA and the normals); hsh2,ps 225.27 → 90.69 s, CPU 91.98 → 38.55 s (the earlier 41-48 CPU s of "
+              "this job suggest the \"before\" run was inflated by the load).  The per-phase CPU of a ptm encode "
+              "after the changes (`bench/encode_profile.py`, load 6): imports 1.5, pass 4.7 (folds 4.0) beside 3.9 "
+              "of decoding, fit PSNR 0.7 (3.8 before), normals 0.8, writing 3.5 (8.7 before; PNG 2.1, quantisation "
+              "0.9), 11.3 in all against 22.7; the recorded fit PSNR 26.073 → 26.071 dB.  The targets are for the "
+              "idle machine and are re-measured there.", "",
               "A compiled fold kernel (converting each block's integer texels and updating every fold's coefficients "
               "in one loop) was tried and measured against the present float conversion and single-threaded sgemm: "
               "two loop orders were 2.9× and 4.5× slower than the sgemm.  Stacking the ambient map's "
