@@ -268,12 +268,12 @@ def _encode_fitted(acquisition, output, names, report, streamed, bits, jpeg_qual
         acquisition, names, "ambient" in maps, light_falloff)
     return _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata,
                              annotations, viewer, maps, image_records, file_records, kept, date, processing,
-                             models, view_processing, earlier, acquisition_properties, fitted, ambient, {}, {})
+                             models, view_processing, earlier, acquisition_properties, fitted, ambient)
 
 
 def _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata, annotations, viewer,
                       maps, image_records, file_records, kept, date, processing, models, view_processing, earlier,
-                      acquisition_properties, fitted, ambient, pending, normals) -> EncodeReport:
+                      acquisition_properties, fitted, ambient) -> EncodeReport:
     """Record the fit steps and maps of the ``fitted`` models and write the file (see :func:`_encode_fitted`)."""
     for name in names:
         model, seconds, quality, caught = fitted[name]
@@ -309,7 +309,7 @@ def _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_q
                 data.processing = next(view_processing[n] for n, m in models.items() if isinstance(m, LambertianModel))
     else:
         map_data = [m for m in _maps(acquisition, models, processing, date, ambient, "depth" in maps,
-                                     "normal" in maps, normals) if m.semantic in maps]
+                                     "normal" in maps) if m.semantic in maps]
     lights = [{"direction": [round(float(v), 6) for v in d]} for d in raise_to_horizon(acquisition.directions)]
     for light, (record, _) in zip(lights, image_records):
         light["image"] = record
@@ -326,7 +326,7 @@ def _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_q
         report.pyramid = {"files": streamed.files, "bytes": streamed.bytes, "folder": streamed.final_name,
                           "bandRows": streamed.band_rows}
     view = ViewContent(width, height, models=models, maps=map_data, acquisition=0, processing=view_processing,
-                       stored=streamed.stored if streamed else {}, pending=pending)
+                       stored=streamed.stored if streamed else {})
     report.files = write_file(Path(output), [view], pyramid=streamed, bits=bits, jpeg_quality=jpeg_quality,
                               acquisitions=[acquisition_entry], processing=processing,
                               metadata=metadata, annotations=annotations, viewer=viewer, kept_sources=kept)
@@ -375,13 +375,11 @@ def _earlier_step(steps: list, model_name: str) -> int | None:
     return len(steps) - 1 if steps else None
 
 
-def _maps(acquisition, models, processing, date, ambient, depth: bool, normal: bool = True,
-          normals: dict | None = None) -> list[MapData]:
+def _maps(acquisition, models, processing, date, ambient, depth: bool, normal: bool = True) -> list[MapData]:
     """Albedo and normal (from photometric stereo when fitted, else the first model), ambient and depth.
 
     Without a photometric-stereo model the first model's normals are computed
-    only when the normal map or depth is asked for (``normals`` may hold them
-    already, by model name).
+    only when the normal map or depth is asked for.
     """
     maps = []
     lambertian = next((m for m in models.values() if hasattr(m, "albedo")), None)
@@ -395,8 +393,7 @@ def _maps(acquisition, models, processing, date, ambient, depth: bool, normal: b
                  MapData("normal", method, normals, processing=step)]
     elif normal or depth:
         name, model = next(iter(models.items()))
-        normals = (normals or {}).get(name)
-        normals = model.normals() if normals is None else normals
+        normals = model.normals()
         kind = MODEL_FITTERS[name][0]
         maps.append(MapData("normal", NORMAL_METHODS[kind], normals))
     if ambient is not None:
