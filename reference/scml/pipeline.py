@@ -5,7 +5,6 @@ import json
 import os
 import time
 import warnings
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -22,8 +21,8 @@ from .fit._streaming import ImageSpool, run_pass
 from .fit.auto import choose_model
 from .fit.linear import hsh_plan, ptm_plan
 from .fit.rbf import rbf_plan, sample_reduction
-from .fit_quality import fit_psnrs, psnr_lights
-from .gltf.encode import (MapData, ViewContent, check_kept_sources, check_output_path, file_sha256, start_planes,
+from .fit_quality import fit_psnrs, psnr_lights, psnr_row_step
+from .gltf.encode import (MapData, ViewContent, check_kept_sources, check_output_path, file_sha256,
                           write_file)
 from .horizon import fit_record, raise_to_horizon
 from .maps import ambient_fold, ambient_values, depth_from_normals
@@ -55,10 +54,6 @@ MODEL_PLANS = {
     "rbf-ycc": lambda a, bar: rbf_plan(a, 18, color_model="ycc", linear=None, progress=bar),
 }
 PS_METHODS = {"ps": "robust", "ps-ls": "ls"}
-# Off: compressing the planes (and PTM's normals) beside the fit PSNR, and loading the robust-PS kernel during the
-# pass, gave byte-identical files but measured 4-13 % slower end to end at load 5-7 on the 2-core benchmark machine
-# (faster only under heavy load, where more threads win a larger share); see the Performance page.
-OVERLAP_WRITING = False
 AUTO_NAMES = {"ps": "ps", "hsh1": "hsh1", "ptm": "ptm", "hsh2": "hsh2", "hsh3": "hsh3", "rbf": "rbf"}
 NORMAL_METHODS = {"ptm": "ptmMaximum", "hsh": "hshThreeLight", "rbf": "rbfPhotometricStereo"}
 MAP_NAMES = ("normal", "albedo", "ambient", "depth")
@@ -91,7 +86,7 @@ def fit_psnr(model, acquisition: Acquisition, limit: int = 16) -> float:
 
     An encode measures the same from its shared pass instead (see :func:`fit_models`).
     """
-    spool = ImageSpool(psnr_lights(len(acquisition), limit))
+    spool = ImageSpool(psnr_lights(len(acquisition), limit), row_step=psnr_row_step)
     try:
         run_pass(acquisition, spool=spool)
         return fit_psnrs([model], acquisition, spool)[0]
@@ -100,7 +95,7 @@ def fit_psnr(model, acquisition: Acquisition, limit: int = 16) -> float:
 
 
 def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False,
-               light_falloff: str = "none", on_fitted=None) -> tuple[dict, np.ndarray | None]:
+               light_falloff: str = "none") -> tuple[dict, np.ndarray | None]:
     """Fit every model of ``names`` with each photo decoded once; returns ({name: (model, seconds, fit PSNR,
     warnings)}, the ambient map or None).
 
@@ -116,13 +111,6 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
     both its passes read the spool instead.  ``seconds`` is the shared pass
     plus the model's own work.  ``light_falloff`` is the photometric-stereo
     fits' falloff correction (see :func:`~scml.fit.fit_lambertian`).
-
-    ``on_fitted(name, model)`` is called for each model before the fit PSNR
-    is measured, once every model is fitted (robust photometric stereo needs
-    both cores to itself): an encoder starts writing the models there, so
-    that their planes compress while the scoring runs.  While the pass decodes, the
-    robust photometric-stereo kernel is loaded on a thread when it will be
-    needed, so that its compiled code is ready when the pass ends.
     """
     caught, plans, others, seconds = {}, {}, [], {}
     with progress_bar(len(acquisition), "read and fit") as bar:
@@ -136,22 +124,15 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
                     others.append(name)
             caught[name] = [str(w.message) for w in recorded]
             seconds[name] = time.perf_counter() - start
-        lights = range(len(acquisition)) if others else psnr_lights(len(acquisition))
-        spool = ImageSpool(lights)
+        # Photometric stereo reads every light and row back; the fit PSNR only its lights' sampled rows.
+        spool = ImageSpool(range(len(acquisition)), 1) if others else ImageSpool(psnr_lights(len(acquisition)),
+                                                                                  psnr_row_step)
         try:
             folds = [f for p in plans.values() for f in p.folds]
             ambient_consumer = ambient_fold(acquisition) if ambient else None
-            kernel = None
-            if OVERLAP_WRITING and any(PS_METHODS.get(name) == "robust" for name in names):
-                from .fit._robust_kernel import load_in_background
-                kernel = load_in_background()
             start = time.perf_counter()
-            try:
-                run_pass(acquisition, folds + ([ambient_consumer] if ambient_consumer else []),
-                         [f for p in plans.values() for f in p.mixed], spool, bar)
-            finally:
-                if kernel is not None:
-                    kernel.join()
+            run_pass(acquisition, folds + ([ambient_consumer] if ambient_consumer else []),
+                     [f for p in plans.values() for f in p.mixed], spool, bar)
             shared = time.perf_counter() - start
             fitted_models = {}
             for name in [*plans, *others]:
@@ -168,11 +149,6 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
                             fitted_models[name] = MODEL_FITTERS[name][1](spooled)
                 caught[name] += [str(w.message) for w in recorded]
                 seconds[name] += time.perf_counter() - start + (shared if name in plans else 0.0)
-            # Only once every fit is done: robust PS splits its pixels evenly between the cores, so planes
-            # compressing beside it would hold back one half while the other core waits.
-            for name in fitted_models:
-                if on_fitted is not None:
-                    on_fitted(name, fitted_models[name])
             models = {name: fitted_models[name] for name in names}
             scores = fit_psnrs([models[name] for name in names], acquisition, spool)
         finally:
@@ -282,39 +258,22 @@ def _encode_fitted(acquisition, output, names, report, streamed, bits, jpeg_qual
                    acquisition_properties, light_falloff) -> EncodeReport:
     """The rest of :func:`encode_acquisition`: fit (unless ``streamed`` did), record the steps, write the file.
 
-    Each model's planes start compressing (and PTM's normals, when they make
-    the normal map, start computing) once the models are fitted, while the
-    fit PSNR is measured, so that the second core does not wait for it.
+    The planes compress on every core once the file is written (see
+    :func:`~scml.gltf.encode.write_file`).  Compressing them beside the fit
+    PSNR was tried and removed: it measured no faster, and the sampled fit
+    PSNR (see :func:`~scml.fit_quality.fit_psnrs`) left too little to
+    overlap.
     """
-    workers = max(2, os.cpu_count() or 1)
-    with ThreadPoolExecutor(max_workers=workers) as planes, ThreadPoolExecutor(max_workers=1) as derived:
-        pending, normals = {}, {}
-        # PTM normals are elementwise work on their own threads; HSH and PCA normals are BLAS products, whose
-        # threads contended with the scoring's (rbf 20 -> 46 s in one measured round): those stay after the scoring.
-        wants_normals = (("normal" in maps or "depth" in maps) and not any(n in PS_METHODS for n in names)
-                         and MODEL_FITTERS[names[0]][0] == "ptm")
-
-        def on_fitted(name, model) -> None:
-            pending[name] = start_planes(planes, model, bits, jpeg_quality)
-            if wants_normals and name == names[0]:
-                normals[name] = derived.submit(model.normals)
-        try:
-            fitted, ambient = (streamed.fitted, None) if streamed else fit_models(
-                acquisition, names, "ambient" in maps, light_falloff, on_fitted if OVERLAP_WRITING else None)
-            return _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata,
-                                     annotations, viewer, maps, image_records, file_records, kept, date, processing,
-                                     models, view_processing, earlier, acquisition_properties, fitted, ambient,
-                                     {n: w for n, w in pending.items() if w is not None},
-                                     {n: f.result() for n, f in normals.items()})
-        except BaseException:
-            for work in [*(f for w in pending.values() if w for _, f in w), *normals.values()]:
-                work.cancel()
-            raise
+    fitted, ambient = (streamed.fitted, None) if streamed else fit_models(
+        acquisition, names, "ambient" in maps, light_falloff)
+    return _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata,
+                             annotations, viewer, maps, image_records, file_records, kept, date, processing,
+                             models, view_processing, earlier, acquisition_properties, fitted, ambient)
 
 
 def _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata, annotations, viewer,
                       maps, image_records, file_records, kept, date, processing, models, view_processing, earlier,
-                      acquisition_properties, fitted, ambient, pending, normals) -> EncodeReport:
+                      acquisition_properties, fitted, ambient) -> EncodeReport:
     """Record the fit steps and maps of the ``fitted`` models and write the file (see :func:`_encode_fitted`)."""
     for name in names:
         model, seconds, quality, caught = fitted[name]
@@ -350,7 +309,7 @@ def _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_q
                 data.processing = next(view_processing[n] for n, m in models.items() if isinstance(m, LambertianModel))
     else:
         map_data = [m for m in _maps(acquisition, models, processing, date, ambient, "depth" in maps,
-                                     "normal" in maps, normals) if m.semantic in maps]
+                                     "normal" in maps) if m.semantic in maps]
     lights = [{"direction": [round(float(v), 6) for v in d]} for d in raise_to_horizon(acquisition.directions)]
     for light, (record, _) in zip(lights, image_records):
         light["image"] = record
@@ -367,7 +326,7 @@ def _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_q
         report.pyramid = {"files": streamed.files, "bytes": streamed.bytes, "folder": streamed.final_name,
                           "bandRows": streamed.band_rows}
     view = ViewContent(width, height, models=models, maps=map_data, acquisition=0, processing=view_processing,
-                       stored=streamed.stored if streamed else {}, pending=pending)
+                       stored=streamed.stored if streamed else {})
     report.files = write_file(Path(output), [view], pyramid=streamed, bits=bits, jpeg_quality=jpeg_quality,
                               acquisitions=[acquisition_entry], processing=processing,
                               metadata=metadata, annotations=annotations, viewer=viewer, kept_sources=kept)
@@ -416,13 +375,11 @@ def _earlier_step(steps: list, model_name: str) -> int | None:
     return len(steps) - 1 if steps else None
 
 
-def _maps(acquisition, models, processing, date, ambient, depth: bool, normal: bool = True,
-          normals: dict | None = None) -> list[MapData]:
+def _maps(acquisition, models, processing, date, ambient, depth: bool, normal: bool = True) -> list[MapData]:
     """Albedo and normal (from photometric stereo when fitted, else the first model), ambient and depth.
 
     Without a photometric-stereo model the first model's normals are computed
-    only when the normal map or depth is asked for (``normals`` may hold them
-    already, by model name).
+    only when the normal map or depth is asked for.
     """
     maps = []
     lambertian = next((m for m in models.values() if hasattr(m, "albedo")), None)
@@ -436,8 +393,7 @@ def _maps(acquisition, models, processing, date, ambient, depth: bool, normal: b
                  MapData("normal", method, normals, processing=step)]
     elif normal or depth:
         name, model = next(iter(models.items()))
-        normals = (normals or {}).get(name)
-        normals = model.normals() if normals is None else normals
+        normals = model.normals()
         kind = MODEL_FITTERS[name][0]
         maps.append(MapData("normal", NORMAL_METHODS[kind], normals))
     if ambient is not None:
