@@ -293,6 +293,9 @@ def _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_q
             parameters["skippedLightEntries"] = list(acquisition.skipped)
         step = {"software": "scml", "version": __version__, "date": date, "operation": "fit",
                 "parameters": parameters, "residuals": {"psnr": round(quality, 3)}}
+        step["residuals"].update(streamed.psnr_sample if streamed is not None else
+                                 {"scoredLights": len(psnr_lights(len(acquisition))),
+                                  "scoredRowStep": psnr_row_step(acquisition.shape)})
         if streamed is not None and name in streamed.clipped:
             step["residuals"]["clippedFraction"] = float(f"{streamed.clipped[name]:.3g}")
         previous = _earlier_step(processing[:earlier], name)

@@ -226,3 +226,20 @@ def test_strided_spool_rows_equal_the_photos_rows(photos):
             np.testing.assert_array_equal(tail[0], photos_read[0][33::3])
         finally:
             spool.close()
+
+
+def test_the_fit_step_records_which_lights_and_rows_its_psnr_scored(photos, tmp_path, monkeypatch):
+    """The file says how its fit PSNR was sampled (residuals.scoredLights, scoredRowStep), as the encode scored it."""
+    import json
+    import scml.fit_quality as fit_quality
+    acquisition = open_lp(photos)
+    height, width, channels = next(iter(acquisition.iter_pixels())).shape
+    for limit, expected_step in ((fit_quality.PSNR_SAMPLE_VALUES, 1), (height * width * channels // 3, 5)):
+        monkeypatch.setattr(fit_quality, "PSNR_SAMPLE_VALUES", limit)
+        output = tmp_path / f"k{expected_step}.gltf"
+        report = encode_acquisition(open_lp(photos), output, ["hsh2"], maps=())
+        step = next(s for s in json.loads(output.read_text())["extensions"]["EXT_scml"]["processing"]
+                    if s.get("operation") == "fit")
+        assert step["residuals"]["scoredRowStep"] == expected_step
+        assert step["residuals"]["scoredLights"] == len(psnr_lights(len(acquisition)))
+        assert step["residuals"]["psnr"] == round(report.models["hsh2"]["fitPsnr"], 3)

@@ -244,6 +244,8 @@ def test_the_processing_step_records_the_clipped_fraction(encoded):
     steps = document["extensions"]["EXT_scml"]["processing"]
     ptm = next(s for s in steps if s["parameters"]["model"] == "ptm")
     assert ptm["residuals"]["clippedFraction"] == 0.0  # small view: exact pre-pass, minimum and maximum
+    # 300 x 221 RGB photos are under the sampling threshold: every row of each of the 12 lights was scored
+    assert (ptm["residuals"]["scoredLights"], ptm["residuals"]["scoredRowStep"]) == (12, 1)
 
 
 def test_auto_keeps_small_views_flat(capture, tmp_path):

@@ -40,7 +40,7 @@ from ..fit._streaming import FitPlan, LinearFold, run_pass, solve_operator
 from ..fit.linear import hsh_plan, ptm_plan
 from ..fit.photometric_stereo import _from_scaled_normals, _light_scale, _texel_table
 from ..fit.rbf import rbf_plan
-from ..fit_quality import _photo, _relight, psnr_lights
+from ..fit_quality import _photo, _relight, psnr_lights, psnr_row_step
 from ..gltf.encode import MapData, StoredPlane, _channels, channel_groups, model_vector, terms_per_channel
 from ..horizon import raise_to_horizon
 from ..imageio import encode_png
@@ -57,7 +57,6 @@ MiB = 1 << 20
 RANGE_QUANTILE = 1e-4  # per channel: the [q, 1 - q] quantile range of the reduced-size coefficients ...
 RANGE_MARGIN = 0.1  # ... widened by this fraction of its width on each side (full-size values spread wider)
 PREPASS_SHARE = 0.5  # of the working budget, for the reduced stack and its fit
-PSNR_PIXELS = 4_000_000  # the fit PSNR relights every k-th row, k chosen to evaluate about this many pixels
 
 PLAN_FACTORIES = {
     "ptm": lambda a: ptm_plan(a, "rgb"),
@@ -102,6 +101,7 @@ class StreamedView:
     files: int = 0
     bytes: int = 0
     band_rows: int = 0
+    psnr_sample: dict = field(default_factory=dict)  # the fit PSNR's scored lights and row step
     seconds: dict = field(default_factory=dict)
 
     def cleanup(self) -> None:
@@ -207,7 +207,7 @@ def stream_encode(acquisition: Acquisition, names: list[str], maps: tuple, outpu
                                  halve_normals if m == "normal" else halve_srgb, srgb=m != "normal")
                        for m in map_kinds}
         errors = {name: np.zeros(len(prepass.psnr_lights)) for name in names}
-        stride = max(1, -(-height * width // PSNR_PIXELS))
+        stride = psnr_row_step(reader.shape)
         clipped = {name: 0 for name in prepass.ranges}
         directions = raise_to_horizon(acquisition.directions)
         fit_seconds = 0.0
@@ -261,7 +261,8 @@ def stream_encode(acquisition: Acquisition, names: list[str], maps: tuple, outpu
             pyramid=view_pyramid,
             plane_uris={n: [f"{quoted}/{w.name}" for w in plane_writers[n]] for n in plane_writers},
             map_uris=[f"{quoted}/{map_writers[m].name}" for m in map_kinds], folder=folder, final_name=final_name,
-            files=sink.files + len(writers), bytes=sink.bytes, band_rows=rows, seconds=seconds)
+            files=sink.files + len(writers), bytes=sink.bytes, band_rows=rows, seconds=seconds,
+            psnr_sample={"scoredLights": len(prepass.psnr_lights), "scoredRowStep": stride})
     except BaseException:
         for made in writers:
             made.close()
