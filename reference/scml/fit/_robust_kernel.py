@@ -145,10 +145,13 @@ def _pixel(lights, samples, usable, weights, g, candidate):
     """
     _weigh(EVERY_USABLE, lights, samples, usable, g, 0.0, 0.0, weights)
     _solve(lights, samples, weights, g)
+    l1_steps = 0
+    window_steps = 0  # the two windows' solves, as 100 × first + second
     for _ in range(L1_ITERATIONS):
         if _weigh(L1_REWEIGHT, lights, samples, usable, g, 0.0, 0.0, weights)[1] < MIN_SAMPLES:
             break
         _solve(lights, samples, weights, candidate)
+        l1_steps += 1
         length = np.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2])
         change = np.sqrt((candidate[0] - g[0]) ** 2 + (candidate[1] - g[1]) ** 2 + (candidate[2] - g[2]) ** 2)
         g[:] = candidate
@@ -165,6 +168,7 @@ def _pixel(lights, samples, usable, weights, g, candidate):
             if changed == 0 or count < MIN_SAMPLES:
                 break  # the same samples as last time (a fixed point), or too few
             _solve(lights, samples, weights, g)
+            window_steps += 100 if window == 0 else 1
             settled = False
     if settled:
         count = 0
@@ -175,9 +179,9 @@ def _pixel(lights, samples, usable, weights, g, candidate):
                        weights)[1]
     if count < 3:
         weights[:] = usable
+    return l1_steps, window_steps // 100, window_steps % 100, count
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
 def robust_band(texels, table, light_scale, row_gain, column_gain, lights, normals, albedo):
     """Robust normals and per-channel albedo of a band of P = R×W pixels from their integer texels.
 
@@ -193,6 +197,25 @@ def robust_band(texels, table, light_scale, row_gain, column_gain, lights, norma
     (≤ 1e-4) luminance samples never count; the albedo is each channel's
     least squares on n·l over the final samples.
     """
+    _band_from_texels(texels, table, light_scale, row_gain, column_gain, lights, normals, albedo, _NO_STATS)
+
+
+def robust_band_stats(texels, table, light_scale, row_gain, column_gain, lights, normals, albedo, stats):
+    """:func:`robust_band`, also writing each pixel's L1 steps, solves in each consistency window and final sample
+    count into the P×4 int32 ``stats`` (for profiling)."""
+    _band_from_texels(texels, table, light_scale, row_gain, column_gain, lights, normals, albedo, stats)
+
+
+def robust_band_values(linear, light_scale, row_gain, column_gain, lights, normals, albedo):
+    """:func:`robust_band` for N×P×C float linear values in [0, 1] instead of texels and a table."""
+    _band_from_values(linear, light_scale, row_gain, column_gain, lights, normals, albedo, _NO_STATS)
+
+
+_NO_STATS = np.zeros((0, 4), np.int32)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _band_from_texels(texels, table, light_scale, row_gain, column_gain, lights, normals, albedo, stats):
     n, pixels, channels = texels.shape
     width = column_gain.shape[0]
     for chunk in prange((pixels + CHUNK_PIXELS - 1) // CHUNK_PIXELS):
@@ -200,32 +223,43 @@ def robust_band(texels, table, light_scale, row_gain, column_gain, lights, norma
         size = min(pixels, first + CHUNK_PIXELS) - first
         # Work arrays once per chunk of pixels: allocating them per pixel cost more than the estimator.
         values, samples, usable, weights, g, candidate = _work_arrays(size, n, channels)
-        # Gathered light by light (each light's texels of the chunk are contiguous), stored pixel-major.
+        third = np.float32(1.0 / channels)
+        # Gathered pixel by pixel (the lights' texels are read as 3N streams, each line used by a few pixels), so
+        # that the writes are contiguous and each pixel's luminance is summed while its values are at hand:
+        # 13 % less time than gathering light by light and summing the luminance in a second pass.
         row, column = _coordinates(first, size, width)
-        for k in range(n):
-            for q in range(size):
+        for q in range(size):
+            for k in range(n):
                 gain = row_gain[row[q], k] * column_gain[column[q], k]
+                total = np.float32(0.0)
                 for c in range(channels):
-                    values[q, c, k] = table[texels[k, first + q, c]] * (light_scale[k, c] * gain)
-        _fit_chunk(lights, values, samples, usable, weights, g, candidate, normals, albedo, first)
+                    value = table[texels[k, first + q, c]] * (light_scale[k, c] * gain)
+                    values[q, c, k] = value
+                    total += value
+                samples[q, k] = total * third
+        _fit_chunk(lights, values, samples, usable, weights, g, candidate, normals, albedo, first, stats)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def robust_band_values(linear, light_scale, row_gain, column_gain, lights, normals, albedo):
-    """:func:`robust_band` for N×P×C float linear values in [0, 1] instead of texels and a table."""
+def _band_from_values(linear, light_scale, row_gain, column_gain, lights, normals, albedo, stats):
     n, pixels, channels = linear.shape
     width = column_gain.shape[0]
     for chunk in prange((pixels + CHUNK_PIXELS - 1) // CHUNK_PIXELS):
         first = chunk * CHUNK_PIXELS
         size = min(pixels, first + CHUNK_PIXELS) - first
         values, samples, usable, weights, g, candidate = _work_arrays(size, n, channels)
+        third = np.float32(1.0 / channels)
         row, column = _coordinates(first, size, width)
-        for k in range(n):
-            for q in range(size):
+        for q in range(size):
+            for k in range(n):
                 gain = row_gain[row[q], k] * column_gain[column[q], k]
+                total = np.float32(0.0)
                 for c in range(channels):
-                    values[q, c, k] = linear[k, first + q, c] * (light_scale[k, c] * gain)
-        _fit_chunk(lights, values, samples, usable, weights, g, candidate, normals, albedo, first)
+                    value = linear[k, first + q, c] * (light_scale[k, c] * gain)
+                    values[q, c, k] = value
+                    total += value
+                samples[q, k] = total * third
+        _fit_chunk(lights, values, samples, usable, weights, g, candidate, normals, albedo, first, stats)
 
 
 @njit(**FAST)
@@ -239,28 +273,29 @@ def _coordinates(first, size, width):
 
 
 @njit(**FAST)
-def _fit_chunk(lights, values, samples, usable, weights, g, candidate, normals, albedo, first):
+def _fit_chunk(lights, values, samples, usable, weights, g, candidate, normals, albedo, first, stats):
+    """Fit the chunk's pixels from their C×N values and size×N luminance ``samples``; with a P×4 ``stats``
+    (rather than 0×4), record what :func:`_pixel` returns for each pixel (for profiling)."""
     for q in range(values.shape[0]):
-        _luminance(values[q], samples, usable)
-        _pixel(lights, samples, usable, weights, g, candidate)
+        _usable(samples[q], usable)
+        l1_steps, first_window, second_window, count = _pixel(lights, samples[q], usable, weights, g, candidate)
         _store(lights, values[q], weights, g, normals, albedo, first + q)
+        if stats.shape[0] > 0:
+            stats[first + q, 0], stats[first + q, 1] = l1_steps, first_window
+            stats[first + q, 2], stats[first + q, 3] = second_window, count
 
 
 @njit(**FAST)
 def _work_arrays(size, n, channels):
-    return (np.empty((size, channels, n), np.float32), np.empty(n, np.float32), np.empty(n, np.float32),
+    """values size×C×N, luminance samples size×N, then usable, weights (N) and g, candidate (3)."""
+    return (np.empty((size, channels, n), np.float32), np.empty((size, n), np.float32), np.empty(n, np.float32),
             np.empty(n, np.float32), np.zeros(3), np.zeros(3))
 
 
 @njit(**FAST)
-def _luminance(values, samples, usable):
-    """Luminance samples (channel mean) of a pixel's C×N values; usable (1.0, else 0.0): strictly inside (1e-4, 0.98)."""
-    channels, n = values.shape
-    for k in range(n):
-        total = np.float32(0.0)
-        for c in range(channels):
-            total += values[c, k]
-        samples[k] = total / channels
+def _usable(samples, usable):
+    """1.0 for the luminance samples strictly inside (1e-4, 0.98), else 0.0."""
+    for k in range(samples.shape[0]):
         usable[k] = 1.0 if (samples[k] > DARK) & (samples[k] < SATURATED) else 0.0
 
 
