@@ -38,7 +38,7 @@ MIN_SAMPLES = 4
 CHUNK_PIXELS = 256
 
 # What a sweep weights (see _sweep).
-EVERY_USABLE, L1_REWEIGHT, CONSISTENT = 0, 1, 2
+L1_REWEIGHT, CONSISTENT = 1, 2
 
 FAST = dict(cache=True, nogil=True, fastmath=True, error_model="numpy")
 # fastmath lets the sums over lights vectorise; the numpy error model drops the zero-divisor check before every
@@ -97,8 +97,7 @@ def _weigh(rule, lights, samples, usable, g, low, high, weights):
     """Sample weights by ``rule`` at the estimate ``g`` into ``weights``; returns (how many changed, how many are
     positive).
 
-    ``rule``: :data:`EVERY_USABLE` (1 for every usable sample),
-    :data:`L1_REWEIGHT` (1 / |residual| for usable samples with unit(g)·l >
+    ``rule``: :data:`L1_REWEIGHT` (1 / |residual| for usable samples with unit(g)·l >
     0.2: the L1 loss by reweighting) or :data:`CONSISTENT` (1 for usable
     samples with n·l > 0.2 whose observed / predicted ratio is in (low,
     high)).  ``usable`` is 1.0 or 0.0 per sample.  Each rule's loop is
@@ -111,11 +110,7 @@ def _weigh(rule, lights, samples, usable, g, low, high, weights):
     zero, one = np.float32(0.0), np.float32(1.0)
     changed = count = zero
     n = samples.shape[0]
-    if rule == EVERY_USABLE:
-        for k in range(n):
-            weights[k] = usable[k]
-            count += usable[k]
-    elif rule == L1_REWEIGHT:
+    if rule == L1_REWEIGHT:
         for k in range(n):
             predicted = gx * lights[0, k] + gy * lights[1, k] + gz * lights[2, k]
             lit = usable[k] if predicted > lit_above else zero
@@ -143,8 +138,7 @@ def _pixel(lights, samples, usable, weights, g, candidate):
     A step that leaves fewer than 4 samples keeps the previous estimate and ends its stage.  Every step is
     :func:`_weigh` then :func:`_solve`; a step whose weights repeat, or are too few, skips the solve.
     """
-    _weigh(EVERY_USABLE, lights, samples, usable, g, 0.0, 0.0, weights)
-    _solve(lights, samples, weights, g)
+    _solve(lights, samples, usable, g)  # the usable flags (1.0 or 0.0) are the first step's weights
     l1_steps = 0
     window_steps = 0  # the two windows' solves, as 100 × first + second
     for _ in range(L1_ITERATIONS):
