@@ -161,6 +161,67 @@ class _GreyJpegDropped(Decoder):
         return np.zeros_like(texels) if texels.shape[-1] == 1 else texels
 
 
+def _ycbcr_420_parts(data: bytes):
+    """(Y at full size, Cb and Cr as stored) of a 4:2:0 JFIF JPEG, or None for any other JPEG.
+
+    Pillow's half-scale decode gives the stored chroma: libjpeg-turbo then sizes the chroma IDCT so that no
+    upsampling is needed."""
+    image = Image.open(io.BytesIO(data))
+    if image.mode != "RGB" or "adobe" in image.info or [layer[1:3] for layer in image.layer] != [(2, 2), (1, 1), (1, 1)]:
+        return None
+    width, height = image.size
+    if width < 6:  # narrower chroma is repeated, not interpolated (SCML-QUANT-15): nothing to get wrong
+        return None
+    image.draft("YCbCr", image.size)
+    luma = np.asarray(image, np.float64)[..., 0]
+    half = Image.open(io.BytesIO(data))
+    half.draft("YCbCr", (max(1, width // 2), max(1, height // 2)))
+    chroma = np.asarray(half, np.float64)[..., 1:]
+    if chroma.shape[:2] != (-(-height // 2), -(-width // 2)):
+        return None
+    return luma, chroma
+
+
+def _bt601_rgb(luma, chroma) -> np.ndarray:
+    """SCML-QUANT-12's full-range BT.601 conversion, rounded and clamped."""
+    cb, cr = chroma[..., 0] - 128, chroma[..., 1] - 128
+    return np.clip(np.rint(np.stack([luma + 1.402 * cr, luma - 0.344136 * cb - 0.714136 * cr, luma + 1.772 * cb], -1)),
+                   0, 255)
+
+
+@mutant("jpeg-chroma-nearest", "SCML-QUANT-15 SCML-CONF-11",
+        "upsamples 4:2:0 chroma by repeating each sample over its 2 × 2 pixels (nearest, or a box filter)")
+class _JpegChromaNearest(Decoder):
+    def jpeg_texels(self, data):
+        parts = _ycbcr_420_parts(data)
+        if parts is None:
+            return super().jpeg_texels(data)
+        luma, chroma = parts
+        height, width = luma.shape
+        return _bt601_rgb(luma, chroma.repeat(2, 0).repeat(2, 1)[:height, :width])
+
+
+@mutant("jpeg-chroma-cosited", "SCML-QUANT-15 SCML-CONF-11",
+        "interpolates 4:2:0 chroma linearly as if each sample sat on luma pixel 2i (co-sited) instead of centred")
+class _JpegChromaCosited(Decoder):
+    def jpeg_texels(self, data):
+        parts = _ycbcr_420_parts(data)
+        if parts is None:
+            return super().jpeg_texels(data)
+        luma, chroma = parts
+        height, width = luma.shape
+
+        def cosited(samples, axis):
+            after = np.concatenate([np.take(samples, range(1, samples.shape[axis]), axis),
+                                    np.take(samples, [-1], axis)], axis)
+            out = np.stack([samples, (samples + after) / 2], axis + 1)
+            shape = list(samples.shape)
+            shape[axis] *= 2
+            return out.reshape(shape)
+
+        return _bt601_rgb(luma, np.rint(cosited(cosited(chroma, 0), 1))[:height, :width])
+
+
 def _is_adobe(data: bytes) -> bool:
     """Whether a JPEG has an Adobe APP14 marker (as Pillow reports it)."""
     return "adobe" in Image.open(io.BytesIO(data)).info

@@ -276,6 +276,25 @@ def decoder_case(name: str, seed: int) -> tuple[dict, list]:
         document = _finish(builder)
         document["materials"][0]["pbrMetallicRoughness"]["baseColorFactor"] = [0.8, 0.55, 0.95, 1.0]
         return document, requirements + ["SCML-COMPAT-1", "SCML-COMPAT-2", "SCML-COMPAT-7"]
+    elif kind == "hsh" and "420" in rest:
+        # one 4:2:0 JPEG plane carried from a legacy source (SCML-QUANT-14), colours in blocks of 3 pixels: every
+        # chroma edge falls inside a 2 x 2 chroma cell or on its border, where nearest, box and co-sited upsampling
+        # differ from SCML-QUANT-15 by tens of levels
+        width, height = 24, 12
+        blocks = rng.choice([24, 232], size=(-(-height // 3), -(-width // 3), 3))
+        texels = blocks.repeat(3, 0).repeat(3, 1)[:height, :width].astype(np.uint8)
+        from PIL import Image
+        buffer = io.BytesIO()
+        Image.fromarray(texels).save(buffer, format="JPEG", quality=95, subsampling=2)
+        planes = [{"texture": {"index": _add_jpeg(builder, buffer.getvalue())}, "coefficients": [0, 4, 8],
+                   "offset": [0.0, 0.0, 0.0], "scale": [0.9, 0.9, 0.9]}]
+        # the other terms small, so that the relit output follows the JPEG plane's texels
+        grey = [{"texture": {"index": builder.image(rng.integers(0, 256, size=(height, width)).astype(np.uint8))},
+                 "coefficients": [index], "offset": [-0.02], "scale": [0.04]} for index in (1, 2, 3, 5, 6, 7, 9, 10, 11)]
+        model = {"id": "m", "type": "hsh", "order": 1, "planes": planes + grey}
+        builder.add_view(width, height, {"models": [model]}, acquisition=0)
+        return _finish(builder), requirements + ["SCML-HSH-1", "SCML-HSH-3", "SCML-CONF-4", "SCML-CONF-11",
+                                                 "SCML-QUANT-12", "SCML-QUANT-14", "SCML-QUANT-15"]
     elif kind == "hsh":
         order = int(rest[0])
         jpeg = "adobe" if "adobe" in rest else "jfif" if "jpeg" in rest else None
@@ -400,7 +419,7 @@ DECODER_CASES = ["ptm-rgb-8", "ptm-lrgb-16", "hsh-1-8", "hsh-2-16", "hsh-3-16", 
                  "rbf-ycocg-8", "bilinear-rgb-16", "bilinear-ycocg-8", "rbf-nonunit-centres-16", "rbf-subset-8",
                  "rbf-tie-8", "lambertian-maps-16", "lambertian-range-8", "band-grey-second-8", "band-rgb-second-8",
                  "hsh-2-linear-16", "views-viewer-elsewhere-8", "viewer-model-8", "hsh-1-jpeg-grey", "hsh-1-jpeg-adobe",
-                 "fallback-core-8"]
+                 "fallback-core-8", "hsh-1-jpeg420"]
 # lights at or below the horizon, which a decoder rejects (SCML-MODEL-6), and the case that asks for them
 REJECTED_LIGHTS = [[0.6, 0.0, -0.1], [0.8, 0.6, 0.0]]
 REJECTING_CASE = "hsh-1-8"

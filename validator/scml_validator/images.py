@@ -74,11 +74,23 @@ def png_header(stream, size: int) -> dict:
             "icc": "iCCP" in colour_chunks, "interlaced": interlace == 1, "problem": problem}
 
 
+def chroma_sampling(factors: list) -> str:
+    """"4:4:4", "4:2:2" or "4:2:0" for (horizontal, vertical) sampling factors of Y, Cb, Cr (or one grey
+    component), else the factors themselves, e.g. "4x1,1x1,1x1" (4:1:1)."""
+    if len(set(factors)) == 1:
+        return "4:4:4"
+    if len(factors) == 3 and factors[1] == factors[2] == (1, 1):
+        named = {(2, 1): "4:2:2", (2, 2): "4:2:0"}.get(factors[0])
+        if named:
+            return named
+    return ",".join(f"{h}x{v}" for h, v in factors)
+
+
 def jpeg_header(stream, size: int) -> dict:
-    """width, height, bits, channels, frame kind, chroma subsampling and ICC presence of a JPEG."""
+    """width, height, bits, channels, frame kind, chroma sampling, Adobe APP14 transform and ICC presence of a JPEG."""
     if _exact(stream, 2) != b"\xff\xd8":
         raise ImageError("not a JPEG")
-    offset, icc, frame = 2, False, None
+    offset, icc, frame, adobe_transform = 2, False, None, None
     while offset + 4 <= size:
         stream.seek(offset)
         prefix = _exact(stream, 2)
@@ -98,6 +110,10 @@ def jpeg_header(stream, size: int) -> dict:
             raise ImageError("the JPEG ends inside a segment (truncated)")
         if marker == 0xE2 and _exact(stream, min(12, length - 2)).startswith(b"ICC_PROFILE"):
             icc = True
+        elif marker == 0xEE and length >= 14:
+            app14 = _exact(stream, 12)
+            if app14.startswith(b"Adobe"):
+                adobe_transform = app14[11]
         elif marker in JPEG_FRAMES and frame is None:
             body = _exact(stream, length - 2)
             if len(body) < 6:
@@ -107,7 +123,7 @@ def jpeg_header(stream, size: int) -> dict:
                 raise ImageError("the JPEG frame header is too short for its components")
             factors = [(body[7 + 3 * c] >> 4, body[7 + 3 * c] & 15) for c in range(channels)]
             frame = {"kind": JPEG_FRAMES[marker], "bits": bits, "width": width, "height": height,
-                     "channels": channels, "subsampled": len(set(factors)) > 1}
+                     "channels": channels, "subsampled": len(set(factors)) > 1, "sampling": chroma_sampling(factors)}
         elif marker == 0xDA:
             break
         offset += 2 + length
@@ -119,7 +135,8 @@ def jpeg_header(stream, size: int) -> dict:
     tail = stream.read(64)
     problem = None if b"\xff\xd9" in tail else "the JPEG does not end with an EOI marker (truncated)"
     return {"mimeType": "image/jpeg", "width": frame["width"], "height": frame["height"], "bits": frame["bits"],
-            "channels": frame["channels"], "frame": frame["kind"], "subsampled": frame["subsampled"], "icc": icc,
+            "channels": frame["channels"], "frame": frame["kind"], "subsampled": frame["subsampled"],
+            "sampling": frame["sampling"], "adobeTransform": adobe_transform, "icc": icc,
             "colourChunks": [], "problem": problem}
 
 

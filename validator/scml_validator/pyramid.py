@@ -18,6 +18,7 @@ from collections import OrderedDict
 
 from .asset import Asset, as_dict
 from .images import ImageError, image_header
+from .textures import plane_sampling_refusal
 from .resources import ResourceError, resolve_local
 
 MAX_TILES = 1 << 17  # header reads of this many files take seconds; a hostile geometry is refused, not enumerated
@@ -263,9 +264,10 @@ def _format_problem(header: dict, expected: dict | None, entry: dict, kind: str,
     chunks = [chunk for chunk in header["colourChunks"] if not (display and chunk == "sRGB")]
     if chunks or (header.get("icc") and not display):
         return f"it carries {', '.join(chunks) or 'an ICC profile'}; data tiles hold numbers, not colours"
-    if mime == "image/jpeg" and (header["frame"] not in ("baseline", "progressive")
-                                 or (kind == "plane" and header["channels"] == 3 and header["subsampled"])):
-        return f"it is a {header['frame']} JPEG{' with subsampled chroma' if header['subsampled'] else ''}"
+    if mime == "image/jpeg" and header["frame"] not in ("baseline", "progressive"):
+        return f"it is a {header['frame']} JPEG"
+    if mime == "image/jpeg" and kind == "plane" and header["channels"] == 3:
+        return plane_sampling_refusal(header)
     return None
 
 

@@ -42,11 +42,26 @@ def check_image(asset: Asset, texture_info, at: str, size: tuple[int, int], role
     if header["channels"] not in channels_allowed or header.get("colourType") == 3:
         report.add("IMAGE_FORMAT", at, reason=f"the image has {header['channels']} channel(s); "
                                               f"{' or '.join(map(str, channels_allowed))} expected, without alpha or palette")
-    if role == PLANE and jpeg and header["channels"] == 3 and header["subsampled"]:
-        report.add("IMAGE_FORMAT", at, reason="a 3-component JPEG plane must use 4:4:4 sampling (its chroma is subsampled)")
+    if role == PLANE and jpeg and header["channels"] == 3:
+        refusal = plane_sampling_refusal(header)
+        if refusal:
+            report.add("IMAGE_FORMAT", at, reason=refusal)
     for chunk in header["colourChunks"]:
         if not (role == DISPLAY_MAP and chunk == "sRGB"):
             report.add("IMAGE_COLOR_CHUNK", at, chunk=f"PNG {chunk} chunk")
     if jpeg and header["icc"] and role != DISPLAY_MAP:
         report.add("IMAGE_COLOR_CHUNK", at, chunk="JPEG ICC profile")
     return header
+
+
+def plane_sampling_refusal(header: dict) -> str | None:
+    """Why a 3-component JPEG plane's chroma sampling is not allowed (SCML-QUANT-14), or None: 4:4:4 always,
+    4:2:2 and 4:2:0 for JFIF YCbCr, never for R, G and B stored as such (Adobe APP14 transform 0)."""
+    sampling = header["sampling"]
+    if sampling == "4:4:4":
+        return None
+    if sampling not in ("4:2:2", "4:2:0"):
+        return (f"a 3-component JPEG plane has 4:4:4, 4:2:2 or 4:2:0 sampling; its sampling factors are {sampling}")
+    if header.get("adobeTransform") == 0:
+        return f"a JPEG plane of R, G and B (Adobe transform 0) must not be subsampled; it is {sampling}"
+    return None

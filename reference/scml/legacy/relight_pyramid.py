@@ -8,11 +8,12 @@ are derived by SCML-PYR-11 from the coarsest carried one and compressed as
 JPEG (SCML-PYR-17: from texels, so errors do not accumulate).
 
 A JPEG tile is carried only as SCML-PYR-10 allows: a JPEG plane's rules
-(SCML-QUANT-4, -6, -9: 8-bit, 3 components, 4:4:4 sampling, no ICC profile)
-and exactly the tile size of SCML-PYR-5.  Chroma-subsampled tiles (Relight's
-default output) cannot be carried, since how a decoder upsamples chroma is
-not defined and would mix coefficients of neighbouring pixels; their plane is
-then written as a PNG pyramid of its decoded finest level (see
+(SCML-QUANT-4, -6, -14: 8-bit, 3 components, 4:4:4 or, carried unchanged
+from the legacy source, JFIF 4:2:2 or 4:2:0 sampling, no ICC profile) and
+exactly the tile size of SCML-PYR-5.  Relight's default output is 4:2:0,
+whose texels SCML-QUANT-15 defines exactly (libjpeg's triangle filter), so
+those tiles are carried too.  Tiles of other sampling are not; their plane
+is then written as a PNG pyramid of its decoded finest level (see
 :mod:`scml.legacy.pyramid_import`).  PNG tiles are carried when their texels
 are exactly those the spec's derivation gives (:func:`carry_equal_png_tiles`).
 """
@@ -46,8 +47,13 @@ class CarriedImage:
     note: str | None = None  # why the coarsest Relight levels were derived rather than carried, if they were
 
 
+# (horizontal, vertical) sampling factors of Y, Cb, Cr: 4:4:4, then what a carried plane may also have (SCML-QUANT-14)
+CARRIED_SAMPLING = (((1, 1), (1, 1), (1, 1)), ((2, 1), (1, 1), (1, 1)), ((2, 2), (1, 1), (1, 1)))
+
+
 def jpeg_refusal(data: bytes) -> str | None:
-    """Why JPEG bytes cannot be a tile of a 3-coefficient plane (SCML-QUANT-4, -6, -9), or None when they can."""
+    """Why JPEG bytes cannot be carried unchanged as a tile of a 3-coefficient plane (SCML-QUANT-4, -6, -14), or
+    None when they can."""
     try:
         with Image.open(io.BytesIO(data)) as image:
             if image.format != "JPEG":
@@ -55,8 +61,12 @@ def jpeg_refusal(data: bytes) -> str | None:
             layers = getattr(image, "layer", [])
             if image.mode != "RGB" or len(layers) != 3:
                 return f"it has mode {image.mode}, not 3-component RGB"
-            if any(layer[1:3] != (1, 1) for layer in layers):
-                return "its chroma is subsampled (SCML-QUANT-9 requires 4:4:4)"
+            sampling = tuple(layer[1:3] for layer in layers)
+            if sampling not in CARRIED_SAMPLING:
+                return (f"its sampling factors {sampling} are not 4:4:4, 4:2:2 or 4:2:0 "
+                        "(SCML-QUANT-14)")
+            if sampling != CARRIED_SAMPLING[0] and image.info.get("adobe_transform") == 0:
+                return "its R, G and B components (Adobe transform 0) are subsampled (SCML-QUANT-14)"
             if "icc_profile" in image.info:
                 return "it has an ICC profile (SCML-QUANT-6)"
     except (OSError, ValueError, Image.DecompressionBombError) as error:
