@@ -313,6 +313,20 @@ def _jpeg_named_png(folder, document):
     path.write_bytes(_jpeg(_read_png(path.read_bytes()), 95))
 
 
+def _rgb_subsampled_tile(folder, document):
+    # a JPEG tile of R, G and B stored as such (Adobe APP14 transform 0) with 4:2:0 sampling (SCML-QUANT-14)
+    from PIL import Image
+    path = sorted((folder / TILES).glob("*-0_files/3/0_0.jpg"))[0]
+    texels = np.asarray(Image.open(io.BytesIO(path.read_bytes())).convert("RGB"))
+    buffer = io.BytesIO()
+    Image.frombytes("YCbCr", (texels.shape[1], texels.shape[0]), texels.tobytes()).save(buffer, format="JPEG",
+                                                                                       quality=90, subsampling=2)
+    data = buffer.getvalue()
+    app14 = b"Adobe" + bytes([0, 100, 0, 0, 0, 0, 0])  # version 100, flags 0, 0, transform 0 (RGB)
+    path.write_bytes(data[:2] + b"\xff\xee" + (len(app14) + 2).to_bytes(2, "big") + app14
+                     + data[4 + int.from_bytes(data[4:6], "big"):])
+
+
 def _plane_level_changed(folder, document):
     # a core pixel of level 5 that no other tile repeats: only the derivation from level 6 (and of level 4) breaks
     _edit_png(folder / TILES / "v0-ptm-0_files" / "5" / "0_0.png", lambda t: _bump(t, 3, 3))
@@ -410,6 +424,8 @@ INVALID_FOLDER_CASES = [
                violates=["SCML-PYR-7"]),
     FolderCase("pyramid-tile-grey", _pyramid_case(_grey_tile), "PYRAMID_TILE_FORMAT", f"{PLANE0}/pyramid/uri",
                violates=["SCML-PYR-10"]),
+    FolderCase("pyramid-tile-jpeg-rgb-420", _pyramid_case(_rgb_subsampled_tile, model="hsh1", jpeg_quality=90),
+               "PYRAMID_TILE_FORMAT", f"{PLANE0}/pyramid/uri", violates=["SCML-QUANT-14"]),
     FolderCase("pyramid-tile-jpeg-named-png", _pyramid_case(_jpeg_named_png), "PYRAMID_TILE_FORMAT",
                f"{MATERIAL}/maps/0/pyramid/uri", violates=["SCML-PYR-7"]),
     FolderCase("pyramid-plane-level-not-derived", _pyramid_case(_plane_level_changed), "PYRAMID_LEVEL_MISMATCH", f"{PLANE0}/pyramid/uri",

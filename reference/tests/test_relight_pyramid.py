@@ -1,16 +1,19 @@
 """Relight DeepZoom and tarzoom folders imported as pyramid views, and exported back with their tiles' bytes.
 
-The openlime folders (one gold coin, 1024 x 1024) hold chroma-subsampled
-JPEG tiles, which SCML-QUANT-9 forbids in a plane: their planes become PNG
-pyramids of the decoded finest level, and the reason is recorded.  The same
-folders with every tile re-encoded 4:4:4 (what Relight writes when asked for
-unsubsampled JPEG) have their tiles carried unchanged, and exporting gives
-back every tile byte for byte.  Bad folders (missing tiles, offsets past the
-blob, a tile of the wrong size, paths leading out of the folder) fail in one
-line with no output.
+The openlime folders (one gold coin, 1024 x 1024) hold 4:2:0 JPEG tiles,
+which an importer carries unchanged (SCML-QUANT-14; their texels are those
+SCML-QUANT-15 defines, which libjpeg-turbo gives); the same folders with
+every tile re-encoded 4:4:4 are carried too.  Exporting either gives back
+every tile byte for byte.  Tiles of a sampling a plane may not have (R, G
+and B stored subsampled) are refused, and their planes become PNG pyramids
+of the decoded finest level, with the reason recorded.  Bad folders
+(missing tiles, offsets past the blob, a tile of the wrong size, paths
+leading out of the folder) fail in one line with no output.  Under CI=true
+an absent openlime folder fails rather than skips.
 """
 import io
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -32,7 +35,7 @@ from test_pyramid_encode import scml  # noqa: E402
 
 OPENLIME = ROOT.parent / "shared" / "data" / "openlime" / "dist" / "assets" / "rti"
 FOLDERS = {"hsh": "deepzoom", "bln": "tarzoom", "ybln": "itarzoom"}
-needs_openlime = pytest.mark.skipif(not (OPENLIME / "hsh" / "info.json").is_file(),
+needs_openlime = pytest.mark.skipif(not (OPENLIME / "hsh" / "info.json").is_file() and os.environ.get("CI") != "true",
                                     reason=f"{OPENLIME} is absent (Relight folders from ../shared/data)")
 
 
@@ -42,21 +45,35 @@ def reencode_444(data: bytes) -> bytes:
     return out.getvalue()
 
 
-def copy_444(source: Path, target: Path) -> Path:
-    """The Relight folder ``source`` with every tile re-encoded as 4:4:4 JPEG (tarzoom offsets rebuilt)."""
+def reencode_rgb_420(data: bytes) -> bytes:
+    """The tile as a 4:2:0 JPEG of R, G and B stored as such (Adobe transform 0), which no plane may be."""
+    # libjpeg writes no subsampled RGB: write the components unconverted (as YCbCr) and mark them RGB by APP14
+    pixels = Image.open(io.BytesIO(data)).convert("RGB")
+    out = io.BytesIO()
+    Image.frombytes("YCbCr", pixels.size, pixels.tobytes()).save(out, format="JPEG", quality=90, subsampling=2)
+    written = out.getvalue()
+    assert written[2:4] == b"\xff\xe0", "Pillow wrote no JFIF APP0 segment first"
+    app14 = b"Adobe" + bytes([0, 100, 0, 0, 0, 0, 0])  # version 100, flags 0, 0, transform 0 (RGB)
+    return (written[:2] + b"\xff\xee" + (len(app14) + 2).to_bytes(2, "big") + app14
+            + written[4 + int.from_bytes(written[4:6], "big"):])
+
+
+def copy_444(source: Path, target: Path, reencode=reencode_444) -> Path:
+    """The Relight folder ``source`` with every tile re-encoded by ``reencode`` (default 4:4:4 JPEG; tarzoom
+    offsets rebuilt)."""
     target.mkdir(parents=True)
     for path in sorted(source.rglob("*")):
         relative = path.relative_to(source)
         if path.is_dir():
             (target / relative).mkdir(parents=True, exist_ok=True)
         elif path.suffix == ".jpg" and "_files" in str(relative):
-            (target / relative).write_bytes(reencode_444(path.read_bytes()))
+            (target / relative).write_bytes(reencode(path.read_bytes()))
         elif path.suffix == ".tzi":
             index = json.loads(path.read_text())
             blob = path.with_suffix(".tzb").read_bytes()
             offsets, parts = [0], []
             for start, stop in zip(index["offsets"], index["offsets"][1:]):
-                parts.append(reencode_444(blob[start:stop]))
+                parts.append(reencode(blob[start:stop]))
                 offsets.append(offsets[-1] + len(parts[-1]))
             (target / relative).write_text(json.dumps({**index, "offsets": offsets}))
             (target / relative).with_suffix(".tzb").write_bytes(b"".join(parts))
@@ -137,15 +154,22 @@ def unsubsampled(tmp_path_factory):
     return {name: copy_444(OPENLIME / name, folder / name) for name in FOLDERS}
 
 
+def sampling_of(data: bytes) -> list:
+    return [layer[1:3] for layer in Image.open(io.BytesIO(data)).layer]
+
+
 @needs_openlime
+@pytest.mark.parametrize("sampling", ["4:2:0", "4:4:4"])
 @pytest.mark.parametrize("name", list(FOLDERS))
-def test_unsubsampled_tiles_are_carried_unchanged_and_export_back_byte_for_byte(unsubsampled, tmp_path, name):
-    source = unsubsampled[name]
+def test_relight_tiles_are_carried_unchanged_and_export_back_byte_for_byte(unsubsampled, tmp_path, name, sampling):
+    source = OPENLIME / name if sampling == "4:2:0" else unsubsampled[name]
+    tiles = source_tiles(source)
+    factors = [(2, 2), (1, 1), (1, 1)] if sampling == "4:2:0" else [(1, 1)] * 3
+    assert all(sampling_of(data) == factors for data in tiles.values())  # as the folders are, and as copied
     scml("import", source, "-o", tmp_path / "coin.gltf", "--pyramid", "always")
     document = json.loads((tmp_path / "coin.gltf").read_text())
     view = document["extensions"]["EXT_scml"]["views"][0]
     assert view["pyramid"] == {"tileSize": 256, "overlap": 0, "baseLevel": 10}
-    tiles = source_tiles(source)
     record = import_step(document)["pyramid"]
     assert record == {"tilesCarried": len(tiles), "tilesDerived": len({k[0] for k in tiles}) * 8}
     planes = [p for m in document["materials"][0]["extensions"]["EXT_scml"]["models"] for p in m["planes"]]
@@ -155,29 +179,34 @@ def test_unsubsampled_tiles_are_carried_unchanged_and_export_back_byte_for_byte(
     # the levels Relight lacks: SCML-PYR-11 on the texels of the coarsest carried level, then JPEG
     coarsest = decode_image(tiles[(0, 0, 0, 0)]).astype(np.float64)
     expected = np.floor(coarsest.reshape(128, 2, 128, 2, 3).mean(axis=(1, 3)) + 0.5)
-    derived = decode_image((tmp_path / f"{planes[0]['pyramid']['uri']}_files/7/0_0.jpg").read_bytes())
-    # the documented compression of derived levels: JPEG of quality 95 (4:4:4) of exactly those texels
-    assert np.array_equal(derived, decode_image(encode_jpeg(expected.astype(np.uint8), 95)))
+    derived = (tmp_path / f"{planes[0]['pyramid']['uri']}_files/7/0_0.jpg").read_bytes()
+    # the documented compression of derived levels: JPEG of quality 95, 4:4:4 (SCML-QUANT-9), of exactly those texels
+    assert sampling_of(derived) == [(1, 1)] * 3
+    assert np.array_equal(decode_image(derived), decode_image(encode_jpeg(expected.astype(np.uint8), 95)))
     validated(tmp_path / "coin.gltf")
     scml("import", source, "-o", tmp_path / "flat.gltf", "--pyramid", "never")
     scml("relight", tmp_path / "flat.gltf", "--light", "0.2,0.3,0.9", "-o", tmp_path / "flat.png")
     scml("relight", tmp_path / "coin.gltf", "--light", "0.2,0.3,0.9", "--level", "10", "-o", tmp_path / "level.png")
     assert (tmp_path / "flat.png").read_bytes() == (tmp_path / "level.png").read_bytes()
     scml("export", tmp_path / "coin.gltf", "--to", "relight", "-o", tmp_path / "back")
-    assert source_tiles(tmp_path / "back") == tiles
+    back = source_tiles(tmp_path / "back")
+    assert back.keys() == tiles.keys() and all(back[key] == data for key, data in tiles.items())
     assert index_fields(tmp_path / "back") == index_fields(source)
     same_info(json.loads((tmp_path / "back" / "info.json").read_text()), json.loads((source / "info.json").read_text()))
 
 
 @needs_openlime
-@pytest.mark.parametrize("name", list(FOLDERS))
-def test_subsampled_tiles_are_refused_by_scml_quant_9_and_their_planes_become_exact_png_pyramids(tmp_path, name):
-    scml("import", OPENLIME / name, "-o", tmp_path / "coin.gltf", "--pyramid", "always")
+def test_subsampled_rgb_tiles_are_refused_by_scml_quant_14_and_their_planes_become_exact_png_pyramids(tmp_path):
+    name = "hsh"
+    source = copy_444(OPENLIME / name, tmp_path / "rgb420" / name, reencode_rgb_420)
+    tiles = source_tiles(source)
+    assert all(sampling_of(data) == [(2, 2), (1, 1), (1, 1)] and "adobe" in Image.open(io.BytesIO(data)).info
+               for data in tiles.values())
+    scml("import", source, "-o", tmp_path / "coin.gltf", "--pyramid", "always")
     document = json.loads((tmp_path / "coin.gltf").read_text())
     record = import_step(document)["pyramid"]
-    assert record["tilesCarried"] == 0 and all("SCML-QUANT-9" in reason for reason in record["reencoded"])
+    assert record["tilesCarried"] == 0 and all("SCML-QUANT-14" in reason for reason in record["reencoded"])
     assert import_step(document)["tiles"]["layout"] == FOLDERS[name]
-    tiles = source_tiles(OPENLIME / name)
     planes = [p for m in document["materials"][0]["extensions"]["EXT_scml"]["models"] for p in m["planes"]]
     for (plane, level, column, row), data in tiles.items():
         if level == 2:  # the finest level: the decoded source tile, texel for texel
@@ -190,11 +219,9 @@ def test_subsampled_tiles_are_refused_by_scml_quant_9_and_their_planes_become_ex
     for key, data in tiles.items():
         if key[1] == 2:
             assert np.array_equal(decode_image(back[key]), decode_image(data)), key
-    fields, source_fields = index_fields(tmp_path / "back"), index_fields(OPENLIME / name)
-    assert fields.keys() == source_fields.keys()
     info = json.loads((tmp_path / "back" / "info.json").read_text())
     assert info["format"] == "png"
-    same_info({**info, "format": "jpg"}, json.loads((OPENLIME / name / "info.json").read_text()))
+    same_info({**info, "format": "jpg"}, json.loads((source / "info.json").read_text()))
 
 
 @pytest.fixture(scope="module")

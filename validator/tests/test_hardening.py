@@ -395,9 +395,16 @@ def test_a_jpeg_with_large_app_segments_and_2x2_sampling_everywhere(tmp_path):
     for component in range(3):
         all_2x2[at + 11 + 3 * component] = 0x22
     assert image_header(io.BytesIO(bytes(all_2x2)), len(all_2x2))["subsampled"] is False
+    assert image_header(io.BytesIO(bytes(all_2x2)), len(all_2x2))["sampling"] == "4:4:4"
     for component in (1, 2):
         all_2x2[at + 11 + 3 * component] = 0x11
     assert image_header(io.BytesIO(bytes(all_2x2)), len(all_2x2))["subsampled"] is True
+    # the sampling a plane may have (SCML-QUANT-14) is named; any other is spelt out as its factors
+    for luma, named in ((0x22, "4:2:0"), (0x21, "4:2:2"), (0x41, "4x1,1x1,1x1"), (0x12, "1x2,1x1,1x1")):
+        all_2x2[at + 11] = luma
+        assert image_header(io.BytesIO(bytes(all_2x2)), len(all_2x2))["sampling"] == named
+    all_2x2[at + 11], all_2x2[at + 17] = 0x22, 0x21  # Cr sampled unlike Cb
+    assert image_header(io.BytesIO(bytes(all_2x2)), len(all_2x2))["sampling"] == "2x2,1x1,2x1"
 
 
 def test_a_colour_chunk_past_the_first_256_kib_is_found(tmp_path):
