@@ -290,3 +290,38 @@ def test_configuration_file_has_the_khronos_semantics(tmp_path, capsys):
     config.write_text(json.dumps({"ignoredIssues": ["NOT_A_CODE"]}))
     assert main([str(bad), "--config", str(config)]) == 2
     assert "unknown issue code 'NOT_A_CODE'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("subsampling, named", [(2, "4:2:0"), (1, "4:2:2")])
+def test_a_jfif_plane_subsampled_4_2_0_or_4_2_2_is_valid_and_other_factors_are_not(tmp_path, subsampling, named):
+    """SCML-QUANT-14: a carried JFIF plane may be 4:2:2 or 4:2:0; a 4:1:1 header of the same plane is refused."""
+    import base64
+    import io
+
+    import numpy as np
+    from PIL import Image
+    document = json.loads((EXAMPLES / "hsh1_8bit" / "hsh1_8bit.gltf").read_text())
+    folder = tmp_path / "case"
+    shutil.copytree(EXAMPLES / "hsh1_8bit", folder)
+    plane_image = document["textures"][document["materials"][0]["extensions"]["EXT_scml"]["models"][0]["planes"][0]
+                                       ["texture"]["index"]]["source"]
+    with Image.open(folder / document["images"][plane_image]["uri"]) as image:
+        texels = np.asarray(image.convert("RGB"))
+    buffer = io.BytesIO()
+    Image.fromarray(texels).save(buffer, format="JPEG", quality=95, subsampling=subsampling)
+    data = buffer.getvalue()
+    with Image.open(io.BytesIO(data)) as image:
+        assert [layer[1:3] for layer in image.layer][0] == ((2, 2) if named == "4:2:0" else (2, 1))
+    document["images"][plane_image] = {"uri": "data:image/jpeg;base64," + base64.b64encode(data).decode()}
+    path = folder / "hsh1_8bit.gltf"
+    path.write_text(json.dumps(document))
+    report = validate_file(path)
+    assert report["issues"]["numErrors"] == 0 and report["issues"]["numWarnings"] == 0, report["issues"]["messages"]
+    at = data.index(b"\xff\xc0") if b"\xff\xc0" in data else data.index(b"\xff\xc2")
+    four_one_one = bytearray(data)
+    four_one_one[at + 11] = 0x41
+    document["images"][plane_image] = {"uri": "data:image/jpeg;base64," + base64.b64encode(bytes(four_one_one)).decode()}
+    path.write_text(json.dumps(document))
+    messages = validate_file(path)["issues"]["messages"]
+    assert [m["code"] for m in errors({"issues": {"messages": messages}})] == ["IMAGE_FORMAT"], messages
+    assert "4x1,1x1,1x1" in messages[0]["message"]
