@@ -48,10 +48,10 @@ def _requirements() -> str:
     return node
 
 
-def _run(module: str, minimum_passed: int, needs_browser: bool = True) -> None:
+def _run(module: str, minimum_passed: int, needs_browser: bool = True, env: dict | None = None) -> str:
     node = _requirements() if needs_browser else _node()
     result = subprocess.run([node, "--test", module], cwd=VIEWER, capture_output=True, text=True,
-                            timeout=900)
+                            timeout=900, env={**os.environ, **(env or {})})
     counts = {name: int(value) for name, value in re.findall(r"^# (pass|fail|skipped|cancelled) (\d+)$", result.stdout, re.M)}
     if result.returncode == 0 and counts.get("pass", 0) == 0 and counts.get("skipped", 0) > 0:
         reasons = sorted(set(re.findall(r"# SKIP (.+)$", result.stdout, re.M)))
@@ -59,6 +59,7 @@ def _run(module: str, minimum_passed: int, needs_browser: bool = True) -> None:
     assert result.returncode == 0, f"node --test {module} failed:\n{result.stdout[-6000:]}\n{result.stderr[-2000:]}"
     assert counts.get("fail", 0) == 0 and counts.get("cancelled", 0) == 0, result.stdout[-3000:]
     assert counts.get("pass", 0) >= minimum_passed, f"only {counts.get('pass', 0)} browser tests passed:\n{result.stdout[-3000:]}"
+    return result.stdout
 
 
 def test_plugin_and_page_modules_unit_tests():
@@ -95,3 +96,45 @@ def test_first_frame_from_previews_then_exact_planes():
 @pytest.mark.slow
 def test_pyramid_import_opens_from_its_base_level_and_streams_only_fitting_tiles():
     _run("test/browser/pyramidimport.test.mjs", minimum_passed=2)
+
+
+def _jpeg_fixtures(folder: Path) -> int:
+    """4:2:0, 4:2:2 and 4:4:4 JPEGs (noise, sharp colour edges, 4 px wide, a Relight tile when ../shared/data has
+    it) and their texels as Pillow (libjpeg-turbo, SCML-QUANT-15) decodes them; returns how many."""
+    import io
+    import json
+
+    import numpy as np
+    from PIL import Image
+    rng = np.random.default_rng(19)
+    edges = np.zeros((64, 64, 3), np.uint8)
+    edges[:, 21:] = (255, 0, 0)
+    edges[33:, :, 2] = 255
+    edges[::7, ::5, 1] = 255
+    sources = {"noise": rng.integers(0, 256, (67, 93, 3), dtype=np.uint8), "edges": edges,
+               "narrow": rng.integers(0, 256, (9, 4, 3), dtype=np.uint8)}
+    files = {}
+    for subsampling, sampling in ((2, "4:2:0"), (1, "4:2:2"), (0, "4:4:4")):
+        for name, texels in sources.items():
+            buffer = io.BytesIO()
+            Image.fromarray(texels).save(buffer, format="JPEG", quality=92, subsampling=subsampling)
+            files[f"{name}-{sampling.replace(':', '')}"] = (buffer.getvalue(), sampling)
+    relight = ROOT.parent / "shared" / "data" / "openlime" / "dist" / "assets" / "rti" / "hsh" / "plane_0_files" / "2" / "1_1.jpg"
+    if relight.is_file():
+        files["relight-tile"] = (relight.read_bytes(), "4:2:0")
+    items = []
+    for name, (data, sampling) in files.items():
+        texels = np.asarray(Image.open(io.BytesIO(data)).convert("RGB"))
+        (folder / f"{name}.jpg").write_bytes(data)
+        (folder / f"{name}.rgb").write_bytes(texels.tobytes())
+        items.append({"name": name, "sampling": sampling, "width": texels.shape[1], "height": texels.shape[0]})
+    (folder / "items.json").write_text(json.dumps(items))
+    return len(items)
+
+
+@pytest.mark.slow
+def test_subsampled_jpeg_planes_reach_the_viewer_texture_as_the_spec_defines(tmp_path):
+    count = _jpeg_fixtures(tmp_path)
+    output = _run("test/browser/jpegchroma.test.mjs", minimum_passed=count, env={"SCML_JPEG_FIXTURES": str(tmp_path)})
+    print("\n".join(line for line in output.splitlines() if "Chromium max" in line))
+
