@@ -292,6 +292,9 @@ def decoder_case(name: str, seed: int) -> tuple[dict, list]:
         grey = [{"texture": {"index": builder.image(rng.integers(0, 256, size=(height, width)).astype(np.uint8))},
                  "coefficients": [index], "offset": [-0.02], "scale": [0.04]} for index in (1, 2, 3, 5, 6, 7, 9, 10, 11)]
         model = {"id": "m", "type": "hsh", "order": 1, "planes": planes + grey}
+        builder.root["processing"] = [{"software": "scml-conformance", "operation": "import",
+                                       "source": "plane_0.jpg (Relight 4:2:0 JPEG)",
+                                       "parameters": {"sampling": "4:2:0", "quality": 95}}]
         builder.add_view(width, height, {"models": [model]}, acquisition=0)
         return _finish(builder), requirements + ["SCML-HSH-1", "SCML-HSH-3", "SCML-CONF-4", "SCML-CONF-11",
                                                  "SCML-QUANT-12", "SCML-QUANT-14", "SCML-QUANT-15"]

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from .asset import Asset, as_dict, as_index
 from .maps import check_maps
-from .textures import CORE, PLANE, check_image
+from .textures import CORE, PLANE, check_image, check_subsampled_origin
 
 KNOWN_TYPES = ("ptm", "hsh", "rbf", "bilinear", "lambertian")
 GROUPED_COLOR_MODELS = {"rgb": 1, "ycc": 3, "ycocg": 3}
@@ -138,6 +138,7 @@ def _planes(asset: Asset, model: dict, at: str, size, expected: int | None) -> N
     for p_index, plane in enumerate(model.get("planes", [])):
         plane_at = f"{at}/planes/{p_index}"
         header = check_image(asset, plane["texture"], f"{plane_at}/texture", size, PLANE, (1, 3), plane.get("bitDepth", 8))
+        check_subsampled_origin(asset, header, f"{plane_at}/texture", "The plane's JPEG")
         lengths = {len(plane["coefficients"]), len(plane["offset"]), len(plane["scale"])}
         if len(lengths) > 1 or (header and header["channels"] not in lengths):
             report.add("PLANE_ARRAY_LENGTH", plane_at, lengths="/".join(str(len(plane[k])) for k in ("coefficients", "offset", "scale")),

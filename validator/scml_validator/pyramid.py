@@ -18,7 +18,7 @@ from collections import OrderedDict
 
 from .asset import Asset, as_dict
 from .images import ImageError, image_header
-from .textures import plane_sampling_refusal
+from .textures import check_subsampled_origin, plane_sampling_refusal
 from .resources import ResourceError, resolve_local
 
 MAX_TILES = 1 << 17  # header reads of this many files take seconds; a hostile geometry is refused, not enumerated
@@ -192,6 +192,7 @@ def _check_image_tiles(asset: Asset, geometry, at: str, entry: dict, kind: str) 
         ext = next((candidate for candidate in ("png", "jpg") if _exists(asset, _tile_uri(uri, 0, 0, 0, candidate))), "png")
     tally = _Tally()
     headers: dict[tuple[int, int, int], dict] = {}
+    subsampled_tile = None
     for level in range(max_level(width, height) + 1):
         level_w, level_h = level_size(width, height, level)
         columns, rows = grid(level_w, level_h, tile_size)
@@ -201,6 +202,8 @@ def _check_image_tiles(asset: Asset, geometry, at: str, entry: dict, kind: str) 
                 header = _header(asset, name, tally)
                 if header is None:
                     continue
+                if kind == "plane" and subsampled_tile is None and header.get("sampling") in ("4:2:2", "4:2:0"):
+                    subsampled_tile = (name, header)
                 x0, y0, x1, y1 = tile_rectangle(level_w, level_h, tile_size, overlap, column, row)
                 if (header["width"], header["height"]) != (x1 - x0, y1 - y0):
                     tally.add("PYRAMID_TILE_SIZE", name, reason=f"it is {header['width']}x{header['height']}, "
@@ -211,6 +214,8 @@ def _check_image_tiles(asset: Asset, geometry, at: str, entry: dict, kind: str) 
                 elif asset.options.deep and ext == "png":
                     headers[(level, column, row)] = header
     tally.flush(asset, uri_at, uri)
+    if subsampled_tile is not None:  # one warning per pyramid image, naming its first subsampled tile
+        check_subsampled_origin(asset, subsampled_tile[1], uri_at, f"Tile {subsampled_tile[0]} of pyramid {uri}")
     if asset.options.deep and ext == "png" and not tally.count and expected is not None:
         from . import pyramid_deep
         pyramid_deep.check_levels(asset, geometry, at, entry, kind, headers, expected)

@@ -114,6 +114,9 @@ ISSUES = [
           ("SCML-MAP-5",), "Semantic"),
     Issue("IMAGE_SIZE_MISMATCH", ERROR, "The image is {found}; the view (or tile) is {expected}.", ("SCML-VIEW-1",), "Data"),
     Issue("IMAGE_FORMAT", ERROR, "{reason}.", ("SCML-QUANT-4", "SCML-QUANT-14", "SCML-MAP-2", "SCML-MAP-7", "SCML-ANNO-7"), "Data"),
+    Issue("JPEG_SUBSAMPLED_NOT_IMPORTED", WARNING, "{where} has {sampling} chroma, but no processing step is an "
+          "import: an encoder writes its own JPEG planes 4:4:4, only planes carried from a legacy source may be subsampled.",
+          ("SCML-QUANT-9", "SCML-QUANT-14", "SCML-PROV-2"), "Data"),
     Issue("IMAGE_COLOR_CHUNK", ERROR, "The image carries a {chunk}; SCML data images hold numbers, not colours.", ("SCML-QUANT-6", "SCML-MAP-7"), "Data"),
     Issue("PYRAMID_BASE_SIZE", ERROR, "{where}: {reason}.", ("SCML-PYR-2", "SCML-PYR-3"), "Data"),
     Issue("PYRAMID_URI", ERROR, "{where}: {reason}.", ("SCML-PYR-6", "SCML-PYR-7"), "Link"),

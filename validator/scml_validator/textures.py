@@ -65,3 +65,18 @@ def plane_sampling_refusal(header: dict) -> str | None:
     if header.get("adobeTransform") == 0:
         return f"a JPEG plane of R, G and B (Adobe transform 0) must not be subsampled; it is {sampling}"
     return None
+
+
+def imported(asset: Asset) -> bool:
+    """Whether a processing step of the file is an import (SCML-PROV-2), the only way a plane may be subsampled."""
+    root = as_dict(as_dict(asset.gltf.get("extensions")).get("EXT_scml"))
+    steps = root.get("processing")
+    return isinstance(steps, list) and any(as_dict(step).get("operation") == "import" for step in steps)
+
+
+def check_subsampled_origin(asset: Asset, header: dict | None, at: str, where: str) -> None:
+    """SCML-QUANT-9/-14: a 4:2:2 or 4:2:0 plane in a file that records no import step was not carried from a
+    legacy source, so an encoder compressed it subsampled itself."""
+    if (header and header.get("sampling") in ("4:2:2", "4:2:0") and header.get("channels") == 3
+            and plane_sampling_refusal(header) is None and not imported(asset)):
+        asset.report.add("JPEG_SUBSAMPLED_NOT_IMPORTED", at, where=where, sampling=header["sampling"])
