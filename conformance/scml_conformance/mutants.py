@@ -222,6 +222,26 @@ class _JpegChromaCosited(Decoder):
         return _bt601_rgb(luma, np.rint(cosited(cosited(chroma, 0), 1))[:height, :width])
 
 
+@mutant("jpeg-chroma-rounding", "SCML-QUANT-15 SCML-CONF-11",
+        "upsamples 4:2:0 chroma with the triangle filter but rounds both output phases alike (+8/16, not +8 and +7)")
+class _JpegChromaRounding(Decoder):
+    def jpeg_texels(self, data):
+        parts = _ycbcr_420_parts(data)
+        if parts is None:
+            return super().jpeg_texels(data)
+        luma, chroma = parts
+        height, width = luma.shape
+        c = chroma.astype(np.int64)
+        above = np.concatenate([c[:1], c[:-1]])
+        below = np.concatenate([c[1:], c[-1:]])
+        columns = np.stack([3 * c + above, 3 * c + below], 1).reshape(2 * c.shape[0], *c.shape[1:])
+        left = np.concatenate([columns[:, :1], columns[:, :-1]], 1)
+        right = np.concatenate([columns[:, 1:], columns[:, -1:]], 1)
+        rows = np.stack([(3 * columns + left + 8) // 16, (3 * columns + right + 8) // 16], 2)
+        upsampled = rows.reshape(columns.shape[0], 2 * columns.shape[1], 2)[:height, :width]
+        return _bt601_rgb(luma, upsampled.astype(np.float64))
+
+
 def _is_adobe(data: bytes) -> bool:
     """Whether a JPEG has an Adobe APP14 marker (as Pillow reports it)."""
     return "adobe" in Image.open(io.BytesIO(data)).info

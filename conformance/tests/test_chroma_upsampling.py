@@ -4,7 +4,7 @@ The suite's decoder (and the reference decoder) take JPEG texels from Pillow,
 that is libjpeg-turbo.  These tests show that libjpeg-turbo gives exactly the
 texels SCML-QUANT-15 defines, that a decoder written from the text alone
 passes the 4:2:0 case, and that the case tells the spec's upsampling from
-the plausible wrong ones.
+the plausible wrong ones (nearest, co-sited, one phase rounded like the other).
 """
 import io
 import json
@@ -143,8 +143,8 @@ def test_a_decoder_written_from_the_text_passes_the_4_2_0_case():
     assert passed, detail
 
 
-@pytest.mark.parametrize("name", ["jpeg-chroma-nearest", "jpeg-chroma-cosited"])
-def test_nearest_and_co_sited_chroma_fail_the_4_2_0_case(name):
+@pytest.mark.parametrize("name", ["jpeg-chroma-nearest", "jpeg-chroma-cosited", "jpeg-chroma-rounding"])
+def test_nearest_co_sited_and_misrounded_chroma_fail_the_4_2_0_case(name):
     passed, detail = runner.judge_decoder_in_process(CASE, DECODER_MUTANTS[name].make().evaluate)
     assert not passed, detail
 

@@ -290,7 +290,7 @@ def decoder_case(name: str, seed: int) -> tuple[dict, list]:
                    "offset": [0.0, 0.0, 0.0], "scale": [0.9, 0.9, 0.9]}]
         # the other terms small, so that the relit output follows the JPEG plane's texels
         grey = [{"texture": {"index": builder.image(rng.integers(0, 256, size=(height, width)).astype(np.uint8))},
-                 "coefficients": [index], "offset": [-0.02], "scale": [0.04]} for index in (1, 2, 3, 5, 6, 7, 9, 10, 11)]
+                 "coefficients": [index], "offset": [-0.005], "scale": [0.01]} for index in (1, 2, 3, 5, 6, 7, 9, 10, 11)]
         model = {"id": "m", "type": "hsh", "order": 1, "planes": planes + grey}
         builder.root["processing"] = [{"software": "scml-conformance", "operation": "import",
                                        "source": "plane_0.jpg (Relight 4:2:0 JPEG)",
