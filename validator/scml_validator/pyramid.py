@@ -202,8 +202,6 @@ def _check_image_tiles(asset: Asset, geometry, at: str, entry: dict, kind: str) 
                 header = _header(asset, name, tally)
                 if header is None:
                     continue
-                if kind == "plane" and subsampled_tile is None and header.get("sampling") in ("4:2:2", "4:2:0"):
-                    subsampled_tile = (name, header)
                 x0, y0, x1, y1 = tile_rectangle(level_w, level_h, tile_size, overlap, column, row)
                 if (header["width"], header["height"]) != (x1 - x0, y1 - y0):
                     tally.add("PYRAMID_TILE_SIZE", name, reason=f"it is {header['width']}x{header['height']}, "
@@ -211,6 +209,8 @@ def _check_image_tiles(asset: Asset, geometry, at: str, entry: dict, kind: str) 
                 problem = _format_problem(header, expected, entry, kind, ext)
                 if problem:
                     tally.add("PYRAMID_TILE_FORMAT", name, reason=problem)
+                elif kind == "plane" and subsampled_tile is None and header.get("sampling") in ("4:2:2", "4:2:0"):
+                    subsampled_tile = (name, header)
                 elif asset.options.deep and ext == "png":
                     headers[(level, column, row)] = header
     tally.flush(asset, uri_at, uri)
