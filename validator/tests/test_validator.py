@@ -313,10 +313,18 @@ def test_a_jfif_plane_subsampled_4_2_0_or_4_2_2_is_valid_and_other_factors_are_n
     with Image.open(io.BytesIO(data)) as image:
         assert [layer[1:3] for layer in image.layer][0] == ((2, 2) if named == "4:2:0" else (2, 1))
     document["images"][plane_image] = {"uri": "data:image/jpeg;base64," + base64.b64encode(data).decode()}
+    # carried from a legacy source: the import step SCML-QUANT-14 asks for (without it, a warning: the next check)
+    fitted = list(document["extensions"]["EXT_scml"]["processing"])
+    document["extensions"]["EXT_scml"]["processing"] = fitted + [
+        {"software": "test", "operation": "import", "source": "plane_0.jpg (Relight)", "parameters": {"planes": 1}}]
     path = folder / "hsh1_8bit.gltf"
     path.write_text(json.dumps(document))
     report = validate_file(path)
     assert report["issues"]["numErrors"] == 0 and report["issues"]["numWarnings"] == 0, report["issues"]["messages"]
+    document["extensions"]["EXT_scml"]["processing"] = fitted
+    path.write_text(json.dumps(document))
+    messages = validate_file(path)["issues"]["messages"]
+    assert [(m["code"], m["severity"]) for m in messages if m["severity"] < 2] == [("JPEG_SUBSAMPLED_NOT_IMPORTED", 1)]
     at = data.index(b"\xff\xc0") if b"\xff\xc0" in data else data.index(b"\xff\xc2")
     four_one_one = bytearray(data)
     four_one_one[at + 11] = 0x41
