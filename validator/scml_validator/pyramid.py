@@ -18,6 +18,7 @@ from collections import OrderedDict
 
 from .asset import Asset, as_dict
 from .images import ImageError, image_header
+from .textures import check_subsampled_origin, plane_sampling_refusal
 from .resources import ResourceError, resolve_local
 
 MAX_TILES = 1 << 17  # header reads of this many files take seconds; a hostile geometry is refused, not enumerated
@@ -191,6 +192,7 @@ def _check_image_tiles(asset: Asset, geometry, at: str, entry: dict, kind: str) 
         ext = next((candidate for candidate in ("png", "jpg") if _exists(asset, _tile_uri(uri, 0, 0, 0, candidate))), "png")
     tally = _Tally()
     headers: dict[tuple[int, int, int], dict] = {}
+    subsampled_tile = None
     for level in range(max_level(width, height) + 1):
         level_w, level_h = level_size(width, height, level)
         columns, rows = grid(level_w, level_h, tile_size)
@@ -207,9 +209,13 @@ def _check_image_tiles(asset: Asset, geometry, at: str, entry: dict, kind: str) 
                 problem = _format_problem(header, expected, entry, kind, ext)
                 if problem:
                     tally.add("PYRAMID_TILE_FORMAT", name, reason=problem)
+                elif kind == "plane" and subsampled_tile is None and header.get("sampling") in ("4:2:2", "4:2:0"):
+                    subsampled_tile = (name, header)
                 elif asset.options.deep and ext == "png":
                     headers[(level, column, row)] = header
     tally.flush(asset, uri_at, uri)
+    if subsampled_tile is not None:  # one warning per pyramid image, naming its first subsampled tile
+        check_subsampled_origin(asset, subsampled_tile[1], uri_at, f"Tile {subsampled_tile[0]} of pyramid {uri}")
     if asset.options.deep and ext == "png" and not tally.count and expected is not None:
         from . import pyramid_deep
         pyramid_deep.check_levels(asset, geometry, at, entry, kind, headers, expected)
@@ -263,9 +269,10 @@ def _format_problem(header: dict, expected: dict | None, entry: dict, kind: str,
     chunks = [chunk for chunk in header["colourChunks"] if not (display and chunk == "sRGB")]
     if chunks or (header.get("icc") and not display):
         return f"it carries {', '.join(chunks) or 'an ICC profile'}; data tiles hold numbers, not colours"
-    if mime == "image/jpeg" and (header["frame"] not in ("baseline", "progressive")
-                                 or (kind == "plane" and header["channels"] == 3 and header["subsampled"])):
-        return f"it is a {header['frame']} JPEG{' with subsampled chroma' if header['subsampled'] else ''}"
+    if mime == "image/jpeg" and header["frame"] not in ("baseline", "progressive"):
+        return f"it is a {header['frame']} JPEG"
+    if mime == "image/jpeg" and kind == "plane" and header["channels"] == 3:
+        return plane_sampling_refusal(header)
     return None
 
 
