@@ -373,8 +373,11 @@ def encode_section() -> list[str]:
               "this job suggest the \"before\" run was inflated by the load).  The per-phase CPU of a ptm encode "
               "after the changes (`bench/encode_profile.py`, load 6): imports 1.5, pass 4.7 (folds 4.0) beside 3.9 "
               "of decoding, fit PSNR 0.7 (3.8 before), normals 0.8, writing 3.5 (8.7 before; PNG 2.1, quantisation "
-              "0.9), 11.3 in all against 22.7; the recorded fit PSNR 26.073 → 26.071 dB.  The targets are for the "
-              "idle machine and are re-measured there.", "",
+              "0.9), 11.3 in all against 22.7; the recorded fit PSNR 26.073 → 26.071 dB.  Under that load the "
+              "floor stretched more than the encode, which uses both cores, so those ratios flatter it: re-measured on "
+              "the otherwise idle machine (the table at the top of this section, load 1.4-1.7, floor 3.67 s) ptm "
+              "takes 2.36× the floor and hsh2 2.83×, rbf 5.27× and hsh2,ps 7.12×; the targets (2, 2, 3 and 3.5×) are "
+              "not met.", "",
               "A compiled fold kernel (converting each block's integer texels and updating every fold's coefficients "
               "in one loop) was tried and measured against the present float conversion and single-threaded sgemm: "
               "two loop orders were 2.9× and 4.5× slower than the sgemm.  Stacking the ambient map's "
