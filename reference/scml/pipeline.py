@@ -127,6 +127,11 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
         # Photometric stereo reads every light and row back; the fit PSNR only its lights' sampled rows.
         spool = ImageSpool(range(len(acquisition)), 1) if others else ImageSpool(psnr_lights(len(acquisition)),
                                                                                   psnr_row_step)
+        loader = None
+        if any(PS_METHODS.get(name) == "robust" for name in others):
+            # The robust kernel loads from numba's cache during the pass rather than after it.
+            from .fit._robust_kernel import load_in_background
+            loader = load_in_background()
         try:
             folds = [f for p in plans.values() for f in p.folds]
             ambient_consumer = ambient_fold(acquisition) if ambient else None
@@ -134,6 +139,8 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
             run_pass(acquisition, folds + ([ambient_consumer] if ambient_consumer else []),
                      [f for p in plans.values() for f in p.mixed], spool, bar)
             shared = time.perf_counter() - start
+            if loader is not None:
+                loader.join()  # numba's workqueue threading layer takes one parallel call at a time
             fitted_models = {}
             for name in [*plans, *others]:
                 start = time.perf_counter()

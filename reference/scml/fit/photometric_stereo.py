@@ -60,8 +60,11 @@ def _fit_bands(acquisition: Acquisition, method: str, correct_falloff: bool,
     albedo maps.
     """
     # numba is imported here, so that commands without robust PS never pay for it.
-    from ._robust_kernel import light_table, robust_band, robust_band_values
+    from ._robust_kernel import light_table, load_in_background, robust_band, robust_band_values
 
+    # The compiled kernel loads from numba's cache while the photos are decoded, not after (when an encode's
+    # pass has decoded them already, its own loader has had the pass to load it and this one finds it loaded).
+    loading = load_in_background() if method == "robust" else None
     directions = np.ascontiguousarray(acquisition.directions, dtype=np.float64)
     operator, condition = solve_operator(directions, "photometric stereo")
     lights = light_table(directions)
@@ -79,6 +82,8 @@ def _fit_bands(acquisition: Acquisition, method: str, correct_falloff: bool,
         falloff = estimate_falloff(stack, table, srgb, scale, acquisition.mask) if correct_falloff else None
         flat_gain = (np.ones((rows, n), np.float32), np.ones((width, n), np.float32))
         label = "fit PS (robust), rows" if method == "robust" else "fit PS, rows"
+        if loading is not None:
+            loading.join()
         with progress_bar(height, label) as bar:
             for top in range(0, height, rows):
                 band = stack.read_band(top, rows, buffer)
