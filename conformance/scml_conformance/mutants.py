@@ -189,27 +189,29 @@ def _bt601_rgb(luma, chroma) -> np.ndarray:
                    0, 255)
 
 
-@mutant("jpeg-chroma-nearest", "SCML-QUANT-15 SCML-CONF-11",
-        "upsamples 4:2:0 chroma by repeating each sample over its 2 × 2 pixels (nearest, or a box filter)")
-class _JpegChromaNearest(Decoder):
+class Chroma420Decoder(Decoder):
+    """A decoder whose 4:2:0 JFIF planes get their texels from Y, the stored chroma and its own upsampling
+    (:meth:`upsampled_rgb`, which subclasses give); every other image is decoded as the reference does."""
+
     def jpeg_texels(self, data):
         parts = _ycbcr_420_parts(data)
         if parts is None:
             return super().jpeg_texels(data)
         luma, chroma = parts
-        height, width = luma.shape
+        return self.upsampled_rgb(luma, chroma, *luma.shape)
+
+
+@mutant("jpeg-chroma-nearest", "SCML-QUANT-15 SCML-CONF-11",
+        "upsamples 4:2:0 chroma by repeating each sample over its 2 × 2 pixels (nearest, or a box filter)")
+class _JpegChromaNearest(Chroma420Decoder):
+    def upsampled_rgb(self, luma, chroma, height, width):
         return _bt601_rgb(luma, chroma.repeat(2, 0).repeat(2, 1)[:height, :width])
 
 
 @mutant("jpeg-chroma-cosited", "SCML-QUANT-15 SCML-CONF-11",
         "interpolates 4:2:0 chroma linearly as if each sample sat on luma pixel 2i (co-sited) instead of centred")
-class _JpegChromaCosited(Decoder):
-    def jpeg_texels(self, data):
-        parts = _ycbcr_420_parts(data)
-        if parts is None:
-            return super().jpeg_texels(data)
-        luma, chroma = parts
-        height, width = luma.shape
+class _JpegChromaCosited(Chroma420Decoder):
+    def upsampled_rgb(self, luma, chroma, height, width):
 
         def cosited(samples, axis):
             after = np.concatenate([np.take(samples, range(1, samples.shape[axis]), axis),
@@ -224,13 +226,8 @@ class _JpegChromaCosited(Decoder):
 
 @mutant("jpeg-chroma-rounding", "SCML-QUANT-15 SCML-CONF-11",
         "upsamples 4:2:0 chroma with the triangle filter but rounds both output phases alike (+8/16, not +8 and +7)")
-class _JpegChromaRounding(Decoder):
-    def jpeg_texels(self, data):
-        parts = _ycbcr_420_parts(data)
-        if parts is None:
-            return super().jpeg_texels(data)
-        luma, chroma = parts
-        height, width = luma.shape
+class _JpegChromaRounding(Chroma420Decoder):
+    def upsampled_rgb(self, luma, chroma, height, width):
         c = chroma.astype(np.int64)
         above = np.concatenate([c[:1], c[:-1]])
         below = np.concatenate([c[1:], c[-1:]])

@@ -15,8 +15,7 @@ import pytest
 from PIL import Image
 
 from scml_conformance import runner
-from scml_conformance.decoder import Decoder
-from scml_conformance.mutants import DECODER_MUTANTS, _bt601_rgb, _ycbcr_420_parts
+from scml_conformance.mutants import DECODER_MUTANTS, Chroma420Decoder, _bt601_rgb
 
 SUITE = Path(__file__).resolve().parents[1]
 CASE = next(case for case in json.loads((SUITE / "manifest.json").read_text())["cases"]
@@ -125,15 +124,10 @@ def test_libjpeg_turbo_4_2_2_rows_are_those_of_scml_quant_15_rounding_and_not_of
     assert consistent["+1/+2 (SCML-QUANT-15)"] == trials and consistent["+2/+1"] < trials // 2, consistent
 
 
-class _FromTheText(Decoder):
+class _FromTheText(Chroma420Decoder):
     """JPEG texels from Y, the stored chroma, SCML-QUANT-15's upsampling and SCML-QUANT-12's conversion."""
 
-    def jpeg_texels(self, data):
-        parts = _ycbcr_420_parts(data)
-        if parts is None:
-            return super().jpeg_texels(data)
-        luma, chroma = parts
-        height, width = luma.shape
+    def upsampled_rgb(self, luma, chroma, height, width):
         upsampled = np.stack([quant_15_upsampled(chroma[..., k], True, width, height) for k in range(2)], -1)
         return _bt601_rgb(luma, upsampled.astype(np.float64))
 
