@@ -56,15 +56,16 @@ def test_the_counter_sees_a_second_decode(photos, decodes):
     assert set(decodes.values()) == {2} and len(decodes) == len(acquisition)
 
 
-def reference_psnr(model, acquisition, lights) -> float:
-    """The fit PSNR as defined, written out directly: relight, encode to sRGB when linear, PSNR, mean."""
+def reference_psnr(model, acquisition, lights, row_step: int = 1) -> float:
+    """The fit PSNR as defined, written out directly: relight, encode to sRGB when linear, PSNR over rows
+    0, row_step, 2 row_step, ..., mean over the lights."""
     scores = []
     for index, image in enumerate(acquisition.iter_images()):
         if index in lights:
             relit = model.relight(acquisition.directions[index])
             if model.signal == "linear" and acquisition.signal == "srgb":
                 relit = linear_to_srgb(relit)
-            scores.append(psnr(relit, image))
+            scores.append(psnr(relit[::row_step], image[::row_step]))
     return float(np.mean(scores))
 
 
@@ -178,16 +179,7 @@ def test_sampled_fit_psnr_scores_every_kth_row_as_defined(photos, monkeypatch):
     step = fit_quality.psnr_row_step((height, width, channels))
     assert step == 5  # 3 would keep more values than the threshold allows, 4 is not prime to 6
     lights = psnr_lights(len(acquisition))
-    expected = []
-    for model in models:
-        scores = []
-        for index, image in enumerate(acquisition.iter_images()):
-            if index in lights:
-                relit = model.relight(acquisition.directions[index])
-                if model.signal == "linear" and acquisition.signal == "srgb":
-                    relit = linear_to_srgb(relit)
-                scores.append(psnr(relit[::step], image[::step]))
-        expected.append(float(np.mean(scores)))
+    expected = [reference_psnr(model, acquisition, lights, step) for model in models]
     sampled, whole = ImageSpool(lights, fit_quality.psnr_row_step), ImageSpool(lights)
     run_pass(acquisition, spool=sampled)
     run_pass(acquisition, spool=whole)

@@ -110,7 +110,7 @@ class ZipImages:
     def read_entry(self, info: zipfile.ZipInfo, what: str, limit: int) -> bytes:
         """The bytes of one entry, at most ``limit`` of them; sizes that lie or a damaged stream give one line."""
         label = f"{what} {info.filename[:80]!r}"
-        # Refused here, in one line, rather than left to zipfile, which raises NotImplementedError on opening them.
+        # Refused here, in one line: zipfile cannot read these entries and would fail only once one is opened.
         if info.flag_bits & PATCHED_DATA:
             raise ScmlError(f"{self.name}: {label} is patched data (zip flag bit 5), which is not read")
         if info.flag_bits & STRONG_ENCRYPTION:

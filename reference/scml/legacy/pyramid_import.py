@@ -27,7 +27,7 @@ from ..imageio import encode_jpeg, encode_png
 from ..progress import progress_bar
 from ..pyramid.derive import halve_normals, halve_srgb, halve_texels
 from ..pyramid.geometry import BASE_LIMIT, PyramidOptions, base_level
-from ..pyramid.stream import MiB, StreamedView, pyramid_folder_name
+from ..pyramid.stream import MiB, StreamedView, discard_partial_pyramid, pyramid_folder_name
 from ..pyramid.tiler import IN_FLIGHT_TILES, PyramidWriter, TileSink
 from .relight_pyramid import DERIVED_JPEG_QUALITY, CarriedImage, carry_equal_png_tiles, carry_jpeg_plane
 
@@ -174,13 +174,7 @@ def pyramid_import(width: int, height: int, model_id: str, model, planes: list[P
                                                                       for i, c in carried.items() if c.note]) else {})}
         return streamed
     except BaseException:
-        for made in writers:
-            made.close()
-        try:
-            sink.close()
-        except Exception:  # noqa: BLE001 - the first failure is the one to report
-            pass
-        shutil.rmtree(folder, ignore_errors=True)
+        discard_partial_pyramid(writers, sink, folder)
         raise
 
 

@@ -109,6 +109,18 @@ class StreamedView:
         shutil.rmtree(self.folder, ignore_errors=True)
 
 
+def discard_partial_pyramid(writers: list, sink: TileSink, folder: Path) -> None:
+    """After a failure: close the open pyramid writers and the tile sink and remove the temporary ``folder``,
+    so that no partial output stays; a second failure while closing gives way to the first."""
+    for made in writers:
+        made.close()
+    try:
+        sink.close()
+    except Exception:  # noqa: BLE001 - the first failure is the one to report
+        pass
+    shutil.rmtree(folder, ignore_errors=True)
+
+
 def pyramid_folder_name(output: Path) -> str:
     """The folder beside ``output`` that holds its tiles: ``{stem}_pyramid``."""
     return f"{Path(output).stem}_pyramid"
@@ -264,13 +276,7 @@ def stream_encode(acquisition: Acquisition, names: list[str], maps: tuple, outpu
             files=sink.files + len(writers), bytes=sink.bytes, band_rows=rows, seconds=seconds,
             psnr_sample={"scoredLights": len(prepass.psnr_lights), "scoredRowStep": stride})
     except BaseException:
-        for made in writers:
-            made.close()
-        try:
-            sink.close()
-        except Exception:  # noqa: BLE001 - the first failure is the one to report
-            pass
-        shutil.rmtree(folder, ignore_errors=True)
+        discard_partial_pyramid(writers, sink, folder)
         raise
 
 

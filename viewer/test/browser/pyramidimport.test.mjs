@@ -10,18 +10,13 @@ import fs from 'node:fs';
 import os from 'node:os';
 import path from 'node:path';
 import { execFileSync } from 'node:child_process';
-import { openSession, missingBrowser, REPOSITORY } from './session.mjs';
+import { openSession, missingBrowserOrScml, SCML } from './session.mjs';
 
-const SCML = path.join(REPOSITORY, '.venv', 'bin', 'scml');
 const WIDTH = 2400, HEIGHT = 300, TILE = 254, MAX_LEVEL = 12, BASE_LEVEL = 11;
 
 function reason() {
-	const browser = missingBrowser();
-	if (browser) return browser;
-	if (!fs.existsSync(SCML)) {
-		if (process.env.CI === 'true') throw new Error(`${SCML} is missing (make setup creates it)`);
-		return `${SCML} is missing (run make setup)`;
-	}
+	const missing = missingBrowserOrScml();
+	if (missing) return missing;
 	return false;
 }
 

@@ -9,20 +9,15 @@ import os from 'node:os';
 import path from 'node:path';
 import { execFileSync } from 'node:child_process';
 import { decode } from 'fast-png';
-import { openSession, missingBrowser, REPOSITORY } from './session.mjs';
+import { openSession, missingBrowserOrScml, REPOSITORY, SCML } from './session.mjs';
 
 const CAPTURE = path.resolve(REPOSITORY, '..', 'shared', 'data', 'realrti', 'item1');
-const SCML = path.join(REPOSITORY, '.venv', 'bin', 'scml');
 const LIGHTS = [[0.5, 0.3, 0.8124], [-0.6, 0.2, 0.7746], [0.1, -0.7, 0.7071]];
 const MODELS = ['hsh2', 'rbf'];
 
 function reason() {
-	const browser = missingBrowser();
-	if (browser) return browser;
-	if (!fs.existsSync(SCML)) {
-		if (process.env.CI === 'true') throw new Error(`${SCML} is missing (make setup creates it)`);
-		return `${SCML} is missing (run make setup)`;
-	}
+	const missing = missingBrowserOrScml();
+	if (missing) return missing;
 	if (!fs.existsSync(path.join(CAPTURE, 'dirs.lp'))) return `${CAPTURE} is absent: the real-capture screenshot test needs ../shared/data`;
 	return false;
 }

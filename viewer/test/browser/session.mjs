@@ -1,11 +1,13 @@
 // One browser, one localhost server and one harness page per test module.
 
+import fs from 'node:fs';
 import path from 'node:path';
 import { fileURLToPath } from 'node:url';
 import { serve } from './server.mjs';
 import { launch, browserAvailable, CHROMIUM } from './browser.mjs';
 
 export const REPOSITORY = path.resolve(path.dirname(fileURLToPath(import.meta.url)), '../../..');
+export const SCML = path.join(REPOSITORY, '.venv', 'bin', 'scml');
 
 /**
  * Why the browser tests cannot run here, or null when they can. Under CI=true a missing browser is a failure, so
@@ -16,6 +18,17 @@ export function missingBrowser() {
 	const message = `${CHROMIUM} is not installed (make setup installs Debian's chromium)`;
 	if (process.env.CI === 'true') throw new Error(message);
 	return message;
+}
+
+/** Why the browser tests that run the reference CLI cannot: no browser or no `.venv/bin/scml` (an error under CI). */
+export function missingBrowserOrScml() {
+	const browser = missingBrowser();
+	if (browser) return browser;
+	if (!fs.existsSync(SCML)) {
+		if (process.env.CI === 'true') throw new Error(`${SCML} is missing (make setup creates it)`);
+		return `${SCML} is missing (run make setup)`;
+	}
+	return null;
 }
 
 /**
