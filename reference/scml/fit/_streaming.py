@@ -13,6 +13,7 @@ from __future__ import annotations
 import os
 import tempfile
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -21,6 +22,7 @@ from scipy.linalg.blas import sgemm
 from threadpoolctl import threadpool_limits
 
 from ..acquisition import Acquisition, linear_lookup_table
+from ._blas import accumulate_product
 from ._convert_kernel import convert, gather_converted
 from ..bases import srgb_to_linear
 from ..errors import FitError, ScmlWarning
@@ -384,26 +386,46 @@ def accumulate_mixed(acquisition, weights: np.ndarray, linear: bool = False, pro
 MIXED_TILE_PIXELS = 1 << 14
 
 
+def fold_threads() -> int:
+    """Threads that fold a block of :class:`MixedFold` (one per core, at most 4)."""
+    return max(1, min(4, os.cpu_count() or 1))
+
+
 def _fold_mixed(result: np.ndarray, block: list, weights: np.ndarray, linear: bool) -> None:
-    """result (P×K) += [float(image_j) for j in block] (P×b·C) @ weights (b·C×K), in place, a tile at a time."""
+    """result (P×K) += [float(image_j) for j in block] (P×b·C) @ weights (b·C×K), in place, a tile at a time.
+
+    The pixels are split into one contiguous run per core, each folded by its
+    own thread: the conversion (compiled, ``nogil``) and the product (BLAS
+    through :mod:`ctypes`, see :mod:`scml.fit._blas`) both run without the GIL.
+    """
     b, channels, k = weights.shape
     dtype = block[0].dtype
     factor = 1.0 if dtype == np.float32 or linear else 1.0 / np.iinfo(dtype).max
-    stacked = np.asfortranarray((weights * np.float32(factor)).reshape(b * channels, k))
+    stacked_t = np.ascontiguousarray((weights * np.float32(factor)).reshape(b * channels, k).T)  # K × b·C
     if dtype == np.float32:
         table = None
     else:
         table = linear_lookup_table(dtype) if linear else np.arange(np.iinfo(dtype).max + 1, dtype=np.float32)
-    floats = np.empty((MIXED_TILE_PIXELS, b, channels), np.float32)
-    for start in range(0, len(block[0]), MIXED_TILE_PIXELS):
-        width = min(MIXED_TILE_PIXELS, len(block[0]) - start)
-        out = floats[:width]
-        # Gather the tile of every image pixel-major, converting as it goes (one compiled loop per image).
-        for index, image in enumerate(block):
-            if table is not None:
-                gather_converted(image[start:start + width], table, out, index)
-            else:
-                out[:, index, :] = srgb_to_linear(image[start:start + width]) if linear else image[start:start + width]
-        # result rows (C order) are the columns of a Fortran K×tile matrix: Cᵀ += Wᵀ Xᵀ updates them in place.
-        sgemm(1.0, stacked, out.reshape(width, b * channels).T, beta=1.0, c=result[start:start + width].T,
-              trans_a=1, overwrite_c=1)
+    pixels = len(block[0])
+    threads = min(fold_threads(), -(-pixels // MIXED_TILE_PIXELS))
+    tiles = -(-pixels // MIXED_TILE_PIXELS)
+    bounds = [min(pixels, (tiles * part // threads) * MIXED_TILE_PIXELS) for part in range(threads + 1)]
+
+    def fold_run(part: int) -> None:
+        floats = np.empty((MIXED_TILE_PIXELS, b, channels), np.float32)
+        for start in range(bounds[part], bounds[part + 1], MIXED_TILE_PIXELS):
+            width = min(MIXED_TILE_PIXELS, pixels - start)
+            out = floats[:width]
+            # Gather the tile of every image pixel-major, converting as it goes (one compiled loop per image).
+            for index, image in enumerate(block):
+                if table is not None:
+                    gather_converted(image[start:start + width], table, out, index)
+                else:
+                    out[:, index, :] = srgb_to_linear(image[start:start + width]) if linear else image[start:start + width]
+            accumulate_product(stacked_t, out.reshape(width, b * channels), result[start:start + width])
+
+    if threads == 1:
+        fold_run(0)
+        return
+    with ThreadPoolExecutor(max_workers=threads) as pool:
+        list(pool.map(fold_run, range(threads)))
