@@ -216,9 +216,10 @@ class _PCAModel(ABC):
 
         The responses are linearised first when the model's signal is sRGB.
         A chunk of pixels is relit at every direction by one matrix product
-        (the YCbCr / YCoCg transform folded into it), then clamped,
-        linearised, averaged over the channels and projected in one compiled
-        loop (:mod:`scml._normals_kernel`); chunks run on every core.
+        (the YCbCr / YCoCg transform folded into it), then offset by the
+        mean, clamped, linearised, averaged over the channels, projected and
+        normalised in one compiled loop (:mod:`scml._normals_kernel`);
+        chunks run on every core.
         """
         from concurrent.futures import ThreadPoolExecutor
         import os
@@ -241,18 +242,17 @@ class _PCAModel(ABC):
             means, components = means @ transform.T, components @ transform.T
         n = len(means)
         weights = components.reshape(k, n * 3).astype(np.float32)
-        means = means.reshape(n * 3).astype(np.float32)
+        means = np.ascontiguousarray(means, np.float32)
         chunk_size = max(1, PIXEL_CHUNK * 4 // max(n, 16))
 
         def chunk(start: int) -> None:
-            values = flat[start:start + chunk_size].astype(np.float32) @ weights
-            values += means
-            project_responses(values.reshape(-1, n, 3), self.signal == "srgb", eotf_table, operator,
+            values = np.asarray(flat[start:start + chunk_size], np.float32) @ weights
+            project_responses(values.reshape(-1, n, 3), means, self.signal == "srgb", eotf_table, operator,
                               out[start:start + chunk_size])
 
         with threadpool_limits(limits=1, user_api="blas"), ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
             list(pool.map(chunk, range(0, len(flat), chunk_size)))
-        return _normalise_field(out.reshape(h, w, 3))
+        return out.reshape(h, w, 3)
 
 
 @dataclass
