@@ -88,7 +88,11 @@ class Acquisition:
         expected = None
         prefetch = max(1, prefetch)
         hold = prefetch if hold is None else hold
-        early = self.__dict__.pop("_early_decoding", None)
+        early = self.__dict__.get("_early_decoding")
+        if early is not None and early.reduce != reduce:
+            early = None  # a pass at another size (PCA-RBF's sampling) leaves it to the pass it was started for
+        elif early is not None:
+            del self.__dict__["_early_decoding"]
         slot_bytes = self.image_bytes()
         if self._decodes_in_a_process(prefetch, slot_bytes):
             if early is not None and early.settings == (tuple(map(str, self.images)), slot_bytes, prefetch, hold, reduce):
@@ -135,13 +139,17 @@ class Acquisition:
         ``hold``: the first images decode while the caller still imports and prepares.
 
         Only where :meth:`iter_pixels` would decode in a process; returns
-        whether decoding started.  A later :meth:`iter_pixels` with other
-        settings stops it and starts afresh; :meth:`stop_decoding` stops it
-        when no pass follows.
+        whether decoding started (or, with the same settings, runs already).
+        A later full-size :meth:`iter_pixels` with other settings stops it and
+        starts afresh, a reduced-size one leaves it running; :meth:`stop_decoding`
+        stops it when no pass follows.
         """
-        self.stop_decoding()
         prefetch = max(1, prefetch)
         slot_bytes = self.image_bytes()
+        running = self.__dict__.get("_early_decoding")
+        if running is not None and running.settings == (tuple(map(str, self.images)), slot_bytes, prefetch, hold, 1):
+            return True
+        self.stop_decoding()
         if not self._decodes_in_a_process(prefetch, slot_bytes):
             return False
         self._early_decoding = decode_process.Decoding(self.images, slot_bytes, prefetch, hold)

@@ -17,7 +17,7 @@ from .bases import linear_to_srgb
 from .dublin_core import DUBLIN_CORE, dublin_core_packet  # noqa: F401 - re-exported
 from .errors import ScmlError
 from .fit import fit_hsh, fit_lambertian, fit_ptm, fit_rbf
-from .fit._streaming import ImageSpool, run_pass
+from .fit._streaming import DEFAULT_BLOCK_BYTES, ImageSpool, block_images_for, run_pass
 from .fit.auto import choose_model
 from .fit.linear import hsh_plan, ptm_plan
 from .fit.rbf import rbf_plan, sample_reduction
@@ -113,6 +113,17 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
     fits' falloff correction (see :func:`~scml.fit.fit_lambertian`).
     """
     caught, plans, others, seconds = {}, {}, [], {}
+    if any(name.startswith("rbf") for name in names) and sample_reduction(acquisition) > 1:
+        # The shared pass's decoding starts now, on the other core, beside PCA-RBF's reduced-size sampling pass.
+        acquisition.start_decoding(*[block_images_for(acquisition, DEFAULT_BLOCK_BYTES)] * 2)
+    try:
+        return _fit_models(acquisition, names, ambient, light_falloff, caught, plans, others, seconds)
+    finally:
+        acquisition.stop_decoding()  # when a fit failed before the pass took the decoding over
+
+
+def _fit_models(acquisition, names, ambient, light_falloff, caught, plans, others, seconds):
+    """The rest of :func:`fit_models`, once the decoding may have started."""
     with progress_bar(len(acquisition), "read and fit") as bar:
         for name in names:
             start = time.perf_counter()
