@@ -25,3 +25,11 @@ def convert(texels, table, out):
     """out[v] = table[texels[v]] for the 1-D integer ``texels``; ``out`` float32 of the same length."""
     for v in range(texels.shape[0]):
         out[v] = table[texels[v]]
+
+
+@njit(cache=True, nogil=True)
+def convert_rows(texels, table, out):
+    """out[r, v] = table[texels[r, v]] for the 2-D integer ``texels`` (any strides); ``out`` float32 of its shape."""
+    for r in range(texels.shape[0]):
+        for v in range(texels.shape[1]):
+            out[r, v] = table[texels[r, v]]

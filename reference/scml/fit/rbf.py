@@ -15,6 +15,7 @@ from ..bases import RBF_DEFAULT_CUTOFF, YCC_FROM_RGB, median_nearest_chord, rbf_
 from ..horizon import raise_to_horizon
 from ..models import RBFModel
 from ..progress import progress_bar
+from ._convert_kernel import convert_rows
 from ._streaming import DEFAULT_BLOCK_BYTES, FitPlan, MixedFold, run_plans
 from .smoothing import MEASURED_SIGMA_FACTORS, SPACES, Smoother, choose_smoothing, virtual_directions
 
@@ -263,7 +264,8 @@ def _sample_texels(acquisition: Acquisition, seed: int, bar) -> np.ndarray:
             count = min(PCA_SAMPLE_PIXELS, len(flat))
             index = np.random.default_rng(seed).choice(len(flat), size=count, replace=False)
             texels = np.empty((len(acquisition), 3, count), flat.dtype)
-        texels[light] = flat[index].T
+        for channel in range(3):  # a gather per channel: assigning flat[index].T was five times slower
+            texels[light, channel] = flat[index, channel]
         if bar is not None:
             bar.update(1)
     if texels is None:
@@ -271,10 +273,21 @@ def _sample_texels(acquisition: Acquisition, seed: int, bar) -> np.ndarray:
     return texels
 
 
+def _floats(texels: np.ndarray, linear: bool) -> np.ndarray:
+    """:func:`~scml.acquisition.to_float` of 2-D ``texels`` (float32, 0–1, linearised when ``linear``) by a compiled
+    look-up: ``np.take`` widens every uint8 index first, several times slower on the sample's 36 million values."""
+    if texels.dtype == np.float32:
+        return to_float(texels, linear)
+    table = to_float(np.arange(np.iinfo(texels.dtype).max + 1, dtype=texels.dtype), linear)
+    out = np.empty(texels.shape, np.float32)
+    convert_rows(texels, table, out)
+    return out
+
+
 def _light_gram(texels: np.ndarray, convert: bool, scale: np.ndarray) -> np.ndarray:
     """N×N second moments over pixels and channels of the texels (N×3×P) as floats scaled by ``scale`` (N×3)."""
     lights, channels, count = texels.shape
-    values = to_float(texels.reshape(lights * channels, count), linear=convert).reshape(lights, channels, count)
+    values = _floats(texels.reshape(lights * channels, count), convert).reshape(lights, channels, count)
     gram = np.zeros((lights, lights))
     for channel in range(channels):
         scaled = values[:, channel].astype(np.float64) * scale[:, channel, None]
@@ -285,7 +298,7 @@ def _light_gram(texels: np.ndarray, convert: bool, scale: np.ndarray) -> np.ndar
 def _moments(texels: np.ndarray, convert: bool) -> tuple[np.ndarray, np.ndarray]:
     """(N×3 means, 3N×3N covariance, rows (light, channel)) of the sampled texels as floats, linearised when ``convert``."""
     lights, _, count = texels.shape
-    values = to_float(texels.reshape(3 * lights, count), linear=convert)
+    values = _floats(texels.reshape(3 * lights, count), convert)
     means = values.mean(axis=1, dtype=np.float64)
     values -= means[:, None].astype(np.float32)
     covariance = (values @ values.T).astype(np.float64) / count
