@@ -322,6 +322,23 @@ def _run_pass(acquisition, folds: list, mixed: list, spool, progress, block_byte
 
 
 def _fold_block(folds: list, mixed: list, block: list, first: int, channel_scale: np.ndarray, srgb: bool) -> None:
+    if not mixed:
+        _fold_linear(folds, block, channel_scale, srgb)
+        return
+    # The mixed folds' pixel runs go to a thread per core; the linear folds run on this thread meanwhile.
+    flat = [image.reshape(-1, channel_scale.shape[1]) for image in block]
+    with ThreadPoolExecutor(max_workers=fold_threads()) as pool:
+        pending = [future for fold in mixed
+                   for future in _fold_mixed(fold.result, flat, fold.weights[first:first + len(block)], fold.linear,
+                                             pool)]
+        try:
+            _fold_linear(folds, block, channel_scale, srgb)
+        finally:
+            for future in pending:
+                future.result()
+
+
+def _fold_linear(folds: list, block: list, channel_scale: np.ndarray, srgb: bool) -> None:
     groups = {}
     for fold in folds:
         groups.setdefault(fold.linear and srgb, []).append(fold)
@@ -329,10 +346,6 @@ def _fold_block(folds: list, mixed: list, block: list, first: int, channel_scale
         _fold(members, block, channel_scale, linear)
     for fold in folds:
         fold.columns = []
-    if mixed:
-        flat = [image.reshape(-1, channel_scale.shape[1]) for image in block]
-        for fold in mixed:
-            _fold_mixed(fold.result, flat, fold.weights[first:first + len(block)], fold.linear)
 
 
 def accumulate(acquisition, operator: np.ndarray, linear: bool = False, progress=None,
@@ -391,12 +404,15 @@ def fold_threads() -> int:
     return max(1, min(4, os.cpu_count() or 1))
 
 
-def _fold_mixed(result: np.ndarray, block: list, weights: np.ndarray, linear: bool) -> None:
+def _fold_mixed(result: np.ndarray, block: list, weights: np.ndarray, linear: bool, pool=None) -> list:
     """result (P×K) += [float(image_j) for j in block] (P×b·C) @ weights (b·C×K), in place, a tile at a time.
 
     The pixels are split into one contiguous run per core, each folded by its
     own thread: the conversion (compiled, ``nogil``) and the product (BLAS
     through :mod:`ctypes`, see :mod:`scml.fit._blas`) both run without the GIL.
+    With ``pool`` (an executor) the runs are submitted there and their futures
+    returned, for the caller to wait on; without, they are done on return (and
+    the list is empty).
     """
     b, channels, k = weights.shape
     dtype = block[0].dtype
@@ -424,8 +440,11 @@ def _fold_mixed(result: np.ndarray, block: list, weights: np.ndarray, linear: bo
                     out[:, index, :] = srgb_to_linear(image[start:start + width]) if linear else image[start:start + width]
             accumulate_product(stacked_t, out.reshape(width, b * channels), result[start:start + width])
 
+    if pool is not None:
+        return [pool.submit(fold_run, part) for part in range(threads)]
     if threads == 1:
         fold_run(0)
-        return
-    with ThreadPoolExecutor(max_workers=threads) as pool:
-        list(pool.map(fold_run, range(threads)))
+        return []
+    with ThreadPoolExecutor(max_workers=threads) as own:
+        list(own.map(fold_run, range(threads)))
+    return []
