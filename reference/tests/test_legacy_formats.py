@@ -227,6 +227,31 @@ def test_openlime_layouts_reassemble_at_full_resolution(tmp_path, folder, capsys
 
 
 @pytest.mark.realdata
+@pytest.mark.parametrize("subsampling,factors", [(2, (2, 2)), (1, (2, 1))])
+def test_flat_4_2_0_and_4_2_2_relight_planes_are_carried_unchanged_by_scml_quant_14(tmp_path, subsampling, factors,
+                                                                                    capsys):
+    """A flat Relight folder with subsampled JFIF planes (Relight's default JPEG): the import keeps their bytes
+    (it had re-encoded them as PNG, several times the bytes), relights as Relight does, stays clean under both
+    validators, and the export gives the author's planes back byte for byte."""
+    source = tmp_path / "subsampled"
+    shutil.copytree(real(OPENLIME / "ptm"), source)
+    planes = sorted(source.glob("plane_*.jpg"))
+    for plane in planes:
+        Image.open(plane).convert("RGB").save(plane, quality=90, subsampling=subsampling)
+        assert [layer[1:3] for layer in Image.open(plane).layer] == [factors, (1, 1), (1, 1)]
+    assert main(["import", str(source), "-o", str(tmp_path / "x.gltf")]) == 0
+    stored = [path for path in tmp_path.iterdir() if path.suffix in (".jpg", ".jpeg", ".png")]
+    assert {plane.read_bytes() for plane in planes} <= {path.read_bytes() for path in stored}  # and the maps as PNG
+    model = model_of(tmp_path / "x.gltf")
+    for light in LIGHTS[:3]:
+        assert np.abs(model.relight(light) - relight_render(source, light)).max() <= LEVEL
+    assert_clean(tmp_path / "x.gltf")
+    assert main(["export", str(tmp_path / "x.gltf"), "--to", "relight", "-o", str(tmp_path / "back")]) == 0
+    for plane in planes:
+        assert (tmp_path / "back" / plane.name).read_bytes() == plane.read_bytes(), plane.name
+
+
+@pytest.mark.realdata
 def test_every_real_import_passes_both_validators(tmp_path, capsys):
     sources = [real(RELIGHT_TEST / f) for f in ("ptm", "lptm", "hsh", "rbf27", "ycc1044", "bilinear18", "dem")] + \
               [real(OPENLIME / f) for f in ("ptm", "hsh", "bln", "ybln")] + [real(WEBRTI)]

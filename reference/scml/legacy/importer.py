@@ -97,14 +97,15 @@ def _texels_plane(texels: np.ndarray, coefficients: list, offsets: list, scales:
 
 
 def _jpeg_keepable(data: bytes | None) -> bool:
-    """True for 3-component 4:4:4 JPEG bytes without an ICC profile (SCML-QUANT-4, -6, -9)."""
+    """True for JPEG bytes an importer may carry unchanged as a 3-coefficient plane: 3 components, 4:4:4 or JFIF
+    4:2:2 / 4:2:0 sampling, no ICC profile (SCML-QUANT-4, -6, -14; the import step records the source)."""
     if not data or data[:2] != b"\xff\xd8":
         return False
-    from PIL import Image
-    with Image.open(io.BytesIO(data)) as image:
-        layers = getattr(image, "layer", [])
-        return (image.mode == "RGB" and "icc_profile" not in image.info and len(layers) == 3
-                and all(layer[1:3] == (1, 1) for layer in layers))
+    from .relight_pyramid import jpeg_refusal
+    try:
+        return jpeg_refusal(data) is None
+    except ScmlError:
+        return False
 
 
 def planes_from_textures(textures: list, sources: list, mapping: list, offsets, scales) -> tuple[list, int]:
