@@ -107,8 +107,9 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
     reads the spooled texels back; the robust one needs all lights of a
     pixel at once).  PCA-RBF's sampling pass decodes large JPEGs at a
     quarter or half of their size (a seventh of a full decode, see
-    :func:`~scml.fit.rbf.sample_reduction`); on photos too small for that
-    both its passes read the spool instead.  ``seconds`` is the shared pass
+    :func:`~scml.fit.rbf.sample_reduction`), while the shared pass's decoder
+    already decodes the full photos on the other core; on photos too small
+    for that both its passes read the spool instead.  ``seconds`` is the shared pass
     plus the model's own work.  ``light_falloff`` is the photometric-stereo
     fits' falloff correction (see :func:`~scml.fit.fit_lambertian`).
     """
