@@ -287,8 +287,10 @@ def decoder_case(name: str, seed: int) -> tuple[dict, list]:
         buffer = io.BytesIO()
         Image.fromarray(texels).save(buffer, format="JPEG", quality=95, subsampling=2)
         planes = [{"texture": {"index": _add_jpeg(builder, buffer.getvalue())}, "coefficients": [0, 4, 8],
-                   "offset": [0.0, 0.0, 0.0], "scale": [0.9, 0.9, 0.9]}]
-        # the other terms small, so that the relit output follows the JPEG plane's texels
+                   "offset": [0.0, 0.0, 0.0], "scale": [2.4, 2.4, 2.4]}]
+        # the other terms small, so that the relit output follows the JPEG plane's texels; the plane's scale of 2.4
+        # makes its term nearly all of the output (up to 0.96), so a one-level chroma error stands out against the
+        # tolerance's 1/1024: the decoder that rounds both phases alike fails at 157 % of it (116 % at scale 0.9)
         grey = [{"texture": {"index": builder.image(rng.integers(0, 256, size=(height, width)).astype(np.uint8))},
                  "coefficients": [index], "offset": [-0.005], "scale": [0.01]} for index in (1, 2, 3, 5, 6, 7, 9, 10, 11)]
         model = {"id": "m", "type": "hsh", "order": 1, "planes": planes + grey}
