@@ -16,7 +16,7 @@ PYTEST_ARGS ?=
 EVIDENCE := docs/evidence
 BENCH_PAGES := $(BIN)/python tools/evidence_pages.py --bench-charts
 
-.PHONY: setup demo test docs examples generated evidence evidence-quick evidence-encode bench-viewer bench-pyramid clean
+.PHONY: setup demo test docs examples generated evidence evidence-quick evidence-encode bench-viewer bench-pyramid bench-batch clean
 
 $(PY_STAMP): constraints.txt requirements-dev.txt reference/pyproject.toml validator/pyproject.toml conformance/pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -82,6 +82,11 @@ bench-pyramid: setup
 	$(BIN)/python bench/pyramid_speed.py --output $(EVIDENCE)/pyramid_speed.json
 	$(BIN)/python bench/viewer_pyramid.py --file build/pyramid_bench/out/bench.gltf --output $(EVIDENCE)/viewer_pyramid_16k.json
 	$(BIN)/python bench/viewer_pyramid.py --output $(EVIDENCE)/viewer_pyramid.json
+	$(BENCH_PAGES)
+
+# scml batch on 100 small PTM files against a loop of scml import (a few minutes), then the pages.
+bench-batch: $(PY_STAMP)
+	$(BIN)/python bench/batch_speed.py --output $(EVIDENCE)/batch_speed.json
 	$(BENCH_PAGES)
 
 # Time the whole scml encode against the decode floor on the 8 MP x 60 stack (several minutes), then the pages.

@@ -7,9 +7,10 @@ a shell-style loop of ``scml import`` (one process per file, the way a user
 converts files one at a time), and ``scml batch`` with 1 and with 2 local
 Dask workers (cluster start-up and validation of every output included).
 A second ``scml batch`` run over the unchanged collection measures the cost
-of deciding that nothing needs doing. Writes ``bench/results/batch_speed.json``.
+of deciding that nothing needs doing. Writes ``bench/results/batch_speed.json``
+(or ``--output``; ``make bench-batch`` writes ``docs/evidence/batch_speed.json`` for the Performance page).
 
-Usage: ``python bench/batch_speed.py [--items 100]``.
+Usage: ``python bench/batch_speed.py [--items 100] [--output FILE]``.
 """
 from __future__ import annotations
 
@@ -62,7 +63,9 @@ def timed(command: list[str]) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--items", type=int, default=100)
-    items = parser.parse_args().items
+    parser.add_argument("--output", type=Path, default=RESULTS / "batch_speed.json", help="where the JSON goes")
+    arguments = parser.parse_args()
+    items = arguments.items
     scml = [sys.executable, "-m", "scml.cli"]
     with tempfile.TemporaryDirectory() as temporary:
         folder = Path(temporary)
@@ -84,8 +87,9 @@ def main() -> None:
               "cpus": os.cpu_count(), "item": "PTM 128x128 (RGB and LRGB), default derived maps, validated",
               "serialImportLoop": {"seconds": round(serial, 3), "itemsPerMinute": round(items / serial * 60, 1)},
               "batch": runs}
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "batch_speed.json").write_text(json.dumps(record, indent=1) + "\n")
+    record["load_average_at_end"] = [round(value, 2) for value in os.getloadavg()]
+    arguments.output.parent.mkdir(parents=True, exist_ok=True)
+    arguments.output.write_text(json.dumps(record, indent=1) + "\n")
     print(json.dumps(record, indent=1))
 
 

@@ -253,6 +253,7 @@ def performance(results: dict) -> str:
     lines += relight_section()
     lines += viewer_section()
     lines += pyramid_section()
+    lines += batch_section()
     lines += ["", "Legacy import speed "
               "(`bench/import_speed.py`) and validator speed against the Khronos glTF-Validator (`bench/validate_speed.py`) "
               "are produced by those scripts.", ""]
@@ -466,6 +467,28 @@ def viewer_section() -> list[str]:
         lines.append(f"| `{r['file']}` | {r['bytes'] / 1e6:.1f} | {r.get('first_frame_bytes', 0) / 1e6:.1f} | "
                      f"{r['first_frame_ms']} | {r['exact_frame_ms']} | {r['floor_ms']} | {r['ratio_to_floor']:.2f} | "
                      f"{r['relight_ms_per_mp']:.0f} | {r.get('pixel_plus_published_s', '')} |")
+    return lines
+
+
+def batch_section() -> list[str]:
+    """``scml batch`` against a loop of ``scml import``, from ``docs/evidence/batch_speed.json`` when present."""
+    path = EVIDENCE / "batch_speed.json"
+    if not path.exists():
+        return []
+    bench = json.loads(path.read_text())
+    load = ", ".join(f"{v:.1f}" for v in bench.get("load_average_at_end", []))
+    serial = bench["serialImportLoop"]
+    lines = ["", "## Converting a collection", "",
+             f"`bench/batch_speed.py` ({bench['date']}, {bench['cpus']} CPUs"
+             + (f", load average at the end {load}" if load else "") + f"): {bench['items']} files of "
+             f"{bench['item']}, converted by a loop of `scml import` (one fresh process per file) and by `scml batch` "
+             "(start-up of its local Dask cluster and validation of every output included); the re-run finds every "
+             "output up to date. See [Collections](collections.md#speed).", "",
+             "| job | seconds | items per minute | × the loop | unchanged re-run s |", "|---|---|---|---|---|",
+             f"| loop of `scml import` | {serial['seconds']:.1f} | {serial['itemsPerMinute']:.0f} | 1.00 | |"]
+    for workers, run in sorted(bench["batch"].items()):
+        lines.append(f"| `scml batch --workers {workers}` | {run['seconds']:.1f} | {run['itemsPerMinute']:.0f} | "
+                     f"{serial['seconds'] / run['seconds']:.2f} | {run['unchangedRerunSeconds']:.1f} |")
     return lines
 
 
