@@ -400,8 +400,9 @@ MIXED_TILE_PIXELS = 1 << 14
 
 
 def fold_threads() -> int:
-    """Threads that fold a block of :class:`MixedFold` (one per core, at most 4)."""
-    return max(1, min(4, os.cpu_count() or 1))
+    """Threads that fold a block of :class:`MixedFold`: one per core this process may run on, at most 4."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    return max(1, min(4, cores))
 
 
 def _fold_mixed(result: np.ndarray, block: list, weights: np.ndarray, linear: bool, pool=None) -> list:
