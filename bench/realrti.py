@@ -52,17 +52,19 @@ RELIGHT_PSNR = {
 RELIGHT_COEFFICIENTS = {"ptm": 18, "hsh": 27, "rbf27": 27}
 # rbf18 and rbf27 store a smoothed basis fitted in the space cross-validation picks, as `scml encode --models rbf`
 # does; rbf27-raw stores the components as measured at the lights, fitted on linear values (the earlier fit).
-SETTINGS = ("ptm", "hsh1", "hsh2", "hsh3", "rbf18", "rbf27", "rbf27-raw", "auto")
+# bln27 is the bilinear model: rbf27's smoothed basis sampled on a 32 × 32 grid, as `scml encode --models bilinear`.
+SETTINGS = ("ptm", "hsh1", "hsh2", "hsh3", "rbf18", "rbf27", "rbf27-raw", "bln27", "auto")
 QUICK_SETTINGS = ("hsh2", "rbf27", "auto")
 
 
 def fitter(setting: str):
     """The fit function of a benchmark setting (an acquisition -> a model), as ``scml encode`` runs it."""
-    from scml.fit import fit_hsh, fit_ptm, fit_rbf
+    from scml.fit import fit_bilinear, fit_hsh, fit_ptm, fit_rbf
     table = {"ptm": lambda a: fit_ptm(a, "rgb"), "hsh1": lambda a: fit_hsh(a, 1), "hsh2": lambda a: fit_hsh(a, 2),
              "hsh3": lambda a: fit_hsh(a, 3), "rbf18": lambda a: fit_rbf(a, 18, linear=None),
              "rbf27": lambda a: fit_rbf(a, 27, linear=None),
-             "rbf27-raw": lambda a: fit_rbf(a, 27, linear=True, smooth=False)}
+             "rbf27-raw": lambda a: fit_rbf(a, 27, linear=True, smooth=False),
+             "bln27": lambda a: fit_bilinear(a, 27, linear=None)}
     return table[setting]
 
 
@@ -112,7 +114,8 @@ def measure(setting: str, train, directions, photos, folder: Path) -> dict:
         name = setting
         if setting == "auto":
             choice = choose_model(train)
-            name = "rbf27" if choice.model == "rbf" else choice.model  # auto's RBF is the encoder's (k = 27)
+            # auto's PCA models are the encoder's (k = 27)
+            name = {"rbf": "rbf27", "bilinear": "bln27"}.get(choice.model, choice.model)
             row.update({"chosen": name, "leaveOneLightOut": {k: round(v, 3) for k, v in choice.scores.items()}})
         model = fitter(name)(train)
         row["fit_seconds"] = time.perf_counter() - start
@@ -124,6 +127,7 @@ def measure(setting: str, train, directions, photos, folder: Path) -> dict:
     row["coefficients_per_pixel"] = int(np.prod(model.coefficients.shape[2:]))
     if hasattr(model, "sigma"):
         row["sigma"] = float(model.sigma)
+    if hasattr(model, "fit_record"):
         row["fit_record"] = model.fit_record
     decoded = next(iter(read_file(path).views[0].models.values()))
     row["psnr"], row["ssim"] = held_out_scores(decoded, directions, photos)

@@ -87,7 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
     encode.add_argument("acquisition", type=Path, help="a .lp file, a folder holding one, or a DiLiGenT-style folder")
     encode.add_argument("-o", "--output", type=Path, required=True, help="output .gltf (external files) or .glb")
     encode.add_argument("--models", default="hsh2,ps",
-                        help="comma-separated: ptm, ptm-lrgb, hsh1, hsh2, hsh3, rbf, rbf-ycc, ps, ps-ls, auto (default: hsh2,ps)")
+                        help="comma-separated: ptm, ptm-lrgb, hsh1, hsh2, hsh3, rbf, rbf-ycc, bilinear, ps, ps-ls, auto
+                             (default: hsh2,ps)")
     encode.add_argument("--budget", type=float, metavar="BYTES_PER_PIXEL",
                         help="with --models auto: the most values per pixel the chosen model may store (bytes per "
                              "pixel at 8-bit planes: ps 6, hsh1 12, ptm 18, hsh2 27, rbf 27, hsh3 48)")
@@ -523,6 +524,8 @@ def cmd_info(args) -> int:
         for entry in entries:
             detail = {"ptm": lambda e: e.get("colorModel", ""), "hsh": lambda e: f"order {e.get('order')}",
                       "rbf": lambda e: f"{e.get('colorModel', 'rgb')} k={e.get('components')} sigma={e.get('sigma', 0):.3g}",
+                      "bilinear": lambda e: f"{e.get('colorModel', 'rgb')} k={e.get('components')} "
+                                            f"grid {e.get('resolution')}",
                       "lambertian": lambda e: "normal + albedo"}.get(entry.get("type"), lambda e: "not supported")(entry)
             planes = entry.get("planes", [])
             bits = {p.get("bitDepth", 8) for p in planes}

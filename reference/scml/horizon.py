@@ -20,6 +20,7 @@ FIT_HANDLING = {
     "hsh": "used as measured (the HSH basis clamps the polar angle, SCML-HSH-2)",
     "lambertian": "used as measured (n·l is linear in the direction; the robust fit drops samples past the terminator)",
     "rbf": f"raised to lz = {HORIZON_Z} keeping its azimuth (the kernel centres are the stored lights, SCML-RBF-5)",
+    "bilinear": f"raised to lz = {HORIZON_Z} keeping its azimuth (the basis smoothing is PCA-RBF's)",
 }
 
 
@@ -46,7 +47,7 @@ def raise_to_horizon(directions: np.ndarray) -> np.ndarray:
 
 
 def fit_record(directions: np.ndarray, family: str) -> dict:
-    """The processing-step parameter for a fit of model ``family`` (``ptm``, ``hsh``, ``rbf``, ``lambertian``).
+    """The processing-step parameter for a fit of model ``family`` (``ptm``, ``hsh``, ``rbf``, ``bilinear``, ``lambertian``).
 
     Empty when no light is below the horizon; otherwise
     ``{"lightsBelowHorizon": {"lights": [...], "measuredZ": [...], "handling": "..."}}``, the lights

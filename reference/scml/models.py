@@ -325,6 +325,7 @@ class BilinearModel(_PCAModel):
     color_model: str = "rgb"
     signal: str = "srgb"
     condition: float = float("nan")
+    fit_record: dict = field(default_factory=dict)  # the fit's choices, for its processing step
 
     def weights(self, direction) -> np.ndarray:
         return bilinear_weights(_light(direction), self.resolution)

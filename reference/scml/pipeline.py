@@ -16,9 +16,10 @@ from .acquisition import Acquisition
 from .bases import linear_to_srgb
 from .dublin_core import DUBLIN_CORE, dublin_core_packet  # noqa: F401 - re-exported
 from .errors import ScmlError
-from .fit import fit_hsh, fit_lambertian, fit_ptm, fit_rbf
+from .fit import fit_bilinear, fit_hsh, fit_lambertian, fit_ptm, fit_rbf
 from .fit._streaming import ImageSpool, run_pass
 from .fit.auto import choose_model
+from .fit.bilinear import bilinear_plan
 from .fit.linear import hsh_plan, ptm_plan
 from .fit.rbf import rbf_plan, sample_reduction
 from .fit_quality import fit_psnrs, psnr_lights, psnr_row_step
@@ -39,6 +40,7 @@ MODEL_FITTERS = {
     "hsh3": ("hsh", lambda a: fit_hsh(a, 3)),
     "rbf": ("rbf", lambda a: fit_rbf(a, 27, linear=None)),
     "rbf-ycc": ("rbf", lambda a: fit_rbf(a, 18, color_model="ycc", linear=None)),
+    "bilinear": ("bilinear", lambda a: fit_bilinear(a, 27, linear=None)),
     "ps": ("lambertian", lambda a: fit_lambertian(a, "robust")),
     "ps-ls": ("lambertian", lambda a: fit_lambertian(a, "ls")),
 }
@@ -52,10 +54,13 @@ MODEL_PLANS = {
     "hsh3": lambda a, bar: hsh_plan(a, 3),
     "rbf": lambda a, bar: rbf_plan(a, 27, linear=None, progress=bar),
     "rbf-ycc": lambda a, bar: rbf_plan(a, 18, color_model="ycc", linear=None, progress=bar),
+    "bilinear": lambda a, bar: bilinear_plan(a, 27, linear=None, progress=bar),
 }
 PS_METHODS = {"ps": "robust", "ps-ls": "ls"}
-AUTO_NAMES = {"ps": "ps", "hsh1": "hsh1", "ptm": "ptm", "hsh2": "hsh2", "hsh3": "hsh3", "rbf": "rbf"}
-NORMAL_METHODS = {"ptm": "ptmMaximum", "hsh": "hshThreeLight", "rbf": "rbfPhotometricStereo"}
+AUTO_NAMES = {"ps": "ps", "hsh1": "hsh1", "ptm": "ptm", "hsh2": "hsh2", "hsh3": "hsh3", "rbf": "rbf",
+              "bilinear": "bilinear"}
+NORMAL_METHODS = {"ptm": "ptmMaximum", "hsh": "hshThreeLight", "rbf": "rbfPhotometricStereo",
+                  "bilinear": "rbfPhotometricStereo"}
 MAP_NAMES = ("normal", "albedo", "ambient", "depth")
 DEFAULT_MAPS = ("normal", "albedo", "ambient")
 
@@ -118,7 +123,8 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
             start = time.perf_counter()
             with warnings.catch_warnings(record=True) as recorded:
                 warnings.simplefilter("always")
-                if name in MODEL_PLANS and not (name.startswith("rbf") and sample_reduction(acquisition) == 1):
+                if name in MODEL_PLANS and not (MODEL_FITTERS[name][0] in ("rbf", "bilinear")
+                                                 and sample_reduction(acquisition) == 1):
                     plans[name] = MODEL_PLANS[name](acquisition, bar)
                 else:
                     others.append(name)
@@ -289,6 +295,8 @@ def _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_q
             parameters["conditionNumber"] = round(float(model.condition), 6)
         if name.startswith("rbf"):
             parameters.update({"components": model.components, "sigma": round(model.sigma, 6), **model.fit_record})
+        elif name == "bilinear":
+            parameters.update({"components": model.components, "resolution": model.resolution, **model.fit_record})
         parameters.update(fit_record(acquisition.directions, MODEL_FITTERS[name][0]))
         if getattr(model, "falloff", None) is not None:
             parameters["lightFalloff"] = model.falloff.record()

@@ -7,6 +7,8 @@ blending the per-light basis with Gaussian kernel weights (SCML-RBF-1).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from threadpoolctl import threadpool_limits
 
@@ -16,7 +18,8 @@ from ..horizon import raise_to_horizon
 from ..models import RBFModel
 from ..progress import progress_bar
 from ._streaming import DEFAULT_BLOCK_BYTES, FitPlan, MixedFold, run_plans
-from .smoothing import MEASURED_SIGMA_FACTORS, SPACES, Smoother, choose_smoothing, virtual_directions
+from .smoothing import (MEASURED_SIGMA_FACTORS, SPACES, Smoother, SmoothingChoice, choose_smoothing,
+                        virtual_directions)
 
 PCA_SAMPLE_PIXELS = 200_000
 # σ candidates of the per-scene choice, as factors of the median nearest-light chord.
@@ -118,7 +121,33 @@ def rbf_plan(acquisition: Acquisition, components: int = 18, color_model: str = 
         return _rbf_plan(acquisition, components, color_model, sigma, linear, seed, progress, smooth)
 
 
-def _rbf_plan(acquisition, components, color_model, sigma, linear, seed, progress, smooth) -> FitPlan:
+@dataclass
+class PCAFit:
+    """The sampling pass's result shared by the PCA models (PCA-RBF, bilinear): the basis at the capture lights.
+
+    ``means``/``bases``/``variances`` per PCA group, at the N ``directions``
+    (raised to the horizon); ``fold`` projects every pixel in the shared pass,
+    ``offset`` is subtracted from its result; ``choice`` is the basis
+    smoothing (None without ``smooth``); ``record`` the choices so far.
+    """
+
+    directions: np.ndarray
+    means: list
+    bases: list
+    variances: list
+    weights: np.ndarray
+    offset: np.ndarray
+    convert: bool
+    linear: bool
+    choice: SmoothingChoice | None
+    record: dict
+    light_means: np.ndarray
+    covariance: np.ndarray
+
+
+def pca_fit(acquisition: Acquisition, components: int, color_model: str, linear: bool | None, seed: int, progress,
+            smooth: bool) -> PCAFit:
+    """The PCA of a sample of pixels at the capture lights, and with ``smooth`` the basis smoothing chosen for it."""
     if color_model not in ("rgb", "ycc"):
         raise ValueError(f"RBF colour model must be 'rgb' or 'ycc', not {color_model!r}")
     if components < 1:
@@ -155,6 +184,16 @@ def _rbf_plan(acquisition, components, color_model, sigma, linear, seed, progres
         variances.append(np.maximum(values[order], 0.0))
     weights, offset = _projection(means, bases, n, color_model)
     weights *= scale[:, :, None]
+    return PCAFit(directions, means, bases, variances, weights, offset, convert, bool(linear), choice, record,
+                  light_means, covariance)
+
+
+def _rbf_plan(acquisition, components, color_model, sigma, linear, seed, progress, smooth) -> FitPlan:
+    fit = pca_fit(acquisition, components, color_model, linear, seed, progress, smooth)
+    directions, means, bases, variances, choice, record = (fit.directions, fit.means, fit.bases, fit.variances,
+                                                           fit.choice, fit.record)
+    weights, offset, convert, linear, n = fit.weights, fit.offset, fit.convert, fit.linear, len(fit.directions)
+    light_means, covariance = fit.light_means, fit.covariance
     fold = MixedFold(weights, convert)
     if choice is not None and choice.measured:
         smooth = False  # cross-validation preferred the components as measured (no smooth function follows them)

@@ -39,6 +39,7 @@ from ..errors import ScmlError
 from ..fit._streaming import FitPlan, LinearFold, run_pass, solve_operator
 from ..fit.linear import hsh_plan, ptm_plan
 from ..fit.photometric_stereo import _from_scaled_normals, _light_scale, _texel_table
+from ..fit.bilinear import bilinear_plan
 from ..fit.rbf import rbf_plan
 from ..fit_quality import _photo, _relight, psnr_lights, psnr_row_step
 from ..gltf.encode import MapData, StoredPlane, _channels, channel_groups, model_vector, terms_per_channel
@@ -66,6 +67,7 @@ PLAN_FACTORIES = {
     "hsh3": lambda a: hsh_plan(a, 3),
     "rbf": lambda a: rbf_plan(a, 27, linear=None),
     "rbf-ycc": lambda a: rbf_plan(a, 18, color_model="ycc", linear=None),
+    "bilinear": lambda a: bilinear_plan(a, 27, linear=None),
 }
 PHOTOMETRIC_STEREO = {"ps": "robust", "ps-ls": "ls"}
 
@@ -508,7 +510,8 @@ def _rows_of(model, rows: np.ndarray):
 
 
 NORMAL_METHODS = {"ptm": "ptmMaximum", "ptm-lrgb": "ptmMaximum", "hsh1": "hshThreeLight", "hsh2": "hshThreeLight",
-                  "hsh3": "hshThreeLight", "rbf": "rbfPhotometricStereo", "rbf-ycc": "rbfPhotometricStereo"}
+                  "hsh3": "hshThreeLight", "rbf": "rbfPhotometricStereo", "rbf-ycc": "rbfPhotometricStereo",
+                  "bilinear": "rbfPhotometricStereo"}
 
 
 def _map_method(semantic: str, names: list[str], lambertian: str | None) -> str:
