@@ -87,11 +87,11 @@ def build_parser() -> argparse.ArgumentParser:
     encode.add_argument("acquisition", type=Path, help="a .lp file, a folder holding one, or a DiLiGenT-style folder")
     encode.add_argument("-o", "--output", type=Path, required=True, help="output .gltf (external files) or .glb")
     encode.add_argument("--models", default="hsh2,ps",
-                        help="comma-separated: ptm, ptm-lrgb, hsh1, hsh2, hsh3, rbf, rbf-ycc, bilinear, ps, ps-ls, auto
-                             (default: hsh2,ps)")
+                        help="comma-separated: ptm, ptm-lrgb, hsh1, hsh2, hsh3, rbf, rbf-ycc, bilinear, ps, ps-ls, "
+                             "auto (default: hsh2,ps)")
     encode.add_argument("--budget", type=float, metavar="BYTES_PER_PIXEL",
                         help="with --models auto: the most values per pixel the chosen model may store (bytes per "
-                             "pixel at 8-bit planes: ps 6, hsh1 12, ptm 18, hsh2 27, rbf 27, hsh3 48)")
+                             "pixel at 8-bit planes: ps 6, hsh1 12, ptm 18, hsh2 27, bilinear 27, rbf 27, hsh3 48)")
     encode.add_argument("--bits", type=int, choices=(8, 16), default=8, help="bits per coefficient texel (default 8)")
     encode.add_argument("--light-falloff", choices=("none", "plane"), default="none",
                         help="photometric stereo: divide out each light's brightness falloff across the image, "

@@ -1,6 +1,7 @@
 """bench/realrti.py: the held-out split, the 8-bit comparison and the summaries; one small real run."""
 import importlib.util
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -65,3 +66,20 @@ def test_one_item_measures_like_relight_at_equal_model(tmp_path):
     assert all(0 < r["ssim"] <= 1 and r["bytes_per_pixel"] > 0 for r in rows.values())
     for suffix in ("png", "svg"):
         assert (tmp_path / f"realrti.{suffix}").stat().st_size > 1000
+
+
+@pytest.mark.realdata
+def test_item2_bilinear_beats_relights_best_by_a_decibel(tmp_path):
+    # Issue 21's acceptance on its closest item: Relight's best there is its 27-coefficient HSH (37.14 dB);
+    # rbf27 reached 38.05, the bilinear grid of the same smoothed basis must reach 38.14.
+    if not (realrti.DATA / "item2").is_dir():
+        message = f"RealRTI data absent ({realrti.DATA})"
+        if os.environ.get("CI") == "true":
+            pytest.fail(message)
+        pytest.skip(message)
+    assert realrti.main(["--items", "item2", "--settings", "bln27", "--out", str(tmp_path)]) == 0
+    entry = json.loads((tmp_path / "realrti.json").read_text())["items"]["item2"]
+    summary = entry["summary"]
+    assert summary["relight_best"]["model"] == "hsh" and summary["relight_best"]["coefficients_per_pixel"] == 27
+    assert summary["ours_best_no_larger"]["setting"] == "bln27"
+    assert summary["ours_best_no_larger"]["margin_db"] >= 1.0

@@ -5,9 +5,10 @@ random sample of pixels, as a viewer shows it (8-bit sRGB levels): each
 light in turn is predicted by the model fitted to all the other lights.
 For the least-squares models (PTM, HSH, Lambertian least squares) the
 left-out prediction follows in closed form from the hat matrix; for PCA-RBF
-the score is its basis smoothing's (:mod:`scml.fit.smoothing`), which the
-kernel blend reproduces.  Leaving out every light once spreads the
-validation lights exactly as the acquisition's are spread.
+and bilinear PCA the score is their shared basis smoothing's
+(:mod:`scml.fit.smoothing`), which the kernel blend and the grid reproduce.
+Leaving out every light once spreads the validation lights exactly as the
+acquisition's are spread.
 
 On the ten RealRTI items (``bench/realrti.py``, every sixth light held out)
 the earlier 5-fold refitting scores picked a model up to 3.7 dB worse than
@@ -31,19 +32,23 @@ from ..errors import FitError
 from ..horizon import raise_to_horizon
 from .linear import fit_hsh, fit_ptm
 from .photometric_stereo import fit_lambertian
+from .bilinear import fit_bilinear
 from .rbf import fit_rbf
 from .smoothing import choose_smoothing, display_levels, display_psnr
 
 TOLERANCE_DB = 0.2
 RBF_COMPONENTS = 27
 # name: (fit, values stored per pixel, i.e. bytes per pixel at 8-bit planes). Ordered by size; PTM before an
-# RBF of its size and HSH2 before one of its size, as the cheaper decodes.  The RBF's per-light basis is shared by
-# all pixels, so it adds nothing per pixel.
+# RBF of its size and HSH2 before one of its size, as the cheaper decodes.  The PCA models' basis is shared by all
+# pixels, so it adds nothing per pixel.  Bilinear and RBF share one score (their basis smoothing); bilinear comes
+# first, so it is the one chosen: four grid weights per frame instead of a kernel over every light, and on the
+# RealRTI items it scored higher held out on nine of ten (by up to 0.97 dB; item7 0.41 dB lower).
 CANDIDATES = {
     "ps": (lambda a: fit_lambertian(a, "robust"), 6),
     "hsh1": (lambda a: fit_hsh(a, 1), 12),
     "ptm": (lambda a: fit_ptm(a, "rgb"), 18),
     "hsh2": (lambda a: fit_hsh(a, 2), 27),
+    "bilinear": (lambda a: fit_bilinear(a, RBF_COMPONENTS, linear=None), RBF_COMPONENTS),
     "rbf": (lambda a: fit_rbf(a, RBF_COMPONENTS, linear=None), RBF_COMPONENTS),
     "hsh3": (lambda a: fit_hsh(a, 3), 48),
 }
@@ -104,14 +109,16 @@ def leave_one_out_scores(sample: ArrayAcquisition, candidates) -> dict:
     designs = {"hsh1": hsh_basis(directions, 1), "ptm": ptm_basis(directions), "hsh2": hsh_basis(directions, 2),
                "hsh3": hsh_basis(directions, 3)}
     scores = {}
+    smoothing_score = None
     for name in candidates:
         if name in designs:
             scores[name] = least_squares_leave_one_out(designs[name], values, signal, truth)
         elif name == "ps":
             scores[name] = least_squares_leave_one_out(directions, linear, "linear", truth, True)
-        elif name == "rbf":
-            choice = choose_smoothing(raise_to_horizon(directions), values, signal)
-            scores[name] = max(choice.scores.values())
+        elif name in ("rbf", "bilinear"):
+            if smoothing_score is None:
+                smoothing_score = max(choose_smoothing(raise_to_horizon(directions), values, signal).scores.values())
+            scores[name] = smoothing_score
     return scores
 
 

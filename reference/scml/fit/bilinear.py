@@ -89,7 +89,6 @@ def bilinear_plan(acquisition: Acquisition, components: int = 27, resolution: in
         sampling = kernel_weight_matrix(nodes, fit.directions, sigma)
     else:
         sampling = Smoother(fit.directions, choice.order, choice.ridge).operator(nodes)
-    record["gridSampling"] = {"resolution": resolution}
     means = [sample_at_nodes(sampling, m, n) for m in fit.means]
     bases = [sample_at_nodes(sampling, b, n) for b in fit.bases]
     basis = _layout(means, bases, resolution * resolution, color_model)

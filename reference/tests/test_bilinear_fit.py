@@ -1,0 +1,68 @@
+"""fit_bilinear: PCA-RBF's smoothed basis sampled on the octahedral grid (SCML-BLN-1)."""
+import numpy as np
+import pytest
+
+from scml.acquisition import ArrayAcquisition
+from scml.bases import linear_to_srgb
+from scml.fit import fit_bilinear, fit_rbf
+from scml.fit.bilinear import grid_directions
+from scml.fit.rbf import pca_fit
+from scml.fit.smoothing import Smoother
+from scml.models import bilinear_weights
+from scml.scenes import relief, ring_layout, synthrti_dome
+
+
+@pytest.mark.parametrize("resolution", [2, 5, 32])
+def test_each_grid_direction_is_its_own_node_under_the_spec_map(resolution):
+    directions = grid_directions(resolution)
+    assert directions.shape == (resolution * resolution, 3)
+    np.testing.assert_allclose(np.linalg.norm(directions, axis=1), 1.0)
+    assert np.all(directions[:, 2] >= 0)
+    for index, direction in enumerate(directions):
+        weights = bilinear_weights(direction, resolution)
+        assert weights[index] == pytest.approx(1.0, abs=1e-9), index
+
+
+@pytest.fixture(scope="module")
+def specular_relief():
+    scene = relief(size=40, seed=6, specular=0.3, shininess=12)
+    lights = synthrti_dome()
+    return ArrayAcquisition(lights, linear_to_srgb(scene.render(lights)), signal="srgb")
+
+
+def basis_error(model, smooth_means, smooth_components, directions) -> float:
+    """Largest difference between the model's blended basis and the smooth basis at ``directions``."""
+    worst = 0.0
+    for mean, components, direction in zip(smooth_means, smooth_components, directions):
+        blended_mean, blended_components = model.blended_basis(direction)
+        worst = max(worst, np.abs(blended_mean - mean).max(), np.abs(blended_components - components).max())
+    return worst
+
+
+def test_the_grid_follows_the_smooth_basis_between_the_lights_closer_than_the_kernel_blend(specular_relief):
+    between = ring_layout([(20, 5), (40, 5), (60, 5)], zenith=False)
+    fit = pca_fit(specular_relief, 12, "rgb", None, 0, None, True)
+    n = len(fit.directions)
+    at_lights = Smoother(fit.directions, fit.choice.order, fit.choice.ridge).operator(between)
+    smooth_means = at_lights @ fit.means[0].reshape(n, 3)
+    smooth_components = np.einsum("mi,kic->mkc", at_lights, fit.bases[0].reshape(-1, n, 3))
+    errors = {r: basis_error(fit_bilinear(specular_relief, 12, resolution=r), smooth_means, smooth_components, between)
+              for r in (8, 16, 32)}
+    rbf = fit_rbf(specular_relief, 12, linear=None)
+    # Sampling a smooth function on a finer grid converges to it; the kernel blend of N centre values cannot.
+    assert errors[32] < errors[16] / 2 < errors[8] / 4
+    assert errors[32] < 0.7 * basis_error(rbf, smooth_means, smooth_components, between)
+
+
+def test_bilinear_and_rbf_share_the_pca_and_its_record(specular_relief):
+    bilinear = fit_bilinear(specular_relief, 12)
+    rbf = fit_rbf(specular_relief, 12, linear=None)
+    np.testing.assert_allclose(bilinear.coefficients, rbf.coefficients, atol=1e-5)
+    assert bilinear.signal == rbf.signal and bilinear.components == [12] and bilinear.resolution == 32
+    assert bilinear.fit_record["basisSmoothing"] == rbf.fit_record["basisSmoothing"]
+    assert len(bilinear.basis) == 13 * 32 * 32 * 3
+
+
+def test_a_grid_of_one_node_per_side_is_refused(specular_relief):
+    with pytest.raises(ValueError, match="at least 2 nodes"):
+        fit_bilinear(specular_relief, 4, resolution=1)
