@@ -101,16 +101,19 @@ def choosing(results: dict) -> str:
         lines += real_captures(json.loads(real.read_text()))
     lines += falloff_section()
     lines += ["", "## The parsimony rule behind `--models auto`", "",
-              "`auto` scores photometric stereo, HSH orders 1-3, PTM and a 27-component PCA-RBF by exact "
+              "`auto` scores photometric stereo, HSH orders 1-3, PTM, a 27-component bilinear PCA and PCA-RBF by exact "
               "leave-one-light-out prediction on a sample of 4 000 pixels, as a viewer shows it (8-bit sRGB): each "
               "light is predicted by the model fitted to all the others (in closed form for the least-squares models; "
-              "for the RBF, the score of its basis smoothing). Leaving out every light once spreads the validation "
+              "for bilinear PCA and PCA-RBF, the score of their shared basis smoothing, so both score the same and "
+              "bilinear, listed first, is the one kept: it decodes with four grid weights per frame instead of a kernel "
+              "over every light, and scored higher held out on nine of the ten RealRTI items). Leaving out every light "
+              "once spreads the validation "
               "lights exactly as the acquisition's. It keeps the smallest candidate whose score is within 0.2 dB of the "
-              "best (size: the values each pixel stores, PS 6, HSH1 12, PTM 18, HSH2 27, RBF 27, HSH3 48). "
+              "best (size: the values each pixel stores, PS 6, HSH1 12, PTM 18, HSH2 27, bilinear 27, RBF 27, HSH3 48). "
               "`--budget BYTES_PER_PIXEL` leaves out the candidates larger than that, for example `--budget 18` for "
               "files no larger than a PTM's. The RealRTI table above shows what the rule chose and how close that is "
-              "to the best held-out model of no larger size (tests in `reference/tests/test_auto.py` and "
-              "`reference/tests/test_smoothing.py`).", ""]
+              "to the best held-out model of no larger size (tests in `reference/tests/test_auto.py`, "
+              "`reference/tests/test_smoothing.py` and `reference/tests/test_bilinear_fit.py`).", ""]
     return "\n".join(lines)
 
 
@@ -179,7 +182,13 @@ def real_captures(real: dict) -> list:
              "lights' second moments over 50 000 sampled pixels, and the best three of each kind and fitting space "
              "are scored as a viewer shows them, on 4 000 pixels); `rbf27-raw` stores the components as "
              "measured at the lights, fitted on linear values (the earlier fit). The fit step of the file records "
-             "the choice (`basisSmoothing`, `basisResampling`). The last column is rbf27's in-process fit time over the "
+             "the choice (`basisSmoothing`, `basisResampling`). `bln27` is the bilinear model as `scml encode --models "
+             "bilinear` fits it: rbf27's principal components and basis smoothing, the smooth functions sampled at "
+             "the 32 × 32 nodes of the octahedral grid (SCML-BLN-1) instead of resampled for a Gaussian blend of the "
+             "capture lights, so relighting between the lights follows the smooth fit; its coefficients per pixel "
+             "are rbf27's, its file is larger by the grid basis ((27 + 1) · 32² · 3 numbers in the JSON, about 1 MB, "
+             "which is 3-5 bytes per pixel at these 0.1-0.3 megapixel items and 0.1 at 8 megapixels). "
+             "The last column is rbf27's in-process fit time over the "
              "time to decode the item's photos once, both wall times on the shared 2-core machine, so noisy.", "",
              figure("realrti", "Held-out PSNR against bytes per pixel on each RealRTI item, Relight hollow"), "",
              "| item | Relight PTM | Relight HSH | Relight RBF27 | " + " | ".join(settings) + " | auto "
