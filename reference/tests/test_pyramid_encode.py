@@ -126,10 +126,10 @@ def encoded(capture, tmp_path_factory):
     for suffix in (".gltf", ".glb"):
         scml("encode", capture, "-o", folder / f"ps{suffix}", "--models", "ptm,ps", "--pyramid", "always",
              "--tile-size", "62", "--overlap", "1")
-    scml("encode", capture, "-o", folder / "hsh.gltf", "--models", "hsh2,rbf", "--pyramid", "always",
+    scml("encode", capture, "-o", folder / "hsh.gltf", "--models", "hsh2,rbf,bilinear", "--pyramid", "always",
          "--tile-size", "100", "--overlap", "2", "--bits", "16", "--maps", "normal,ambient")
     scml("encode", capture, "-o", folder / "flat.gltf", "--models", "ptm,ps", "--pyramid", "never")
-    scml("encode", capture, "-o", folder / "flat-rbf.gltf", "--models", "rbf", "--pyramid", "never", "--maps", "none")
+    scml("encode", capture, "-o", folder / "flat-rbf.gltf", "--models", "rbf,bilinear", "--pyramid", "never", "--maps", "none")
     return folder
 
 
@@ -161,6 +161,13 @@ def test_a_pyramid_rbf_is_the_same_fit_as_the_flat_one(encoded):
     pyramid, flat = fit_parameters(encoded / "hsh.gltf", "rbf"), fit_parameters(encoded / "flat-rbf.gltf", "rbf")
     assert pyramid["components"] == flat["components"]
     assert pyramid.get("basisSmoothing") == flat.get("basisSmoothing")
+
+
+def test_a_pyramid_bilinear_is_the_same_fit_as_the_flat_one(encoded):
+    pyramid = fit_parameters(encoded / "hsh.gltf", "bilinear")
+    flat = fit_parameters(encoded / "flat-rbf.gltf", "bilinear")
+    assert (pyramid["components"], pyramid["resolution"]) == (flat["components"], flat["resolution"]) == ([27], 32)
+    assert pyramid["basisSmoothing"] == flat["basisSmoothing"]
 
 
 def test_pyramid_folders_and_tiles_have_the_usual_permissions(encoded):
