@@ -34,6 +34,7 @@ JOBS = {
     "ptm": ["--models", "ptm"],
     "hsh2": ["--models", "hsh2"],
     "rbf": ["--models", "rbf"],
+    "bilinear": ["--models", "bilinear"],
     "hsh2,ps": ["--models", "hsh2,ps"],
     "ptm --maps none --jpeg 90": ["--models", "ptm", "--maps", "none", "--jpeg", "90"],
     "hsh2 --maps none --jpeg 90": ["--models", "hsh2", "--maps", "none", "--jpeg", "90"],

@@ -66,3 +66,19 @@ def test_bilinear_and_rbf_share_the_pca_and_its_record(specular_relief):
 def test_a_grid_of_one_node_per_side_is_refused(specular_relief):
     with pytest.raises(ValueError, match="at least 2 nodes"):
         fit_bilinear(specular_relief, 4, resolution=1)
+
+
+def test_where_the_measured_components_win_the_grid_samples_their_kernel_blend(specular_relief, monkeypatch):
+    import scml.fit.rbf as rbf_module
+    from scml.bases import median_nearest_chord
+    from scml.fit.smoothing import SmoothingChoice
+    measured = SmoothingChoice(0, 0.0, "srgb", {("srgb", "measured", 0.6): 30.0}, measured=True, sigma_factor=0.6)
+    monkeypatch.setattr(rbf_module, "choose_smoothing", lambda *args, **kwargs: measured)
+    bilinear = fit_bilinear(specular_relief, 6, resolution=9)
+    sigma = 0.6 * median_nearest_chord(specular_relief.directions)
+    blended = fit_rbf(specular_relief, 6, sigma=sigma, linear=False, smooth=False)
+    assert bilinear.fit_record["basisSmoothing"]["family"].startswith("none")
+    nodes = grid_directions(9)
+    for index in (10, 30, 40, 52, 70):  # interior nodes: the edge is the horizon, where no light is evaluated
+        for ours, theirs in zip(bilinear.blended_basis(nodes[index]), blended.blended_basis(nodes[index])):
+            np.testing.assert_allclose(ours, theirs, atol=1e-5)

@@ -126,9 +126,10 @@ class PCAFit:
     """The sampling pass's result shared by the PCA models (PCA-RBF, bilinear): the basis at the capture lights.
 
     ``means``/``bases``/``variances`` per PCA group, at the N ``directions``
-    (raised to the horizon); ``fold`` projects every pixel in the shared pass,
-    ``offset`` is subtracted from its result; ``choice`` is the basis
-    smoothing (None without ``smooth``); ``record`` the choices so far.
+    (raised to the horizon); a pixel's coefficients are Σ_i x_i ``weights``[i]
+    − ``offset`` over its responses x_i (linearised first when ``convert``);
+    ``choice`` is the basis smoothing (None without ``smooth``), ``record``
+    the choices so far, ``light_means``/``covariance`` the sample's moments.
     """
 
     directions: np.ndarray
