@@ -300,11 +300,23 @@ def bilinear_weights(direction: np.ndarray, resolution: int) -> np.ndarray:
     return weights
 
 
-def bilinear_node_directions(resolution: int) -> np.ndarray:
-    """Unit directions of the grid nodes that lie on the upper hemisphere (lz > 0.05), inverting the octahedral map."""
+# Grid lines per side the normals of a bilinear model are derived at.  On a dense fitted grid (32 × 32) all ~900
+# nodes made the normal map of an 8-megapixel encode cost more than twice the whole RBF encode; 11 lines keep 81
+# directions, about as many as a dome's lights.  Mean normal error of a 27-component bilinear fit under the SynthRTI
+# dome (scml.scenes, 64 px): sphere 4.5° (all nodes 5.5°, the RBF 5.0°), relief 2.1° (all nodes 1.0°, the RBF 1.4°).
+NORMAL_GRID_LINES = 11
+
+
+def bilinear_node_directions(resolution: int, lines: int | None = None) -> np.ndarray:
+    """Unit directions of the grid nodes that lie on the upper hemisphere (lz > 0.05), inverting the octahedral map.
+
+    ``lines``: keep only the nodes on that many evenly spread rows and columns (all when None or ≥ resolution).
+    """
+    kept = range(resolution) if lines is None or lines >= resolution else sorted(
+        {round(t) for t in np.linspace(0, resolution - 1, lines)})
     nodes = []
-    for j in range(resolution):
-        for i in range(resolution):
+    for j in kept:
+        for i in kept:
             u = i / (resolution - 1) * 2 - 1
             v = j / (resolution - 1) * 2 - 1
             lx, ly = (u - v) / 2, (u + v) / 2
@@ -332,4 +344,4 @@ class BilinearModel(_PCAModel):
 
     @property
     def sample_directions(self) -> np.ndarray:
-        return bilinear_node_directions(self.resolution)
+        return bilinear_node_directions(self.resolution, NORMAL_GRID_LINES)
