@@ -301,19 +301,24 @@ def bilinear_weights(direction: np.ndarray, resolution: int) -> np.ndarray:
 
 
 # Grid lines per side the normals of a bilinear model are derived at.  On a dense fitted grid (32 × 32) all ~900
-# nodes made the normal map of an 8-megapixel encode cost more than twice the whole RBF encode; 11 lines keep 81
-# directions, about as many as a dome's lights.  Mean normal error of a 27-component bilinear fit under the SynthRTI
-# dome (scml.scenes, 64 px): sphere 4.5° (all nodes 5.5°, the RBF 5.0°), relief 2.1° (all nodes 1.0°, the RBF 1.4°).
+# nodes made the normal map of an 8-megapixel encode cost more than twice the whole RBF encode; 11 lines keep 100
+# of the 32 × 32 grid's directions, a dome's lights or two.  Mean normal error of a 27-component bilinear fit under
+# the SynthRTI dome (scml.scenes, 64 px): sphere 4.1° (all nodes 5.5°, the RBF 5.0°), relief 2.2° (all nodes 1.0°,
+# the RBF 1.4°).
 NORMAL_GRID_LINES = 11
 
 
 def bilinear_node_directions(resolution: int, lines: int | None = None) -> np.ndarray:
     """Unit directions of the grid nodes that lie on the upper hemisphere (lz > 0.05), inverting the octahedral map.
 
-    ``lines``: keep only the nodes on that many evenly spread rows and columns (all when None or ≥ resolution).
+    ``lines``: keep only the nodes on about that many evenly spread rows and columns, symmetric about the
+    grid's centre (one more when ``resolution`` is even; all when None or ≥ ``resolution``).
     """
-    kept = range(resolution) if lines is None or lines >= resolution else sorted(
-        {round(t) for t in np.linspace(0, resolution - 1, lines)})
+    kept = range(resolution)
+    if lines is not None and lines < resolution:
+        # The lower half's lines and their mirror images, so the subset is as symmetric as the grid.
+        half = {math.floor(t) for t in np.linspace(0, (resolution - 1) / 2, (lines + 1) // 2)}
+        kept = sorted(half | {resolution - 1 - h for h in half})
     nodes = []
     for j in kept:
         for i in kept:

@@ -82,3 +82,13 @@ def test_where_the_measured_components_win_the_grid_samples_their_kernel_blend(s
     for index in (10, 30, 40, 52, 70):  # interior nodes: the edge is the horizon, where no light is evaluated
         for ours, theirs in zip(bilinear.blended_basis(nodes[index]), blended.blended_basis(nodes[index])):
             np.testing.assert_allclose(ours, theirs, atol=1e-5)
+
+
+def test_normals_of_a_dense_grid_come_from_evenly_spread_grid_lines():
+    from scml.models import NORMAL_GRID_LINES, bilinear_node_directions
+    every = bilinear_node_directions(32)
+    lines = bilinear_node_directions(32, NORMAL_GRID_LINES)
+    assert len(every) > 800 and 50 <= len(lines) <= (NORMAL_GRID_LINES + 1) ** 2
+    assert all(np.min(np.linalg.norm(every - d, axis=1)) < 1e-12 for d in lines)  # a subset of the nodes
+    np.testing.assert_allclose(lines.mean(axis=0)[:2], 0.0, atol=1e-9)  # spread evenly around the zenith
+    np.testing.assert_array_equal(bilinear_node_directions(8, NORMAL_GRID_LINES), bilinear_node_directions(8))
