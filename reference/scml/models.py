@@ -47,7 +47,10 @@ class PTMModel:
 
     def normals(self) -> np.ndarray:
         """Unit normals H×W×3: direction of the luminance maximum (closed form, rim fallback)."""
-        return ptm_normals(self.luminance_coefficients())
+        if self.color_model == "lrgb":
+            return ptm_normals(self.coefficients[..., :6])
+        # The channel mean is taken band by band inside the normals' own chunks: no full-size luminance array.
+        return ptm_normals(self.coefficients, channel_mean)
 
 
 def channel_mean(coefficients: np.ndarray) -> np.ndarray:
@@ -63,25 +66,44 @@ def channel_mean(coefficients: np.ndarray) -> np.ndarray:
     return total
 
 
-def ptm_normals(a: np.ndarray) -> np.ndarray:
+def ptm_normals(a: np.ndarray, luminance=None) -> np.ndarray:
     """Normals from H×W×6 PTM luminance coefficients (SCML-PTM-5), a chunk of pixels at a time.
 
     Interior maximum in closed form; otherwise the maximum on the rim (lz = 0),
     where L(θ) is a trigonometric polynomial of degree 2: the best of 32
-    angles refined by Newton steps on L'(θ) = 0.
+    angles refined by Newton steps on L'(θ) = 0.  With ``luminance`` (e.g.
+    :func:`channel_mean`), ``a`` is H×W×C×6 and each band of rows is turned
+    into its H'×W×6 luminance coefficients first.
+    """
+    def band(rows: np.ndarray) -> np.ndarray:
+        coefficients = luminance(rows) if luminance is not None else rows
+        return _ptm_normals_chunk(coefficients.reshape(-1, 6).astype(np.float64))
+    return map_row_bands(band, a, 3)
+
+
+def map_row_bands(function, values: np.ndarray, channels: int, pixels: int = PIXEL_CHUNK) -> np.ndarray:
+    """float32 H×W×``channels``: ``function`` of each band of about ``pixels`` pixels' rows of H×W×… ``values``.
+
+    The bands run on every core (numpy releases the GIL in their ufuncs and
+    single-threaded BLAS calls) and stay in the caches, where one full-size
+    array per step would stream the whole image through memory again.
+    ``function`` must treat every pixel alone: the result is then the same
+    as on the whole image at once.
     """
     from concurrent.futures import ThreadPoolExecutor
     import os
-    shape = a.shape[:-1]
-    flat = a.reshape(-1, 6)
-    normals = np.empty((len(flat), 3), np.float32)
 
-    def chunk(start: int) -> None:
-        normals[start:start + PIXEL_CHUNK] = _ptm_normals_chunk(flat[start:start + PIXEL_CHUNK].astype(np.float64))
+    from threadpoolctl import threadpool_limits
+    height, width = values.shape[:2]
+    rows = max(1, pixels // max(width, 1))
+    out = np.empty((height, width, channels), np.float32)
 
-    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:  # numpy releases the GIL in the chunk's ufuncs
-        list(pool.map(chunk, range(0, len(flat), PIXEL_CHUNK)))
-    return normals.reshape(shape + (3,))
+    def band(top: int) -> None:
+        out[top:top + rows] = function(values[top:top + rows]).reshape(-1, width, channels)
+
+    with threadpool_limits(limits=1, user_api="blas"), ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        list(pool.map(band, range(0, height, rows)))
+    return out
 
 
 RIM_COARSE = 32
@@ -135,9 +157,12 @@ class HSHModel:
         theta = math.pi / 4
         lights = np.array([[math.sin(theta) * math.cos(p), math.sin(theta) * math.sin(p), math.cos(theta)]
                            for p in (math.pi / 6, 5 * math.pi / 6, 3 * math.pi / 2)])
-        luminance = channel_mean(self.coefficients) @ hsh_basis(lights, self.order).T.astype(np.float32)
-        normals = luminance @ np.linalg.inv(lights).T.astype(np.float32)
-        return _normalise_field(normals)
+        basis = hsh_basis(lights, self.order).T.astype(np.float32)
+        inverse = np.linalg.inv(lights).T.astype(np.float32)
+
+        def band(rows: np.ndarray) -> np.ndarray:
+            return _normalise_field((channel_mean(rows) @ basis) @ inverse)
+        return map_row_bands(band, self.coefficients, 3)
 
 
 @dataclass

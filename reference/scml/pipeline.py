@@ -5,6 +5,7 @@ import json
 import os
 import time
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -23,7 +24,7 @@ from .fit.linear import hsh_plan, ptm_plan
 from .fit.rbf import rbf_plan, sample_reduction
 from .fit_quality import fit_psnrs, psnr_lights, psnr_row_step
 from .gltf.encode import (MapData, ViewContent, check_kept_sources, check_output_path, file_sha256,
-                          write_file)
+                          start_planes, write_file)
 from .horizon import fit_record, raise_to_horizon
 from .maps import ambient_fold, ambient_values, depth_from_normals
 from .models import LambertianModel
@@ -95,7 +96,7 @@ def fit_psnr(model, acquisition: Acquisition, limit: int = 16) -> float:
 
 
 def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False,
-               light_falloff: str = "none") -> tuple[dict, np.ndarray | None]:
+               light_falloff: str = "none", on_fitted=None) -> tuple[dict, np.ndarray | None]:
     """Fit every model of ``names`` with each photo decoded once; returns ({name: (model, seconds, fit PSNR,
     warnings)}, the ambient map or None).
 
@@ -111,6 +112,9 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
     both its passes read the spool instead.  ``seconds`` is the shared pass
     plus the model's own work.  ``light_falloff`` is the photometric-stereo
     fits' falloff correction (see :func:`~scml.fit.fit_lambertian`).
+    ``on_fitted``, when given, is called with {name: model} as soon as every
+    model is fitted, before the fit PSNR is scored (an encoder starts
+    compressing the planes there).
     """
     caught, plans, others, seconds = {}, {}, [], {}
     with progress_bar(len(acquisition), "read and fit") as bar:
@@ -157,6 +161,8 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
                 caught[name] += [str(w.message) for w in recorded]
                 seconds[name] += time.perf_counter() - start + (shared if name in plans else 0.0)
             models = {name: fitted_models[name] for name in names}
+            if on_fitted is not None:
+                on_fitted(models)
             scores = fit_psnrs([models[name] for name in names], acquisition, spool)
         finally:
             spool.close()
@@ -265,23 +271,38 @@ def _encode_fitted(acquisition, output, names, report, streamed, bits, jpeg_qual
                    acquisition_properties, light_falloff) -> EncodeReport:
     """The rest of :func:`encode_acquisition`: fit (unless ``streamed`` did), record the steps, write the file.
 
-    The planes compress on every core once the file is written (see
-    :func:`~scml.gltf.encode.write_file`).  Compressing them beside the fit
-    PSNR was tried and removed: it measured no faster, and the sampled fit
-    PSNR (see :func:`~scml.fit_quality.fit_psnrs`) left too little to
-    overlap.
+    The models' planes start quantising and compressing on every core as
+    soon as the coefficients exist, while this thread scores the fit PSNR
+    and derives the normals (which would otherwise leave a core idle); the
+    file holds the same bytes as when they are encoded at the end.
     """
-    fitted, ambient = (streamed.fitted, None) if streamed else fit_models(
-        acquisition, names, "ambient" in maps, light_falloff)
-    return _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata,
-                             annotations, viewer, maps, image_records, file_records, kept, date, processing,
-                             models, view_processing, earlier, acquisition_properties, fitted, ambient)
+    if streamed:
+        return _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata,
+                                 annotations, viewer, maps, image_records, file_records, kept, date, processing,
+                                 models, view_processing, earlier, acquisition_properties, streamed.fitted, None)
+    pool, pending = ThreadPoolExecutor(max_workers=os.cpu_count() or 1), {}
+
+    def compress_planes(fitted_models: dict) -> None:
+        for name, model in fitted_models.items():
+            planes = start_planes(pool, model, bits, jpeg_quality)
+            if planes is not None:
+                pending[name] = planes
+    try:
+        fitted, ambient = fit_models(acquisition, names, "ambient" in maps, light_falloff, on_fitted=compress_planes)
+        return _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata,
+                                 annotations, viewer, maps, image_records, file_records, kept, date, processing,
+                                 models, view_processing, earlier, acquisition_properties, fitted, ambient, pending)
+    finally:
+        pool.shutdown(cancel_futures=True)  # after a failure: no plane is compressed in vain
 
 
 def _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata, annotations, viewer,
                       maps, image_records, file_records, kept, date, processing, models, view_processing, earlier,
-                      acquisition_properties, fitted, ambient) -> EncodeReport:
-    """Record the fit steps and maps of the ``fitted`` models and write the file (see :func:`_encode_fitted`)."""
+                      acquisition_properties, fitted, ambient, pending=None) -> EncodeReport:
+    """Record the fit steps and maps of the ``fitted`` models and write the file (see :func:`_encode_fitted`).
+
+    ``pending`` are planes already being encoded (see :func:`~scml.gltf.encode.start_planes`), per model name.
+    """
     for name in names:
         model, seconds, quality, caught = fitted[name]
         parameters = {"model": name, "lights": len(acquisition), "inputSignal": acquisition.signal}
@@ -336,7 +357,7 @@ def _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_q
         report.pyramid = {"files": streamed.files, "bytes": streamed.bytes, "folder": streamed.final_name,
                           "bandRows": streamed.band_rows}
     view = ViewContent(width, height, models=models, maps=map_data, acquisition=0, processing=view_processing,
-                       stored=streamed.stored if streamed else {})
+                       stored=streamed.stored if streamed else {}, pending=pending or {})
     report.files = write_file(Path(output), [view], pyramid=streamed, bits=bits, jpeg_quality=jpeg_quality,
                               acquisitions=[acquisition_entry], processing=processing,
                               metadata=metadata, annotations=annotations, viewer=viewer, kept_sources=kept)
