@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import threading
 import warnings
 from dataclasses import dataclass, field
 from typing import Callable
@@ -274,17 +275,12 @@ def _run_pass(acquisition, folds: list, mixed: list, spool, progress, block_byte
     lights = len(acquisition)
     hold = block_images_for(acquisition, block_bytes)
     block, shape, dtype, first, filled = [], None, None, 0, 0
-    channel_scale = None
+    channel_scale, allocating = None, None
     images = acquisition.iter_pixels(prefetch=hold, hold=hold)
     for index, pixels in enumerate(images):
         if shape is None:
             shape, dtype = pixels.shape, pixels.dtype
-            values = int(np.prod(shape))
-            for fold in folds:
-                fold.shape = shape
-                fold.result = populated_zeros((values, fold.operator.shape[0]), np.float32)
-            for fold in mixed:
-                fold.result = populated_zeros((values // shape[-1], fold.weights.shape[2]), np.float32)
+            allocating = _allocate_results(folds, mixed, shape)
             channel_scale = np.ones((hold, shape[-1]), np.float32)
         if pixels.dtype != dtype or pixels.shape != shape:
             raise FitError("all images of an acquisition must have the same size and bit depth")
@@ -308,6 +304,9 @@ def _run_pass(acquisition, folds: list, mixed: list, spool, progress, block_byte
             fold.columns.append(fold.operator[:, index] * factor)
         filled += 1
         if filled == hold or index == lights - 1:
+            if allocating is not None:
+                allocating.join()
+                allocating = None
             _fold_block(folds, mixed, block, first, channel_scale[:filled], acquisition.signal == "srgb")
             first += filled
             filled, block = 0, []
@@ -315,8 +314,47 @@ def _run_pass(acquisition, folds: list, mixed: list, spool, progress, block_byte
             progress.update(1)
     if shape is None:
         raise FitError("the acquisition has no images")
+    if allocating is not None:
+        allocating.join()
     if filled:
         _fold_block(folds, mixed, block, first, channel_scale[:filled], acquisition.signal == "srgb")
+
+
+class _Allocation(threading.Thread):
+    """The consumers' zero-filled results, made on a thread while the first block of photos is still decoding.
+
+    Populating the pages of the coefficients (0.25 ms per MB, 0.2-0.3 s for
+    an 8-megapixel HSH fit) releases the GIL, so it no longer delays the
+    first fold.  :meth:`join` re-raises what the allocation raised.
+    """
+
+    def __init__(self, folds: list, mixed: list, shape: tuple):
+        super().__init__(name="scml-allocate", daemon=True)
+        self.folds, self.mixed, self.shape, self.error = folds, mixed, shape, None
+
+    def run(self) -> None:
+        try:
+            values = int(np.prod(self.shape))
+            for fold in self.folds:
+                fold.result = populated_zeros((values, fold.operator.shape[0]), np.float32)
+            for fold in self.mixed:
+                fold.result = populated_zeros((values // self.shape[-1], fold.weights.shape[2]), np.float32)
+        except BaseException as error:  # noqa: BLE001 - handed to the pass, which raises it
+            self.error = error
+
+    def join(self, timeout=None) -> None:
+        super().join(timeout)
+        if self.error is not None:
+            raise self.error
+
+
+def _allocate_results(folds: list, mixed: list, shape: tuple) -> _Allocation:
+    """Start making every consumer's result for photos of H×W×C ``shape`` (see :class:`_Allocation`)."""
+    for fold in folds:
+        fold.shape = shape
+    allocation = _Allocation(folds, mixed, shape)
+    allocation.start()
+    return allocation
 
 
 def _fold_block(folds: list, mixed: list, block: list, first: int, channel_scale: np.ndarray, srgb: bool) -> None:

@@ -50,3 +50,26 @@ def channel_range(values):
                 if value > high[k]:
                     high[k] = value
     return low, high
+
+
+ROUNDER = 4503599627370496.0  # 2**52: (x + 2**52) − 2**52 rounds 0 ≤ x < 2**52 half to even, as np.rint
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def quantize_rows(values, offset, scale, levels, texels):
+    """The texels of :func:`quantize_texels` for every channel of C-contiguous float32 P×K ``values`` at once.
+
+    The same float64 operations per value, in two loops per pixel (the
+    normalisation, then clipping and rounding) that compile to vector
+    instructions, without counting the clipped values; no fast-math, so
+    the division stays a division and the texels are bit-identical.
+    ``texels`` uint8/uint16 P×K, written in place.
+    """
+    pixels, channels = values.shape
+    normalised = np.empty(channels)
+    for p in range(pixels):
+        for k in range(channels):
+            normalised[k] = (np.float64(values[p, k]) - offset[k]) / scale[k]
+        for k in range(channels):
+            clipped = min(max(normalised[k], 0.0), 1.0)
+            texels[p, k] = np.int32((clipped * levels + ROUNDER) - ROUNDER)

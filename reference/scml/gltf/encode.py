@@ -28,7 +28,7 @@ from ..bases import linear_to_srgb
 from ..errors import ScmlError
 from ..imageio import encode_jpeg, encode_png
 from ..models import BilinearModel, HSHModel, LambertianModel, PTMModel, RBFModel
-from .quantize import quantize, short_float
+from .quantize import quantize, quantize_channels, short_float
 
 NEAREST, LINEAR, LINEAR_MIPMAP_LINEAR, CLAMP = 9728, 9729, 9987, 33071
 SOURCES_FOLDER = "sources"
@@ -225,7 +225,20 @@ def _submit_planes(pool, coefficients: np.ndarray, bits: int, jpeg_quality: int 
     planes of every model and the maps encode on all cores at once.
     """
     groups = channel_groups(coefficients.shape[-1], terms_per_channel)
+    if coefficients.dtype == np.float32 and coefficients.ndim == 3 and coefficients.flags.c_contiguous:
+        # All planes quantised in one pass over the coefficients (on every core, before this returns), then
+        # each compressed on the pool: the same texels, offsets and scales as plane by plane.
+        texels, offsets, scales = quantize_channels(coefficients, 8 if jpeg_quality else bits)
+        return [(group, pool.submit(_compress_plane, _channels(texels, group), [offsets[i] for i in group],
+                                    [scales[i] for i in group], jpeg_quality)) for group in groups]
     return [(group, pool.submit(_plane_image, _channels(coefficients, group), bits, jpeg_quality)) for group in groups]
+
+
+def _compress_plane(texels: np.ndarray, offset: list, scale: list, jpeg_quality: int | None) -> tuple:
+    """The :func:`_plane_image` result of already quantised H×W×k ``texels`` (nothing clipped)."""
+    if jpeg_quality:
+        return encode_jpeg(np.ascontiguousarray(texels), jpeg_quality), "image/jpeg", offset, scale, 0.0
+    return encode_png(texels, **PNG_OPTIONS), "image/png", offset, scale, 0.0
 
 
 def start_planes(pool, model, bits: int = 8, jpeg_quality: int | None = None) -> list | None:

@@ -52,6 +52,51 @@ def quantize(values: np.ndarray, bits: int, clip_fraction: float = 0.0) -> tuple
     return texels, [short_float(v) for v in low32], [short_float(v) for v in scale32], fraction
 
 
+def quantize_channels(values: np.ndarray, bits: int, workers: int | None = None) -> tuple[np.ndarray, list, list]:
+    """:func:`quantize` of every channel of C-contiguous float32 H×W×K ``values`` in two passes over them.
+
+    Returns (texels uint8/uint16 H×W×K, offsets [K], scales [K]): for any
+    group of channels, ``texels[..., group]`` and the group's offsets and
+    scales are exactly what :func:`quantize` gives for ``values[..., group]``.
+    Quantising a model's planes one by one reads the whole coefficient
+    array twice per plane (its range, then its texels); here bands of rows
+    are reduced and then quantised on ``workers`` threads (default: every
+    core), all channels at once.
+    """
+    if bits not in (8, 16):
+        raise ValueError(f"bit depth must be 8 or 16, not {bits}")
+    from concurrent.futures import ThreadPoolExecutor
+    import os
+
+    from ._quantize_kernel import quantize_rows
+    height, width, channels = values.shape
+    rows = max(1, BAND_VALUES * 8 // max(1, width * channels))
+    tops = range(0, height, rows)
+
+    def band_range(top: int) -> tuple[np.ndarray, np.ndarray]:
+        # fmin / fmax skip NaNs, as the per-plane kernel's comparisons do; rows reduce first (long vectors).
+        band = values[top:top + rows].reshape(-1, width * channels)
+        low = np.fmin.reduce(np.fmin.reduce(band, axis=0).reshape(width, channels), axis=0)
+        high = np.fmax.reduce(np.fmax.reduce(band, axis=0).reshape(width, channels), axis=0)
+        return low, high
+
+    texels = np.empty(values.shape, np.uint16 if bits == 16 else np.uint8)
+    with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
+        ranges = list(pool.map(band_range, tops))
+        low = np.fmin.reduce([r[0] for r in ranges], axis=0).astype(np.float64)
+        high = np.fmax.reduce([r[1] for r in ranges], axis=0).astype(np.float64)
+        scale = np.where(high > low, high - low, 1.0)
+        low32, scale32 = low.astype(np.float32), scale.astype(np.float32)
+        offset64, scale64 = low32.astype(np.float64), scale32.astype(np.float64)
+        levels = float((1 << bits) - 1)
+
+        def band_texels(top: int) -> None:
+            quantize_rows(values[top:top + rows].reshape(-1, channels), offset64, scale64, levels,
+                          texels[top:top + rows].reshape(-1, channels))
+        list(pool.map(band_texels, tops))
+    return texels, [short_float(v) for v in low32], [short_float(v) for v in scale32]
+
+
 def _quantize_bands(values: np.ndarray, offset64: np.ndarray, scale64: np.ndarray, levels: int, texels: np.ndarray,
                     count: bool) -> int:
     """The quantisation of :func:`quantize` in numpy, a band of rows at a time (any shape and float dtype);
