@@ -357,13 +357,11 @@ def _map_image(data: MapData) -> tuple[bytes, dict]:
             entry["transfer"] = data.transfer
         return encode_png(texels, srgb=colour and data.transfer == "srgb", fast=True), entry
     if data.semantic == "normal":
-        values = np.asarray(data.values, np.float32)
-        texels = np.rint((np.clip(values, -1, 1) + 1) * np.float32(127.5)).astype(np.uint8)
+        texels = _map_texels(data.values, lambda v: np.rint((np.clip(v, -1, 1) + 1) * np.float32(127.5)))
         return encode_png(texels), entry
     if data.semantic in ("albedo", "ambient"):
-        values = np.asarray(data.values, np.float32)
-        display = values if data.semantic == "ambient" else linear_to_srgb(values)
-        texels = np.rint(np.clip(display, 0, 1) * np.float32(255)).astype(np.uint8)
+        display = (lambda v: v) if data.semantic == "ambient" else linear_to_srgb
+        texels = _map_texels(data.values, lambda v: np.rint(np.clip(display(v), 0, 1) * np.float32(255)))
         return encode_png(texels, srgb=True), entry
     if data.semantic == "depth":
         values = np.asarray(data.values, np.float64)
@@ -371,6 +369,20 @@ def _map_image(data: MapData) -> tuple[bytes, dict]:
         entry.update({"unit": data.unit or "px", "bitDepth": 16, "offset": offset, "scale": scale})
         return encode_png(texels), entry
     raise ScmlError(f"unknown map semantic {data.semantic!r}")
+
+
+MAP_BAND_VALUES = 1 << 20
+
+
+def _map_texels(values: np.ndarray, to_levels) -> np.ndarray:
+    """uint8 texels of a float map, ``to_levels`` (float32 values -> rounded levels) applied a band of rows at a
+    time: its full-size float temporaries would add several times the map's size to the encoder's peak memory."""
+    values = np.asarray(values)
+    texels = np.empty(values.shape, np.uint8)
+    rows = max(1, MAP_BAND_VALUES // max(1, int(np.prod(values.shape[1:]))))
+    for top in range(0, len(values), rows):
+        texels[top:top + rows] = to_levels(np.asarray(values[top:top + rows], np.float32))
+    return texels
 
 
 def _add_maps(writer: _Writer, submitted: list) -> list:
