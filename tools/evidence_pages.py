@@ -335,13 +335,16 @@ def encode_section() -> list[str]:
     lines += _encode_rows(bench)
     lines += ["", "The floor is one core's work: the encoder decodes in a child process and fits, scores and writes in "
               "its own, so on two cores it can come close to the floor only if its own work overlaps the decoding and "
-              "keeps both cores busy afterwards.  An overlap was tried and measured in an earlier session: the "
-              "decoder started before the fitters are imported, the robust photometric-stereo kernel loaded on a "
-              "thread during the pass, and the planes compressed while the fit PSNR is scored.  The files stayed "
-              "byte-for-byte the same, but at load 5-7 every command was 4-13 % slower (ptm 18.96 → 20.62 s, hsh2 "
-              "22.13 → 23.00 s, rbf 20.16 → 22.82 s, hsh2,ps 62.48 → 65.22 s, decode floor 6.36 s).  Now that the "
-              "fit PSNR is scored on a sample (below) there is little left to overlap the planes with, so that part "
-              "is removed; starting the decoder early stays, off (`scml.cli.EARLY_DECODING`).", "",
+              "keeps both cores busy afterwards.  So a model's planes start compressing on every core as soon as its "
+              "coefficients exist, while the fit PSNR is scored and the normals are derived (a band of rows at a time, "
+              "on every core too); all its planes are quantised in one pass over the coefficients rather than two "
+              "per plane; and the ambient map's one-term fold is a matrix-vector product (BLAS sgemv, a quarter of "
+              "a one-row sgemm's time).  The files are the same bytes except the ambient map, whose float32 sums "
+              "round differently in the last bit: 40 of 24 million texels of the benchmark stack's map move by one "
+              "level.  Starting the decoder before the fitters are imported stays off (`scml.cli.EARLY_DECODING`): "
+              "in five interleaved rounds at load 7-8 it was not faster (median ratio to the floor ptm 3.29 on "
+              "against 3.18 off, hsh2 3.58 against 3.36), as in an earlier session at load 5-7; an idle machine, "
+              "where the second core is free during the imports, has not been measured.", "",
               "The CPU seconds go, per phase (`bench/encode_profile.py`, timers around the pipeline's phases, CPU "
               "seconds of the encoder's process, the decoding child apart; on this stack at load 3, before this "
               "session's changes): `--models ptm` imports 2.4, shared pass 6.7 (folds 5.1) beside 4.7 of decoding, "
