@@ -262,6 +262,7 @@ def performance(results: dict) -> str:
     lines += relight_section()
     lines += viewer_section()
     lines += pyramid_section()
+    lines += batch_section()
     lines += ["", "Legacy import speed "
               "(`bench/import_speed.py`) and validator speed against the Khronos glTF-Validator (`bench/validate_speed.py`) "
               "are produced by those scripts.", ""]
@@ -343,13 +344,16 @@ def encode_section() -> list[str]:
     lines += _encode_rows(bench)
     lines += ["", "The floor is one core's work: the encoder decodes in a child process and fits, scores and writes in "
               "its own, so on two cores it can come close to the floor only if its own work overlaps the decoding and "
-              "keeps both cores busy afterwards.  An overlap was tried and measured in an earlier session: the "
-              "decoder started before the fitters are imported, the robust photometric-stereo kernel loaded on a "
-              "thread during the pass, and the planes compressed while the fit PSNR is scored.  The files stayed "
-              "byte-for-byte the same, but at load 5-7 every command was 4-13 % slower (ptm 18.96 → 20.62 s, hsh2 "
-              "22.13 → 23.00 s, rbf 20.16 → 22.82 s, hsh2,ps 62.48 → 65.22 s, decode floor 6.36 s).  Now that the "
-              "fit PSNR is scored on a sample (below) there is little left to overlap the planes with, so that part "
-              "is removed; starting the decoder early stays, off (`scml.cli.EARLY_DECODING`).", "",
+              "keeps both cores busy afterwards.  So a model's planes start compressing on every core as soon as its "
+              "coefficients exist, while the fit PSNR is scored and the normals are derived (a band of rows at a time, "
+              "on every core too); all its planes are quantised in one pass over the coefficients rather than two "
+              "per plane; and the ambient map's one-term fold is a matrix-vector product (BLAS sgemv, a quarter of "
+              "a one-row sgemm's time).  The files are the same bytes except the ambient map, whose float32 sums "
+              "round differently in the last bit: 40 of 24 million texels of the benchmark stack's map move by one "
+              "level.  Starting the decoder before the fitters are imported stays off (`scml.cli.EARLY_DECODING`): "
+              "in five interleaved rounds at load 7-8 it was not faster (median ratio to the floor ptm 3.29 on "
+              "against 3.18 off, hsh2 3.58 against 3.36), as in an earlier session at load 5-7; an idle machine, "
+              "where the second core is free during the imports, has not been measured.", "",
               "The CPU seconds go, per phase (`bench/encode_profile.py`, timers around the pipeline's phases, CPU "
               "seconds of the encoder's process, the decoding child apart; on this stack at load 3, before this "
               "session's changes): `--models ptm` imports 2.4, shared pass 6.7 (folds 5.1) beside 4.7 of decoding, "
@@ -475,6 +479,28 @@ def viewer_section() -> list[str]:
         lines.append(f"| `{r['file']}` | {r['bytes'] / 1e6:.1f} | {r.get('first_frame_bytes', 0) / 1e6:.1f} | "
                      f"{r['first_frame_ms']} | {r['exact_frame_ms']} | {r['floor_ms']} | {r['ratio_to_floor']:.2f} | "
                      f"{r['relight_ms_per_mp']:.0f} | {r.get('pixel_plus_published_s', '')} |")
+    return lines
+
+
+def batch_section() -> list[str]:
+    """``scml batch`` against a loop of ``scml import``, from ``docs/evidence/batch_speed.json`` when present."""
+    path = EVIDENCE / "batch_speed.json"
+    if not path.exists():
+        return []
+    bench = json.loads(path.read_text())
+    load = ", ".join(f"{v:.1f}" for v in bench.get("load_average_at_end", []))
+    serial = bench["serialImportLoop"]
+    lines = ["", "## Converting a collection", "",
+             f"`bench/batch_speed.py` ({bench['date']}, {bench['cpus']} CPUs"
+             + (f", load average at the end {load}" if load else "") + f"): {bench['items']} files of "
+             f"{bench['item']}, converted by a loop of `scml import` (one fresh process per file) and by `scml batch` "
+             "(start-up of its local Dask cluster and validation of every output included); the re-run finds every "
+             "output up to date. See [Collections](collections.md#speed).", "",
+             "| job | seconds | items per minute | × the loop | unchanged re-run s |", "|---|---|---|---|---|",
+             f"| loop of `scml import` | {serial['seconds']:.1f} | {serial['itemsPerMinute']:.0f} | 1.00 | |"]
+    for workers, run in sorted(bench["batch"].items()):
+        lines.append(f"| `scml batch --workers {workers}` | {run['seconds']:.1f} | {run['itemsPerMinute']:.0f} | "
+                     f"{serial['seconds'] / run['seconds']:.2f} | {run['unchangedRerunSeconds']:.1f} |")
     return lines
 
 

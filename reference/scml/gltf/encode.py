@@ -28,7 +28,7 @@ from ..bases import linear_to_srgb
 from ..errors import ScmlError
 from ..imageio import encode_jpeg, encode_png
 from ..models import BilinearModel, HSHModel, LambertianModel, PTMModel, RBFModel
-from .quantize import quantize, short_float
+from .quantize import quantize, quantize_channels, short_float
 
 NEAREST, LINEAR, LINEAR_MIPMAP_LINEAR, CLAMP = 9728, 9729, 9987, 33071
 SOURCES_FOLDER = "sources"
@@ -225,7 +225,20 @@ def _submit_planes(pool, coefficients: np.ndarray, bits: int, jpeg_quality: int 
     planes of every model and the maps encode on all cores at once.
     """
     groups = channel_groups(coefficients.shape[-1], terms_per_channel)
+    if coefficients.dtype == np.float32 and coefficients.ndim == 3 and coefficients.flags.c_contiguous:
+        # All planes quantised in one pass over the coefficients (on every core, before this returns), then
+        # each compressed on the pool: the same texels, offsets and scales as plane by plane.
+        texels, offsets, scales = quantize_channels(coefficients, 8 if jpeg_quality else bits)
+        return [(group, pool.submit(_compress_plane, _channels(texels, group), [offsets[i] for i in group],
+                                    [scales[i] for i in group], jpeg_quality)) for group in groups]
     return [(group, pool.submit(_plane_image, _channels(coefficients, group), bits, jpeg_quality)) for group in groups]
+
+
+def _compress_plane(texels: np.ndarray, offset: list, scale: list, jpeg_quality: int | None) -> tuple:
+    """The :func:`_plane_image` result of already quantised H×W×k ``texels`` (nothing clipped)."""
+    if jpeg_quality:
+        return encode_jpeg(np.ascontiguousarray(texels), jpeg_quality), "image/jpeg", offset, scale, 0.0
+    return encode_png(texels, **PNG_OPTIONS), "image/png", offset, scale, 0.0
 
 
 def start_planes(pool, model, bits: int = 8, jpeg_quality: int | None = None) -> list | None:
@@ -344,13 +357,11 @@ def _map_image(data: MapData) -> tuple[bytes, dict]:
             entry["transfer"] = data.transfer
         return encode_png(texels, srgb=colour and data.transfer == "srgb", fast=True), entry
     if data.semantic == "normal":
-        values = np.asarray(data.values, np.float32)
-        texels = np.rint((np.clip(values, -1, 1) + 1) * np.float32(127.5)).astype(np.uint8)
+        texels = _map_texels(data.values, lambda v: np.rint((np.clip(v, -1, 1) + 1) * np.float32(127.5)))
         return encode_png(texels), entry
     if data.semantic in ("albedo", "ambient"):
-        values = np.asarray(data.values, np.float32)
-        display = values if data.semantic == "ambient" else linear_to_srgb(values)
-        texels = np.rint(np.clip(display, 0, 1) * np.float32(255)).astype(np.uint8)
+        display = (lambda v: v) if data.semantic == "ambient" else linear_to_srgb
+        texels = _map_texels(data.values, lambda v: np.rint(np.clip(display(v), 0, 1) * np.float32(255)))
         return encode_png(texels, srgb=True), entry
     if data.semantic == "depth":
         values = np.asarray(data.values, np.float64)
@@ -358,6 +369,20 @@ def _map_image(data: MapData) -> tuple[bytes, dict]:
         entry.update({"unit": data.unit or "px", "bitDepth": 16, "offset": offset, "scale": scale})
         return encode_png(texels), entry
     raise ScmlError(f"unknown map semantic {data.semantic!r}")
+
+
+MAP_BAND_VALUES = 1 << 20
+
+
+def _map_texels(values: np.ndarray, to_levels) -> np.ndarray:
+    """uint8 texels of a float map, ``to_levels`` (float32 values -> rounded levels) applied a band of rows at a
+    time: its full-size float temporaries would add several times the map's size to the encoder's peak memory."""
+    values = np.asarray(values)
+    texels = np.empty(values.shape, np.uint8)
+    rows = max(1, MAP_BAND_VALUES // max(1, int(np.prod(values.shape[1:]))))
+    for top in range(0, len(values), rows):
+        texels[top:top + rows] = to_levels(np.asarray(values[top:top + rows], np.float32))
+    return texels
 
 
 def _add_maps(writer: _Writer, submitted: list) -> list:
