@@ -1,7 +1,8 @@
-"""A disk-backed image stack for the fitters that need every light of a pixel at once.
+"""A scratch-file image stack for the fitters that need every light of a pixel at once.
 
 The images' integer texels (uint8 or uint16; float32 for float TIFFs) are
-written, each decoded once, to an unlinked temporary file, N × H × W × C, and
+written, each decoded once, to a scratch file (in memory when it fits
+comfortably, see :mod:`scml.scratch`), N × H × W × C, and
 read back a band of rows at a time into one reusable buffer.  Plain writes
 and reads (rather than a memory map) keep the stack out of the process's
 resident memory, so that is bounded by the band buffer, never by lights ×
@@ -10,7 +11,6 @@ pixels; the operating system's page cache serves the reads.
 from __future__ import annotations
 
 import os
-import tempfile
 from contextlib import contextmanager
 
 import numpy as np
@@ -18,6 +18,7 @@ import numpy as np
 from ..acquisition import Acquisition
 from ..errors import FitError
 from ..progress import progress_bar
+from ..scratch import MEMORY_SHARE, scratch_file
 
 DEFAULT_BUDGET_BYTES = 512 * 1024 * 1024
 
@@ -58,8 +59,11 @@ class TexelStack:
 
 
 @contextmanager
-def texel_stack(acquisition: Acquisition):
+def texel_stack(acquisition: Acquisition, memory_share: float = MEMORY_SHARE):
     """Yield a :class:`TexelStack` of the acquisition, each image decoded once (progress: ``read images``).
+
+    The stack's file is in memory when it takes at most ``memory_share`` (0-1)
+    of the available memory, else on disk (see :func:`scml.scratch.scratch_file`).
 
     An acquisition read back from an encode's spool of every photo (see
     :class:`~scml.fit._streaming.ImageSpool`) is already such a stack: it is
@@ -70,17 +74,22 @@ def texel_stack(acquisition: Acquisition):
     if spool is not None and spool.backing is not None and len(spool.lights) == n:
         yield TexelStack(spool.backing, (n,) + tuple(spool.shape), spool.dtype)
         return
-    with tempfile.TemporaryFile(prefix="scml-stack-") as backing, progress_bar(n, "read images") as bar:
-        first = None
-        for pixels in acquisition.iter_pixels():
-            if first is None:
-                first = (pixels.shape, pixels.dtype)
-            backing.write(memoryview(np.ascontiguousarray(pixels)).cast("B"))
-            bar.update(1)
+    backing, first = None, None
+    try:
+        with progress_bar(n, "read images") as bar:
+            for pixels in acquisition.iter_pixels():
+                if first is None:
+                    first = (pixels.shape, pixels.dtype)
+                    backing = scratch_file(n * pixels.nbytes, "scml-stack-", memory_share)
+                backing.write(memoryview(np.ascontiguousarray(pixels)).cast("B"))
+                bar.update(1)
         if first is None:
             raise FitError("the acquisition has no images")
         backing.flush()
         yield TexelStack(backing, (n,) + tuple(first[0]), first[1])
+    finally:
+        if backing is not None:
+            backing.close()
 
 
 def band_rows(stack_shape: tuple, itemsize: int, budget_bytes: int = DEFAULT_BUDGET_BYTES) -> int:

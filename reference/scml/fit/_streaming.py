@@ -11,7 +11,6 @@ fit PSNR, robust photometric stereo).
 from __future__ import annotations
 
 import os
-import tempfile
 import warnings
 from dataclasses import dataclass, field
 from typing import Callable
@@ -25,6 +24,7 @@ from ._convert_kernel import convert, gather_converted
 from ..bases import srgb_to_linear
 from ..errors import FitError, ScmlWarning
 from ..memory import DEFAULT_BLOCK_BYTES, block_images, populated_zeros  # noqa: F401 - re-exported
+from ..scratch import MEMORY_SHARE, in_memory, scratch_file
 
 CONDITION_WARNING = 1e3
 
@@ -89,11 +89,13 @@ class MixedFold:
 
 
 class ImageSpool:
-    """Consumer of :func:`run_pass`: the integer texels of the ``lights`` asked for, kept in a temporary file.
+    """Consumer of :func:`run_pass`: the integer texels of the ``lights`` asked for, kept in a scratch file.
 
-    The file is unlinked from the start, so it disappears with the process
-    whatever happens; its pages live in the kernel's page cache, not in the
-    process's memory.  :meth:`read_rows` reads rows of spooled lights back
+    The file (see :func:`scml.scratch.scratch_file`) is anonymous or unlinked
+    from the start, so it disappears with the process whatever happens.  It
+    is made in memory when the whole spool takes at most ``memory_share``
+    (0-1) of the available memory, else on disk; either way its pages are
+    not the process's resident memory.  :meth:`read_rows` reads rows of spooled lights back
     without decoding; :meth:`acquisition` wraps the spool as an
     :class:`~scml.acquisition.Acquisition` when every light and row was
     spooled.  ``row_step`` > 1 (or a callable giving it from the first
@@ -102,8 +104,9 @@ class ImageSpool:
     :func:`~scml.fit_quality.psnr_row_step`).
     """
 
-    def __init__(self, lights, row_step=1):
+    def __init__(self, lights, row_step=1, memory_share: float = MEMORY_SHARE):
         self.lights = sorted(set(int(light) for light in lights))
+        self.memory_share = memory_share
         self._slot = {light: slot for slot, light in enumerate(self.lights)}
         self._file = None
         self._texels = None
@@ -122,10 +125,11 @@ class ImageSpool:
         if slot is None:
             return
         if self._file is None:
-            self._file = tempfile.TemporaryFile(prefix="scml-spool-")
             self.shape, self.dtype = pixels.shape, pixels.dtype
             if self.row_step is None:
                 self.row_step = max(1, int(self._row_step(pixels.shape)))
+            spool_bytes = len(self.lights) * int(np.prod(self.stored_shape)) * pixels.dtype.itemsize
+            self._file = scratch_file(spool_bytes, "scml-spool-", self.memory_share)
         data = np.ascontiguousarray(pixels[::self.row_step])
         os.pwrite(self._file.fileno(), memoryview(data.reshape(-1)).cast("B"), slot * data.nbytes)
 
@@ -136,8 +140,13 @@ class ImageSpool:
         return (height,) + tuple(self.shape[1:])
 
     @property
+    def in_memory(self) -> bool:
+        """Whether the spool's file lives in memory (see :func:`scml.scratch.scratch_file`); False before the first photo."""
+        return self._file is not None and in_memory(self._file)
+
+    @property
     def backing(self):
-        """The temporary file: slot after slot of H×W×C texels (the layout of a :class:`~scml.fit._stack.TexelStack`)."""
+        """The scratch file: slot after slot of H×W×C texels (the layout of a :class:`~scml.fit._stack.TexelStack`)."""
         return self._file
 
     def texels(self) -> np.ndarray:
