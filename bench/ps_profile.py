@@ -61,9 +61,9 @@ def main(argv=None) -> int:
         buffer = np.empty((n, rows, width, channels), stack.dtype)
         normal = np.zeros((height * width, 3), np.float32)
         albedo = np.zeros((height * width, channels), np.float32)
-        gains = (np.ones((rows, n), np.float32), np.ones((width, n), np.float32))
+        gains = (None, None)  # no falloff correction, as in the default fit
         # compile / load outside the timings
-        robust_band(buffer[:, :1, :1].reshape(n, 1, channels).copy(), table, scale, gains[0][:1], gains[1][:1],
+        robust_band(buffer[:, :1, :1].reshape(n, 1, channels).copy(), table, scale, *gains,
                     lights, normal[:1], albedo[:1])
         read = kernel = kernel_cpu = 0.0
         for top in range(0, height, rows):
@@ -87,7 +87,7 @@ def main(argv=None) -> int:
             band = stack.read_band(int(y), 1, buffer)
             flat = band.reshape(n, width, channels)
             out = np.zeros((width, 4), np.int32)
-            robust_band_stats(flat, table, scale, gains[0][:1], gains[1], lights, normal[:width], albedo[:width], out)
+            robust_band_stats(flat, table, scale, *gains, lights, normal[:width], albedo[:width], out)
             stats.append(out)
         stats = np.concatenate(stats)
     report["sampled_pixels"] = len(stats)

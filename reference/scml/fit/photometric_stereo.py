@@ -80,7 +80,8 @@ def _fit_bands(acquisition: Acquisition, method: str, correct_falloff: bool,
         srgb = acquisition.signal == "srgb"
         table = None if stack.dtype == np.float32 else _texel_table(stack.dtype, srgb)
         falloff = estimate_falloff(stack, table, srgb, scale, acquisition.mask) if correct_falloff else None
-        flat_gain = (np.ones((rows, n), np.float32), np.ones((width, n), np.float32))
+        # Least squares applies the gains itself and needs arrays; the robust kernel is faster told there are none.
+        flat_gain = (np.ones((rows, n), np.float32), np.ones((width, n), np.float32)) if method == "ls" else (None, None)
         label = "fit PS (robust), rows" if method == "robust" else "fit PS, rows"
         if loading is not None:
             loading.join()

@@ -470,10 +470,7 @@ def _robust_band(band: TexelAcquisition, falloff=None, top: int = 0, height: int
     scale = _light_scale(band, lights, channels)
     srgb = band.signal == "srgb"
     table = light_table(directions)
-    if falloff is not None:
-        row_gain, column_gain = falloff.gains(top, rows, height or rows, width)
-    else:
-        row_gain, column_gain = np.ones((rows, lights), np.float32), np.ones((width, lights), np.float32)
+    row_gain, column_gain = falloff.gains(top, rows, height or rows, width) if falloff is not None else (None, None)
     if flat.dtype == np.float32:
         values = srgb_to_linear(flat).astype(np.float32) if srgb else flat
         robust_band_values(values, scale, row_gain, column_gain, table, normal.reshape(-1, 3),
