@@ -413,7 +413,19 @@ def encode_section() -> list[str]:
               "Each photo is decoded once per encode: one shared pass feeds every fit, the ambient map and a spool "
               "of the photos the fit PSNR (and photometric stereo) read back; only PCA-RBF adds a sampling pass at a "
               "quarter of the photos' size.  PNG planes are deflated by libdeflate on every core (it releases the "
-              "GIL); at level 6 it wrote 0.8 % fewer bytes than zlib's level 6 in a third of the time."]
+              "GIL); at level 6 it wrote 0.8 % fewer bytes than zlib's level 6 in a third of the time.", "",
+              "**Where the spool lives.** The spool (and the stack of a photometric-stereo fit on its own) is an "
+              "anonymous in-memory file (`memfd_create`) when it takes at most a quarter of the memory the kernel "
+              "reports as available (`MemAvailable`) at its first photo, else an unlinked file in the temporary "
+              "folder (`scml.scratch`).  Writing 60 × 24 MB into a file in this machine's ext4 `/tmp` cost "
+              "1.82 ms per MB against 0.39 ms into tmpfs, about 2 s of the pass of an 8-megapixel × 60 encode "
+              "with photometric stereo (1.44 GB spooled).  In-memory pages cannot be written back to disk (there "
+              "is no swap here), hence the share; a spool on disk stays in the page cache, which the kernel may "
+              "drop.  The in-memory spool is shared memory, so it is not in the peak resident set the tables "
+              "give: such an encode holds its size in RAM on top.  `--memory-budget` bounds pyramid encodes, "
+              "which keep no spool.  The photos are written into the spool by a thread of its own (`os.pwrite` "
+              "releases the GIL), so the copying overlaps the folds on the core the decoding process leaves "
+              "idle; the pass waits for the writes before the decoder may reuse a block's memory."]
     return lines
 
 

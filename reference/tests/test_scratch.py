@@ -1,11 +1,16 @@
 """Scratch files: in memory when they fit the stated share of the available memory, else on disk, the same texels
 either way, and nothing left behind; the robust kernel's gather without gains equals the one with unit gains."""
+import errno
 import os
 import tempfile
+import time
 
 import numpy as np
 import pytest
 
+import scml.acquisition
+import scml.decode_process
+import scml.fit._streaming
 import scml.scratch
 from scml.acquisition import open_lp
 from scml.fit import fit_lambertian
@@ -142,3 +147,40 @@ def test_the_gather_without_gains_equals_unit_gains_and_real_gains_change_it(pho
     assert np.abs(gained[1] - unit[1]).max() > 1e-3
     with pytest.raises(ValueError):
         fit(None, column_gain)
+
+
+@pytest.mark.skipif(not scml.decode_process.available(), reason="the decoding process needs fork (Linux)")
+def test_a_slow_spool_writer_still_keeps_the_photos_the_decoder_gave(photos, monkeypatch):
+    """The writes run on the spool's thread while the decoding process refills its slots: the pass must wait for
+    them before it asks for more photos than it holds, or late writes would copy later photos' texels."""
+    monkeypatch.setattr(scml.acquisition, "PROCESS_DECODE_BYTES", 0)
+    acquisition = open_lp(photos)
+    photos_read = [pixels.copy() for pixels in acquisition.iter_pixels()]  # views of slots the decoder reuses
+    original = ImageSpool._write
+
+    def slow(self, slot, pixels):
+        time.sleep(0.02)
+        original(self, slot, pixels)
+    monkeypatch.setattr(ImageSpool, "_write", slow)
+    spool = ImageSpool(range(len(acquisition)))
+    try:
+        # three photos per block: the decoder's slots are reused many times over
+        run_pass(acquisition, spool=spool, block_bytes=7 * acquisition.image_bytes())
+        for light, pixels in enumerate(photos_read):
+            np.testing.assert_array_equal(spool.read_rows([light], 0, pixels.shape[0])[0], pixels)
+    finally:
+        spool.close()
+
+
+def test_a_failed_spool_write_raises_from_the_pass(photos, monkeypatch):
+    acquisition = open_lp(photos)
+
+    def full(*args):
+        raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(scml.fit._streaming.os, "pwrite", full)
+    spool = ImageSpool(range(len(acquisition)))
+    try:
+        with pytest.raises(OSError, match="No space"):
+            run_pass(acquisition, spool=spool)
+    finally:
+        spool.close()

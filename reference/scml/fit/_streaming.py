@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -102,6 +103,12 @@ class ImageSpool:
     photo's H×W×C shape) keeps only every ``row_step``-th row of each photo,
     from row 0: all that the sampled fit PSNR reads (see
     :func:`~scml.fit_quality.psnr_row_step`).
+
+    :meth:`add` only queues a photo: a thread of the spool's own writes it
+    (``os.pwrite`` releases the GIL), so the writing overlaps the pass's
+    folds on the core the decoder leaves idle.  The caller must keep each
+    photo's texels unchanged until :meth:`flush`, which waits for the writes
+    queued so far; every read flushes first.
     """
 
     def __init__(self, lights, row_step=1, memory_share: float = MEMORY_SHARE):
@@ -115,12 +122,14 @@ class ImageSpool:
         # Every row_step-th image row is kept (from row 0); a callable picks it from the first photo's shape.
         self._row_step = row_step
         self.row_step = row_step if isinstance(row_step, int) else None
+        self._writer: ThreadPoolExecutor | None = None
+        self._pending: list = []
 
     def __contains__(self, light: int) -> bool:
         return light in self._slot
 
     def add(self, light: int, pixels: np.ndarray) -> None:
-        """Keep ``pixels`` (H×W×C texels of ``light``) if that light is spooled."""
+        """Queue ``pixels`` (H×W×C texels of ``light``, left unchanged until :meth:`flush`) if that light is spooled."""
         slot = self._slot.get(light)
         if slot is None:
             return
@@ -130,8 +139,21 @@ class ImageSpool:
                 self.row_step = max(1, int(self._row_step(pixels.shape)))
             spool_bytes = len(self.lights) * int(np.prod(self.stored_shape)) * pixels.dtype.itemsize
             self._file = scratch_file(spool_bytes, "scml-spool-", self.memory_share)
-        data = np.ascontiguousarray(pixels[::self.row_step])
-        os.pwrite(self._file.fileno(), memoryview(data.reshape(-1)).cast("B"), slot * data.nbytes)
+            self._writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="scml-spool")
+        self._pending.append(self._writer.submit(self._write, slot, pixels))
+
+    def _write(self, slot: int, pixels: np.ndarray) -> None:
+        data = memoryview(np.ascontiguousarray(pixels[::self.row_step]).reshape(-1)).cast("B")
+        offset, descriptor = slot * len(data), self._file.fileno()
+        while len(data):  # pwrite may write less than asked
+            written = os.pwrite(descriptor, data, offset)
+            data, offset = data[written:], offset + written
+
+    def flush(self) -> None:
+        """Wait until every queued photo is written; a failed write raises here (e.g. ``OSError`` on a full disk)."""
+        pending, self._pending = self._pending, []
+        for write in pending:
+            write.result()
 
     @property
     def stored_shape(self) -> tuple:
@@ -146,11 +168,13 @@ class ImageSpool:
 
     @property
     def backing(self):
-        """The scratch file: slot after slot of H×W×C texels (the layout of a :class:`~scml.fit._stack.TexelStack`)."""
+        """The scratch file (flushed): slot after slot of H×W×C texels (the layout of a :class:`~scml.fit._stack.TexelStack`)."""
+        self.flush()
         return self._file
 
     def texels(self) -> np.ndarray:
         """Read-only memory map L×H×W×C of the spooled lights, in light order."""
+        self.flush()
         if self._texels is None:
             if self._file is None:
                 raise FitError("the acquisition has no images")
@@ -166,6 +190,7 @@ class ImageSpool:
         :meth:`texels`: the pages read stay in the page cache, out of the
         process's resident memory.
         """
+        self.flush()
         if self._file is None:
             raise FitError("the acquisition has no images")
         if top % self.row_step or step % self.row_step:
@@ -203,8 +228,11 @@ class ImageSpool:
         return SpooledAcquisition(source, self)
 
     def close(self) -> None:
-        """Drop the memory map and the temporary file."""
+        """Drop the memory map and the scratch file (after the queued writes, whose failures are dropped too)."""
         self._texels = None
+        if self._writer is not None:
+            self._writer.shutdown(wait=True)
+            self._writer, self._pending = None, []
         if self._file is not None:
             self._file.close()
             self._file = None
@@ -318,6 +346,8 @@ def _run_pass(acquisition, folds: list, mixed: list, spool, progress, block_byte
         filled += 1
         if filled == hold or index == lights - 1:
             _fold_block(folds, mixed, block, first, channel_scale[:filled], acquisition.signal == "srgb")
+            if spool is not None:
+                spool.flush()  # the decoder may reuse the block's memory once the next photo is asked for
             first += filled
             filled, block = 0, []
         if progress is not None:
@@ -326,6 +356,8 @@ def _run_pass(acquisition, folds: list, mixed: list, spool, progress, block_byte
         raise FitError("the acquisition has no images")
     if filled:
         _fold_block(folds, mixed, block, first, channel_scale[:filled], acquisition.signal == "srgb")
+    if spool is not None:
+        spool.flush()
 
 
 def _fold_block(folds: list, mixed: list, block: list, first: int, channel_scale: np.ndarray, srgb: bool) -> None:
