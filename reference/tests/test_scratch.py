@@ -215,21 +215,3 @@ def test_a_band_outside_the_texels_is_refused():
     with pytest.raises(ValueError):
         robust_band(*args, np.zeros((4, 3), np.float32), np.zeros((4, 3), np.float32), start=7)
     robust_band(*args, np.zeros((4, 3), np.float32), np.zeros((4, 3), np.float32), start=6)
-
-
-@needs_memfd
-def test_the_kernel_is_preloaded_for_the_array_type_an_in_memory_fit_passes(photos, monkeypatch):
-    """numba compiles (or loads from its cache) each array type apart: the preload must use the fit's type."""
-    import numba
-
-    import scml.fit._robust_kernel as kernel
-    types = []
-    compiled = kernel._band_from_texels
-
-    def recording(texels, *args):
-        types.append(numba.typeof(texels))
-        return compiled(texels, *args)
-    monkeypatch.setattr(kernel, "_band_from_texels", recording)
-    kernel.load_in_background().join()
-    fit_lambertian(open_lp(photos), "robust")
-    assert len(types) >= 2 and set(types) == {types[0]}

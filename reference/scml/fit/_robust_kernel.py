@@ -381,10 +381,7 @@ def load_in_background() -> threading.Thread:
         try:
             lights = 4
             directions = np.array([[0.3, 0.1, 0.95], [-0.3, 0.1, 0.95], [0.1, 0.3, 0.95], [0.1, -0.3, 0.95]])
-            # Read-only, as the fit passes its texels (numba compiles and caches each array type on its own).
-            texels = np.full((lights, 1, 3), 100, np.uint8)
-            texels.flags.writeable = False
-            robust_band(texels, np.linspace(0, 1, 256, dtype=np.float32),
+            robust_band(np.full((lights, 1, 3), 100, np.uint8), np.linspace(0, 1, 256, dtype=np.float32),
                         np.ones((lights, 3), np.float32), None, None, light_table(directions),
                         np.zeros((1, 3), np.float32),
                         np.zeros((1, 3), np.float32))

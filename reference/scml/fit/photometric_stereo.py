@@ -102,7 +102,6 @@ def _fit_bands(acquisition: Acquisition, method: str, correct_falloff: bool,
                     bar.update(count)
                     continue
                 flat = stack.read_band(top, rows, buffer).reshape(n, count * width, channels)
-                flat.flags.writeable = False  # the array type the robust kernel is preloaded for, as the map's
                 if method == "ls":
                     _least_squares_band(flat, table, srgb, scale, row_gain, column_gain, operator, normals_out,
                                         albedo_out)
