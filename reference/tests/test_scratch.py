@@ -15,7 +15,7 @@ import scml.scratch
 from scml.acquisition import open_lp
 from scml.fit import fit_lambertian
 from scml.fit._robust_kernel import light_table, robust_band
-from scml.fit._stack import TexelStack, texel_stack
+from scml.fit._stack import texel_stack
 from scml.fit._streaming import ImageSpool, run_pass
 from scml.scenes import sphere, synthrti_dome, write_acquisition
 
@@ -184,34 +184,3 @@ def test_a_failed_spool_write_raises_from_the_pass(photos, monkeypatch):
             run_pass(acquisition, spool=spool)
     finally:
         spool.close()
-
-
-@needs_memfd
-@pytest.mark.parametrize("light_falloff", ["none", "plane"])
-def test_robust_ps_in_place_on_an_in_memory_stack_equals_the_band_copies_of_one_on_disk(photos, monkeypatch,
-                                                                                         light_falloff):
-    acquisition = open_lp(photos)
-    budget = 12 * len(acquisition) * acquisition.image_bytes() // 40  # bands of 6 rows: several per photo
-    maps = []
-    original = TexelStack.mapped
-
-    def recording(self):
-        view = original(self)
-        maps.append(view is not None)
-        return view
-    monkeypatch.setattr(TexelStack, "mapped", recording)
-    in_place = fit_lambertian(acquisition, "robust", budget_bytes=budget, light_falloff=light_falloff)
-    monkeypatch.setattr(scml.scratch, "available_memory_bytes", lambda: 0)
-    copied = fit_lambertian(acquisition, "robust", budget_bytes=budget, light_falloff=light_falloff)
-    assert maps == [True, False]
-    np.testing.assert_array_equal(in_place.normal, copied.normal)
-    np.testing.assert_array_equal(in_place.albedo, copied.albedo)
-
-
-def test_a_band_outside_the_texels_is_refused():
-    texels = np.zeros((4, 10, 3), np.uint8)
-    lights = light_table(np.array([[0.3, 0.1, 0.95], [-0.3, 0.1, 0.95], [0.1, 0.3, 0.95], [0.1, -0.3, 0.95]]))
-    args = (texels, np.linspace(0, 1, 256, dtype=np.float32), np.ones((4, 3), np.float32), None, None, lights)
-    with pytest.raises(ValueError):
-        robust_band(*args, np.zeros((4, 3), np.float32), np.zeros((4, 3), np.float32), start=7)
-    robust_band(*args, np.zeros((4, 3), np.float32), np.zeros((4, 3), np.float32), start=6)

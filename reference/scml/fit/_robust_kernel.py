@@ -176,13 +176,11 @@ def _pixel(lights, samples, usable, weights, g, candidate):
     return l1_steps, window_steps // 100, window_steps % 100, count
 
 
-def robust_band(texels, table, light_scale, row_gain, column_gain, lights, normals, albedo, start: int = 0):
+def robust_band(texels, table, light_scale, row_gain, column_gain, lights, normals, albedo):
     """Robust normals and per-channel albedo of a band of P = R×W pixels from their integer texels.
 
-    ``texels``: N×Q×C uint8 or uint16 texels (any strides, rows of W
-    pixels), of which the band is pixels [``start``, ``start`` + P), so
-    that a whole stack's texels can be fitted band by band in place (P is
-    the length of ``normals``); ``table``: float32 texel value -> linear value in [0, 1];
+    ``texels``: N×P×C uint8 or uint16 texels (any strides, rows of W
+    pixels); ``table``: float32 texel value -> linear value in [0, 1];
     ``light_scale``: N×C float32 factors (1 / intensity); ``row_gain`` R×N
     and ``column_gain`` W×N: float32 factors whose product multiplies light
     k's values at row y, column x (the falloff correction, see
@@ -194,15 +192,7 @@ def robust_band(texels, table, light_scale, row_gain, column_gain, lights, norma
     least squares on n·l over the final samples.
     """
     row_gain, column_gain = _gains(row_gain, column_gain, len(texels))
-    _check_band(texels, start, normals, albedo)
-    _band_from_texels(texels, start, table, light_scale, row_gain, column_gain, lights, normals, albedo, _NO_STATS)
-
-
-def _check_band(texels, start: int, normals, albedo) -> None:
-    """The compiled kernel does not check its indices: a band outside the texels is refused here."""
-    if not 0 <= start <= start + len(normals) <= texels.shape[1] or len(albedo) != len(normals):
-        raise ValueError(f"pixels {start}-{start + len(normals)} (albedo for {len(albedo)}) are not within the "
-                         f"{texels.shape[1]} pixels of the texels")
+    _band_from_texels(texels, table, light_scale, row_gain, column_gain, lights, normals, albedo, _NO_STATS)
 
 
 def _gains(row_gain, column_gain, lights: int) -> tuple:
@@ -222,8 +212,7 @@ def robust_band_stats(texels, table, light_scale, row_gain, column_gain, lights,
     """:func:`robust_band`, also writing each pixel's L1 steps, solves in each consistency window and final sample
     count into the P×4 int32 ``stats`` (for profiling)."""
     row_gain, column_gain = _gains(row_gain, column_gain, len(texels))
-    _check_band(texels, 0, normals, albedo)
-    _band_from_texels(texels, 0, table, light_scale, row_gain, column_gain, lights, normals, albedo, stats)
+    _band_from_texels(texels, table, light_scale, row_gain, column_gain, lights, normals, albedo, stats)
 
 
 def robust_band_values(linear, light_scale, row_gain, column_gain, lights, normals, albedo):
@@ -236,8 +225,8 @@ _NO_STATS = np.zeros((0, 4), np.int32)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def _band_from_texels(texels, start, table, light_scale, row_gain, column_gain, lights, normals, albedo, stats):
-    n, channels, pixels = texels.shape[0], texels.shape[2], normals.shape[0]
+def _band_from_texels(texels, table, light_scale, row_gain, column_gain, lights, normals, albedo, stats):
+    n, pixels, channels = texels.shape
     width = column_gain.shape[0]
     for chunk in prange((pixels + CHUNK_PIXELS - 1) // CHUNK_PIXELS):
         first = chunk * CHUNK_PIXELS
@@ -254,7 +243,7 @@ def _band_from_texels(texels, start, table, light_scale, row_gain, column_gain, 
                 for k in range(n):
                     total = np.float32(0.0)
                     for c in range(channels):
-                        value = table[texels[k, start + first + q, c]] * light_scale[k, c]
+                        value = table[texels[k, first + q, c]] * light_scale[k, c]
                         values[q, c, k] = value
                         total += value
                     samples[q, k] = total * third
@@ -265,7 +254,7 @@ def _band_from_texels(texels, start, table, light_scale, row_gain, column_gain, 
                     gain = row_gain[row[q], k] * column_gain[column[q], k]
                     total = np.float32(0.0)
                     for c in range(channels):
-                        value = table[texels[k, start + first + q, c]] * (light_scale[k, c] * gain)
+                        value = table[texels[k, first + q, c]] * (light_scale[k, c] * gain)
                         values[q, c, k] = value
                         total += value
                     samples[q, k] = total * third

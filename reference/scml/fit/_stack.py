@@ -10,7 +10,6 @@ pixels; the operating system's page cache serves the reads.
 """
 from __future__ import annotations
 
-import mmap
 import os
 from contextlib import contextmanager
 
@@ -19,7 +18,7 @@ import numpy as np
 from ..acquisition import Acquisition
 from ..errors import FitError
 from ..progress import progress_bar
-from ..scratch import MEMORY_SHARE, in_memory, scratch_file
+from ..scratch import MEMORY_SHARE, scratch_file
 
 DEFAULT_BUDGET_BYTES = 512 * 1024 * 1024
 
@@ -31,51 +30,6 @@ class TexelStack:
         self.backing = backing
         self.shape = shape
         self.dtype = np.dtype(dtype)
-        self._map = None
-
-    def mapped(self) -> np.ndarray | None:
-        """The texels N×(H·W)×C, read-only and in place, when the stack's file is in memory; None when it is on disk.
-
-        An in-memory file's pages are RAM already: mapping them saves the copy
-        of :meth:`read_band` (about 0.7 CPU s per 8-megapixel × 60 stack,
-        serial between the fit's bands).  The mapped pages count in the
-        process's resident set once read; :meth:`release_rows` drops a band's
-        from it (the file keeps them).  A stack on disk is read band by band
-        instead, so that its pages stay out of the process.
-        """
-        if not in_memory(self.backing):
-            return None
-        if self._map is None:
-            n, height, width, channels = self.shape
-            size = n * height * width * channels * self.dtype.itemsize
-            if size == 0:
-                return None
-            self._map = mmap.mmap(self.backing.fileno(), size, flags=mmap.MAP_SHARED, prot=mmap.PROT_READ)
-        n, height, width, channels = self.shape
-        return np.frombuffer(self._map, self.dtype).reshape(n, height * width, channels)
-
-    def release_rows(self, top: int, rows: int) -> None:
-        """Drop the mapped pages of rows [top, top + rows) of every light from the resident set (see :meth:`mapped`)."""
-        if self._map is None:
-            return
-        n, height, width, channels = self.shape
-        row_bytes = width * channels * self.dtype.itemsize
-        page = mmap.PAGESIZE
-        for light in range(n):
-            begin = (light * height + top) * row_bytes
-            end = (light * height + min(height, top + rows)) * row_bytes
-            # Whole pages only; the pages shared with a neighbouring band are dropped with it (and read again).
-            first, last = begin // page * page, -(-end // page) * page
-            self._map.madvise(mmap.MADV_DONTNEED, first, min(last, len(self._map)) - first)
-
-    def close(self) -> None:
-        """Unmap the texels (views of :meth:`mapped` must be gone); the backing file is its owner's to close."""
-        if self._map is not None:
-            mapping, self._map = self._map, None
-            try:
-                mapping.close()
-            except BufferError:
-                pass  # a view is still alive: the mapping goes with the last one
 
     def read_band(self, top: int, rows: int, buffer: np.ndarray | None = None) -> np.ndarray:
         """Texels N×r×W×C of rows [top, top + rows) (r clipped at the bottom), into ``buffer`` when given.
@@ -118,11 +72,7 @@ def texel_stack(acquisition: Acquisition, memory_share: float = MEMORY_SHARE):
     n = len(acquisition)
     spool = getattr(acquisition, "spool", None)
     if spool is not None and spool.backing is not None and len(spool.lights) == n:
-        stack = TexelStack(spool.backing, (n,) + tuple(spool.shape), spool.dtype)
-        try:
-            yield stack
-        finally:
-            stack.close()
+        yield TexelStack(spool.backing, (n,) + tuple(spool.shape), spool.dtype)
         return
     backing, first = None, None
     try:
@@ -136,11 +86,7 @@ def texel_stack(acquisition: Acquisition, memory_share: float = MEMORY_SHARE):
         if first is None:
             raise FitError("the acquisition has no images")
         backing.flush()
-        stack = TexelStack(backing, (n,) + tuple(first[0]), first[1])
-        try:
-            yield stack
-        finally:
-            stack.close()
+        yield TexelStack(backing, (n,) + tuple(first[0]), first[1])
     finally:
         if backing is not None:
             backing.close()

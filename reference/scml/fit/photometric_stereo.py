@@ -51,15 +51,13 @@ def _from_scaled_normals(g: np.ndarray, condition: float) -> LambertianModel:
 def _fit_bands(acquisition: Acquisition, method: str, correct_falloff: bool,
                budget_bytes: int = DEFAULT_BUDGET_BYTES) -> LambertianModel:
     """Robust PS (see :func:`~scml.fit._robust_kernel.robust_band`), or least squares with the falloff divided
-    out, over a scratch stack (see :func:`~scml.fit._stack.texel_stack`), a band of rows at a time.
+    out, over a disk-backed stack, a band of rows at a time.
 
     Every image is decoded once into the stack (an encode's spool is used in
     place); the falloff, when corrected, is estimated from a grid of its
     pixels; then the bands are fitted, robust PS on all cores.  Peak memory
     is the band buffer (at most half of ``budget_bytes``) plus the normal and
-    albedo maps; robust PS of an in-memory stack of integer texels reads it
-    in place instead, through its memory map, dropping each band's pages
-    from the resident set after the band.
+    albedo maps.
     """
     # numba is imported here, so that commands without robust PS never pay for it.
     from ._robust_kernel import light_table, load_in_background, robust_band, robust_band_values
@@ -77,12 +75,10 @@ def _fit_bands(acquisition: Acquisition, method: str, correct_falloff: bool,
         albedo = np.zeros((height, width, channels), np.float32)
         scale = _light_scale(acquisition, n, channels)
         itemsize = stack.dtype.itemsize if method == "robust" else 4 + stack.dtype.itemsize  # LS holds floats too
+        rows = min(height, band_rows(stack.shape, itemsize, budget_bytes))
+        buffer = np.empty((n, rows, width, channels), stack.dtype)
         srgb = acquisition.signal == "srgb"
         table = None if stack.dtype == np.float32 else _texel_table(stack.dtype, srgb)
-        rows = min(height, band_rows(stack.shape, itemsize, budget_bytes))
-        # Robust PS of 8-bit or 16-bit texels reads an in-memory stack in place; otherwise bands are copied out.
-        mapped = stack.mapped() if method == "robust" and table is not None else None
-        buffer = np.empty((n, rows if mapped is None else 0, width, channels), stack.dtype)
         falloff = estimate_falloff(stack, table, srgb, scale, acquisition.mask) if correct_falloff else None
         # Least squares applies the gains itself and needs arrays; the robust kernel is faster told there are none.
         flat_gain = (np.ones((rows, n), np.float32), np.ones((width, n), np.float32)) if method == "ls" else (None, None)
@@ -91,17 +87,12 @@ def _fit_bands(acquisition: Acquisition, method: str, correct_falloff: bool,
             loading.join()
         with progress_bar(height, label) as bar:
             for top in range(0, height, rows):
-                count = min(rows, height - top)
+                band = stack.read_band(top, rows, buffer)
+                count = band.shape[1]
+                flat = band.reshape(n, count * width, channels)
                 row_gain, column_gain = falloff.gains(top, count, height, width) if falloff else flat_gain
                 normals_out = normal[top:top + count].reshape(-1, 3)
                 albedo_out = albedo[top:top + count].reshape(-1, channels)
-                if mapped is not None:
-                    robust_band(mapped, table, scale, row_gain, column_gain, lights, normals_out, albedo_out,
-                                start=top * width)
-                    stack.release_rows(top, count)
-                    bar.update(count)
-                    continue
-                flat = stack.read_band(top, rows, buffer).reshape(n, count * width, channels)
                 if method == "ls":
                     _least_squares_band(flat, table, srgb, scale, row_gain, column_gain, operator, normals_out,
                                         albedo_out)
@@ -111,7 +102,6 @@ def _fit_bands(acquisition: Acquisition, method: str, correct_falloff: bool,
                 else:
                     robust_band(flat, table, scale, row_gain, column_gain, lights, normals_out, albedo_out)
                 bar.update(count)
-        del mapped  # before the stack unmaps its file
     model = LambertianModel(normal, albedo, "linear", condition)
     model.falloff = falloff
     return model
