@@ -11,13 +11,14 @@ fit PSNR, robust photometric stereo).
 from __future__ import annotations
 
 import os
+import threading
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-from scipy.linalg.blas import sgemm
+from scipy.linalg.blas import sgemm, sgemv
 from threadpoolctl import threadpool_limits
 
 from ..acquisition import Acquisition, linear_lookup_table
@@ -311,17 +312,12 @@ def _run_pass(acquisition, folds: list, mixed: list, spool, progress, block_byte
     lights = len(acquisition)
     hold = block_images_for(acquisition, block_bytes)
     block, shape, dtype, first, filled = [], None, None, 0, 0
-    channel_scale = None
+    channel_scale, allocating = None, None
     images = acquisition.iter_pixels(prefetch=hold, hold=hold)
     for index, pixels in enumerate(images):
         if shape is None:
             shape, dtype = pixels.shape, pixels.dtype
-            values = int(np.prod(shape))
-            for fold in folds:
-                fold.shape = shape
-                fold.result = populated_zeros((values, fold.operator.shape[0]), np.float32)
-            for fold in mixed:
-                fold.result = populated_zeros((values // shape[-1], fold.weights.shape[2]), np.float32)
+            allocating = _allocate_results(folds, mixed, shape)
             channel_scale = np.ones((hold, shape[-1]), np.float32)
         if pixels.dtype != dtype or pixels.shape != shape:
             raise FitError("all images of an acquisition must have the same size and bit depth")
@@ -345,6 +341,9 @@ def _run_pass(acquisition, folds: list, mixed: list, spool, progress, block_byte
             fold.columns.append(fold.operator[:, index] * factor)
         filled += 1
         if filled == hold or index == lights - 1:
+            if allocating is not None:
+                allocating.join()
+                allocating = None
             _fold_block(folds, mixed, block, first, channel_scale[:filled], acquisition.signal == "srgb")
             if spool is not None:
                 spool.flush()  # the decoder may reuse the block's memory once the next photo is asked for
@@ -354,10 +353,49 @@ def _run_pass(acquisition, folds: list, mixed: list, spool, progress, block_byte
             progress.update(1)
     if shape is None:
         raise FitError("the acquisition has no images")
+    if allocating is not None:
+        allocating.join()
     if filled:
         _fold_block(folds, mixed, block, first, channel_scale[:filled], acquisition.signal == "srgb")
     if spool is not None:
         spool.flush()
+
+
+class _Allocation(threading.Thread):
+    """The consumers' zero-filled results, made on a thread while the first block of photos is still decoding.
+
+    Populating the pages of the coefficients (0.25 ms per MB, 0.2-0.3 s for
+    an 8-megapixel HSH fit) releases the GIL, so it no longer delays the
+    first fold.  :meth:`join` re-raises what the allocation raised.
+    """
+
+    def __init__(self, folds: list, mixed: list, shape: tuple):
+        super().__init__(name="scml-allocate", daemon=True)
+        self.folds, self.mixed, self.shape, self.error = folds, mixed, shape, None
+
+    def run(self) -> None:
+        try:
+            values = int(np.prod(self.shape))
+            for fold in self.folds:
+                fold.result = populated_zeros((values, fold.operator.shape[0]), np.float32)
+            for fold in self.mixed:
+                fold.result = populated_zeros((values // self.shape[-1], fold.weights.shape[2]), np.float32)
+        except BaseException as error:  # noqa: BLE001 - handed to the pass, which raises it
+            self.error = error
+
+    def join(self, timeout=None) -> None:
+        super().join(timeout)
+        if self.error is not None:
+            raise self.error
+
+
+def _allocate_results(folds: list, mixed: list, shape: tuple) -> _Allocation:
+    """Start making every consumer's result for photos of H×W×C ``shape`` (see :class:`_Allocation`)."""
+    for fold in folds:
+        fold.shape = shape
+    allocation = _Allocation(folds, mixed, shape)
+    allocation.start()
+    return allocation
 
 
 def _fold_block(folds: list, mixed: list, block: list, first: int, channel_scale: np.ndarray, srgb: bool) -> None:
@@ -388,7 +426,12 @@ TILE_VALUES = 64 * 1024
 def _fold(folds: list, block: list, channel_scale: np.ndarray, linear: bool) -> None:
     """fold.result (P×M, C order) += float(block)ᵀ (P×b) @ weights (b×M) for every fold, in place, a tile at a time.
 
-    The tile's texels are converted to floats once for all ``folds``.
+    The tile's texels are converted to floats once for all ``folds``.  A
+    fold of one term (the ambient map's weighted mean) is a matrix-vector
+    product: BLAS's sgemv took a quarter of the time of a one-row sgemm
+    (0.054 against 0.226 s per block of ten 8-megapixel photos), and its
+    tile sum is added to the result afterwards, as sgemm adds its own; the
+    sums may round differently in the last bit.
     """
     weights = [np.asfortranarray(np.stack(fold.columns, axis=1).astype(np.float32)) for fold in folds]  # M×b
     channels = channel_scale.shape[1]
@@ -411,7 +454,10 @@ def _fold(folds: list, block: list, channel_scale: np.ndarray, linear: bool) -> 
         if scaled:
             out.reshape(len(block), -1, channels)[:] *= channel_scale[:, None, :]
         for fold, weight in zip(folds, weights):
-            sgemm(1.0, weight, out.T, beta=1.0, c=fold.result[start:start + width].T, trans_b=1, overwrite_c=1)
+            if weight.shape[0] == 1:
+                fold.result[start:start + width, 0] += sgemv(1.0, out.T, weight[0])
+            else:
+                sgemm(1.0, weight, out.T, beta=1.0, c=fold.result[start:start + width].T, trans_b=1, overwrite_c=1)
 
 
 def accumulate_mixed(acquisition, weights: np.ndarray, linear: bool = False, progress=None,
