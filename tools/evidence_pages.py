@@ -101,16 +101,19 @@ def choosing(results: dict) -> str:
         lines += real_captures(json.loads(real.read_text()))
     lines += falloff_section()
     lines += ["", "## The parsimony rule behind `--models auto`", "",
-              "`auto` scores photometric stereo, HSH orders 1-3, PTM and a 27-component PCA-RBF by exact "
+              "`auto` scores photometric stereo, HSH orders 1-3, PTM, a 27-component bilinear PCA and PCA-RBF by exact "
               "leave-one-light-out prediction on a sample of 4 000 pixels, as a viewer shows it (8-bit sRGB): each "
               "light is predicted by the model fitted to all the others (in closed form for the least-squares models; "
-              "for the RBF, the score of its basis smoothing). Leaving out every light once spreads the validation "
+              "for bilinear PCA and PCA-RBF, the score of their shared basis smoothing, so both score the same and "
+              "bilinear, listed first, is the one kept: it decodes with four grid weights per frame instead of a kernel "
+              "over every light, and scored higher held out on nine of the ten RealRTI items). Leaving out every light "
+              "once spreads the validation "
               "lights exactly as the acquisition's. It keeps the smallest candidate whose score is within 0.2 dB of the "
-              "best (size: the values each pixel stores, PS 6, HSH1 12, PTM 18, HSH2 27, RBF 27, HSH3 48). "
+              "best (size: the values each pixel stores, PS 6, HSH1 12, PTM 18, HSH2 27, bilinear 27, RBF 27, HSH3 48). "
               "`--budget BYTES_PER_PIXEL` leaves out the candidates larger than that, for example `--budget 18` for "
               "files no larger than a PTM's. The RealRTI table above shows what the rule chose and how close that is "
-              "to the best held-out model of no larger size (tests in `reference/tests/test_auto.py` and "
-              "`reference/tests/test_smoothing.py`).", ""]
+              "to the best held-out model of no larger size (tests in `reference/tests/test_auto.py`, "
+              "`reference/tests/test_smoothing.py` and `reference/tests/test_bilinear_fit.py`).", ""]
     return "\n".join(lines)
 
 
@@ -179,7 +182,13 @@ def real_captures(real: dict) -> list:
              "lights' second moments over 50 000 sampled pixels, and the best three of each kind and fitting space "
              "are scored as a viewer shows them, on 4 000 pixels); `rbf27-raw` stores the components as "
              "measured at the lights, fitted on linear values (the earlier fit). The fit step of the file records "
-             "the choice (`basisSmoothing`, `basisResampling`). The last column is rbf27's in-process fit time over the "
+             "the choice (`basisSmoothing`, `basisResampling`). `bln27` is the bilinear model as `scml encode --models "
+             "bilinear` fits it: rbf27's principal components and basis smoothing, the smooth functions sampled at "
+             "the 32 × 32 nodes of the octahedral grid (SCML-BLN-1) instead of resampled for a Gaussian blend of the "
+             "capture lights, so relighting between the lights follows the smooth fit; its coefficients per pixel "
+             "are rbf27's, its file is larger by the grid basis ((27 + 1) · 32² · 3 numbers in the JSON, about 1 MB, "
+             "which is 3-5 bytes per pixel at these 0.1-0.3 megapixel items and 0.1 at 8 megapixels). "
+             "The last column is rbf27's in-process fit time over the "
              "time to decode the item's photos once, both wall times on the shared 2-core machine, so noisy.", "",
              figure("realrti", "Held-out PSNR against bytes per pixel on each RealRTI item, Relight hollow"), "",
              "| item | Relight PTM | Relight HSH | Relight RBF27 | " + " | ".join(settings) + " | auto "
@@ -335,13 +344,16 @@ def encode_section() -> list[str]:
     lines += _encode_rows(bench)
     lines += ["", "The floor is one core's work: the encoder decodes in a child process and fits, scores and writes in "
               "its own, so on two cores it can come close to the floor only if its own work overlaps the decoding and "
-              "keeps both cores busy afterwards.  An overlap was tried and measured in an earlier session: the "
-              "decoder started before the fitters are imported, the robust photometric-stereo kernel loaded on a "
-              "thread during the pass, and the planes compressed while the fit PSNR is scored.  The files stayed "
-              "byte-for-byte the same, but at load 5-7 every command was 4-13 % slower (ptm 18.96 → 20.62 s, hsh2 "
-              "22.13 → 23.00 s, rbf 20.16 → 22.82 s, hsh2,ps 62.48 → 65.22 s, decode floor 6.36 s).  Now that the "
-              "fit PSNR is scored on a sample (below) there is little left to overlap the planes with, so that part "
-              "is removed; starting the decoder early stays, off (`scml.cli.EARLY_DECODING`).", "",
+              "keeps both cores busy afterwards.  So a model's planes start compressing on every core as soon as its "
+              "coefficients exist, while the fit PSNR is scored and the normals are derived (a band of rows at a time, "
+              "on every core too); all its planes are quantised in one pass over the coefficients rather than two "
+              "per plane; and the ambient map's one-term fold is a matrix-vector product (BLAS sgemv, a quarter of "
+              "a one-row sgemm's time).  The files are the same bytes except the ambient map, whose float32 sums "
+              "round differently in the last bit: 40 of 24 million texels of the benchmark stack's map move by one "
+              "level.  Starting the decoder before the fitters are imported stays off (`scml.cli.EARLY_DECODING`): "
+              "in five interleaved rounds at load 7-8 it was not faster (median ratio to the floor ptm 3.29 on "
+              "against 3.18 off, hsh2 3.58 against 3.36), as in an earlier session at load 5-7; an idle machine, "
+              "where the second core is free during the imports, has not been measured.", "",
               "The CPU seconds go, per phase (`bench/encode_profile.py`, timers around the pipeline's phases, CPU "
               "seconds of the encoder's process, the decoding child apart; on this stack at load 3, before this "
               "session's changes): `--models ptm` imports 2.4, shared pass 6.7 (folds 5.1) beside 4.7 of decoding, "
@@ -414,7 +426,19 @@ def encode_section() -> list[str]:
               "Each photo is decoded once per encode: one shared pass feeds every fit, the ambient map and a spool "
               "of the photos the fit PSNR (and photometric stereo) read back; only PCA-RBF adds a sampling pass at a "
               "quarter of the photos' size.  PNG planes are deflated by libdeflate on every core (it releases the "
-              "GIL); at level 6 it wrote 0.8 % fewer bytes than zlib's level 6 in a third of the time."]
+              "GIL); at level 6 it wrote 0.8 % fewer bytes than zlib's level 6 in a third of the time.", "",
+              "**Where the spool lives.** The spool (and the stack of a photometric-stereo fit on its own) is an "
+              "anonymous in-memory file (`memfd_create`) when it takes at most a quarter of the memory the kernel "
+              "reports as available (`MemAvailable`) at its first photo, else an unlinked file in the temporary "
+              "folder (`scml.scratch`).  Writing 60 × 24 MB into a file in this machine's ext4 `/tmp` cost "
+              "1.82 ms per MB against 0.39 ms into tmpfs, about 2 s of the pass of an 8-megapixel × 60 encode "
+              "with photometric stereo (1.44 GB spooled).  In-memory pages cannot be written back to disk (there "
+              "is no swap here), hence the share; a spool on disk stays in the page cache, which the kernel may "
+              "drop.  The in-memory spool is shared memory, so it is not in the peak resident set the tables "
+              "give: such an encode holds its size in RAM on top.  `--memory-budget` bounds pyramid encodes, "
+              "which keep no spool.  The photos are written into the spool by a thread of its own (`os.pwrite` "
+              "releases the GIL), so the copying overlaps the folds on the core the decoding process leaves "
+              "idle; the pass waits for the writes before the decoder may reuse a block's memory."]
     return lines
 
 

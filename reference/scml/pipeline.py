@@ -5,6 +5,7 @@ import json
 import os
 import time
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -16,14 +17,15 @@ from .acquisition import Acquisition
 from .bases import linear_to_srgb
 from .dublin_core import DUBLIN_CORE, dublin_core_packet  # noqa: F401 - re-exported
 from .errors import ScmlError
-from .fit import fit_hsh, fit_lambertian, fit_ptm, fit_rbf
+from .fit import fit_bilinear, fit_hsh, fit_lambertian, fit_ptm, fit_rbf
 from .fit._streaming import DEFAULT_BLOCK_BYTES, ImageSpool, block_images_for, run_pass
 from .fit.auto import choose_model
+from .fit.bilinear import bilinear_plan
 from .fit.linear import hsh_plan, ptm_plan
 from .fit.rbf import rbf_plan, sample_reduction
 from .fit_quality import fit_psnrs, psnr_lights, psnr_row_step
 from .gltf.encode import (MapData, ViewContent, check_kept_sources, check_output_path, file_sha256,
-                          write_file)
+                          start_planes, write_file)
 from .horizon import fit_record, raise_to_horizon
 from .maps import ambient_fold, ambient_values, depth_from_normals
 from .models import LambertianModel
@@ -39,6 +41,7 @@ MODEL_FITTERS = {
     "hsh3": ("hsh", lambda a: fit_hsh(a, 3)),
     "rbf": ("rbf", lambda a: fit_rbf(a, 27, linear=None)),
     "rbf-ycc": ("rbf", lambda a: fit_rbf(a, 18, color_model="ycc", linear=None)),
+    "bilinear": ("bilinear", lambda a: fit_bilinear(a, 27, linear=None)),
     "ps": ("lambertian", lambda a: fit_lambertian(a, "robust")),
     "ps-ls": ("lambertian", lambda a: fit_lambertian(a, "ls")),
 }
@@ -52,10 +55,13 @@ MODEL_PLANS = {
     "hsh3": lambda a, bar: hsh_plan(a, 3),
     "rbf": lambda a, bar: rbf_plan(a, 27, linear=None, progress=bar),
     "rbf-ycc": lambda a, bar: rbf_plan(a, 18, color_model="ycc", linear=None, progress=bar),
+    "bilinear": lambda a, bar: bilinear_plan(a, 27, linear=None, progress=bar),
 }
 PS_METHODS = {"ps": "robust", "ps-ls": "ls"}
-AUTO_NAMES = {"ps": "ps", "hsh1": "hsh1", "ptm": "ptm", "hsh2": "hsh2", "hsh3": "hsh3", "rbf": "rbf"}
-NORMAL_METHODS = {"ptm": "ptmMaximum", "hsh": "hshThreeLight", "rbf": "rbfPhotometricStereo"}
+AUTO_NAMES = {"ps": "ps", "hsh1": "hsh1", "ptm": "ptm", "hsh2": "hsh2", "hsh3": "hsh3", "rbf": "rbf",
+              "bilinear": "bilinear"}
+NORMAL_METHODS = {"ptm": "ptmMaximum", "hsh": "hshThreeLight", "rbf": "rbfPhotometricStereo",
+                  "bilinear": "rbfPhotometricStereo"}
 MAP_NAMES = ("normal", "albedo", "ambient", "depth")
 DEFAULT_MAPS = ("normal", "albedo", "ambient")
 
@@ -95,7 +101,7 @@ def fit_psnr(model, acquisition: Acquisition, limit: int = 16) -> float:
 
 
 def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False,
-               light_falloff: str = "none") -> tuple[dict, np.ndarray | None]:
+               light_falloff: str = "none", on_fitted=None) -> tuple[dict, np.ndarray | None]:
     """Fit every model of ``names`` with each photo decoded once; returns ({name: (model, seconds, fit PSNR,
     warnings)}, the ambient map or None).
 
@@ -112,25 +118,30 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
     for that both its passes read the spool instead.  ``seconds`` is the shared pass
     plus the model's own work.  ``light_falloff`` is the photometric-stereo
     fits' falloff correction (see :func:`~scml.fit.fit_lambertian`).
+    ``on_fitted``, when given, is called with {name: model} as soon as every
+    model is fitted, before the fit PSNR is scored (an encoder starts
+    compressing the planes there).
     """
     caught, plans, others, seconds = {}, {}, [], {}
-    if any(name.startswith("rbf") for name in names) and sample_reduction(acquisition) > 1:
-        # The shared pass's decoding starts now, on the other core, beside PCA-RBF's reduced-size sampling pass.
+    sampled = any(MODEL_FITTERS.get(name, ("",))[0] in ("rbf", "bilinear") for name in names)
+    if sampled and sample_reduction(acquisition) > 1:
+        # The shared pass's decoding starts now, on the other core, beside the PCA fits' reduced-size sampling pass.
         acquisition.start_decoding(*[block_images_for(acquisition, DEFAULT_BLOCK_BYTES)] * 2)
     try:
-        return _fit_models(acquisition, names, ambient, light_falloff, caught, plans, others, seconds)
+        return _fit_models(acquisition, names, ambient, light_falloff, on_fitted, caught, plans, others, seconds)
     finally:
         acquisition.stop_decoding()  # when a fit failed before the pass took the decoding over
 
 
-def _fit_models(acquisition, names, ambient, light_falloff, caught, plans, others, seconds):
+def _fit_models(acquisition, names, ambient, light_falloff, on_fitted, caught, plans, others, seconds):
     """The rest of :func:`fit_models`, once the decoding may have started."""
     with progress_bar(len(acquisition), "read and fit") as bar:
         for name in names:
             start = time.perf_counter()
             with warnings.catch_warnings(record=True) as recorded:
                 warnings.simplefilter("always")
-                if name in MODEL_PLANS and not (name.startswith("rbf") and sample_reduction(acquisition) == 1):
+                if name in MODEL_PLANS and not (MODEL_FITTERS[name][0] in ("rbf", "bilinear")
+                                                 and sample_reduction(acquisition) == 1):
                     plans[name] = MODEL_PLANS[name](acquisition, bar)
                 else:
                     others.append(name)
@@ -169,6 +180,8 @@ def _fit_models(acquisition, names, ambient, light_falloff, caught, plans, other
                 caught[name] += [str(w.message) for w in recorded]
                 seconds[name] += time.perf_counter() - start + (shared if name in plans else 0.0)
             models = {name: fitted_models[name] for name in names}
+            if on_fitted is not None:
+                on_fitted(models)
             scores = fit_psnrs([models[name] for name in names], acquisition, spool)
         finally:
             spool.close()
@@ -277,23 +290,38 @@ def _encode_fitted(acquisition, output, names, report, streamed, bits, jpeg_qual
                    acquisition_properties, light_falloff) -> EncodeReport:
     """The rest of :func:`encode_acquisition`: fit (unless ``streamed`` did), record the steps, write the file.
 
-    The planes compress on every core once the file is written (see
-    :func:`~scml.gltf.encode.write_file`).  Compressing them beside the fit
-    PSNR was tried and removed: it measured no faster, and the sampled fit
-    PSNR (see :func:`~scml.fit_quality.fit_psnrs`) left too little to
-    overlap.
+    The models' planes start quantising and compressing on every core as
+    soon as the coefficients exist, while this thread scores the fit PSNR
+    and derives the normals (which would otherwise leave a core idle); the
+    file holds the same bytes as when they are encoded at the end.
     """
-    fitted, ambient = (streamed.fitted, None) if streamed else fit_models(
-        acquisition, names, "ambient" in maps, light_falloff)
-    return _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata,
-                             annotations, viewer, maps, image_records, file_records, kept, date, processing,
-                             models, view_processing, earlier, acquisition_properties, fitted, ambient)
+    if streamed:
+        return _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata,
+                                 annotations, viewer, maps, image_records, file_records, kept, date, processing,
+                                 models, view_processing, earlier, acquisition_properties, streamed.fitted, None)
+    pool, pending = ThreadPoolExecutor(max_workers=os.cpu_count() or 1), {}
+
+    def compress_planes(fitted_models: dict) -> None:
+        for name, model in fitted_models.items():
+            planes = start_planes(pool, model, bits, jpeg_quality)
+            if planes is not None:
+                pending[name] = planes
+    try:
+        fitted, ambient = fit_models(acquisition, names, "ambient" in maps, light_falloff, on_fitted=compress_planes)
+        return _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata,
+                                 annotations, viewer, maps, image_records, file_records, kept, date, processing,
+                                 models, view_processing, earlier, acquisition_properties, fitted, ambient, pending)
+    finally:
+        pool.shutdown(cancel_futures=True)  # after a failure: no plane is compressed in vain
 
 
 def _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_quality, metadata, annotations, viewer,
                       maps, image_records, file_records, kept, date, processing, models, view_processing, earlier,
-                      acquisition_properties, fitted, ambient) -> EncodeReport:
-    """Record the fit steps and maps of the ``fitted`` models and write the file (see :func:`_encode_fitted`)."""
+                      acquisition_properties, fitted, ambient, pending=None) -> EncodeReport:
+    """Record the fit steps and maps of the ``fitted`` models and write the file (see :func:`_encode_fitted`).
+
+    ``pending`` are planes already being encoded (see :func:`~scml.gltf.encode.start_planes`), per model name.
+    """
     for name in names:
         model, seconds, quality, caught = fitted[name]
         parameters = {"model": name, "lights": len(acquisition), "inputSignal": acquisition.signal}
@@ -301,6 +329,8 @@ def _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_q
             parameters["conditionNumber"] = round(float(model.condition), 6)
         if name.startswith("rbf"):
             parameters.update({"components": model.components, "sigma": round(model.sigma, 6), **model.fit_record})
+        elif name == "bilinear":
+            parameters.update({"components": model.components, "resolution": model.resolution, **model.fit_record})
         parameters.update(fit_record(acquisition.directions, MODEL_FITTERS[name][0]))
         if getattr(model, "falloff", None) is not None:
             parameters["lightFalloff"] = model.falloff.record()
@@ -348,7 +378,7 @@ def _record_and_write(acquisition, output, names, report, streamed, bits, jpeg_q
         report.pyramid = {"files": streamed.files, "bytes": streamed.bytes, "folder": streamed.final_name,
                           "bandRows": streamed.band_rows}
     view = ViewContent(width, height, models=models, maps=map_data, acquisition=0, processing=view_processing,
-                       stored=streamed.stored if streamed else {})
+                       stored=streamed.stored if streamed else {}, pending=pending or {})
     report.files = write_file(Path(output), [view], pyramid=streamed, bits=bits, jpeg_quality=jpeg_quality,
                               acquisitions=[acquisition_entry], processing=processing,
                               metadata=metadata, annotations=annotations, viewer=viewer, kept_sources=kept)

@@ -11,14 +11,14 @@ fit PSNR, robust photometric stereo).
 from __future__ import annotations
 
 import os
-import tempfile
+import threading
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-from scipy.linalg.blas import sgemm
+from scipy.linalg.blas import sgemm, sgemv
 from threadpoolctl import threadpool_limits
 
 from ..acquisition import Acquisition, linear_lookup_table
@@ -27,6 +27,7 @@ from ._convert_kernel import convert, gather_converted
 from ..bases import srgb_to_linear
 from ..errors import FitError, ScmlWarning
 from ..memory import DEFAULT_BLOCK_BYTES, block_images, populated_zeros  # noqa: F401 - re-exported
+from ..scratch import MEMORY_SHARE, in_memory, scratch_file
 
 CONDITION_WARNING = 1e3
 
@@ -91,21 +92,30 @@ class MixedFold:
 
 
 class ImageSpool:
-    """Consumer of :func:`run_pass`: the integer texels of the ``lights`` asked for, kept in a temporary file.
+    """Consumer of :func:`run_pass`: the integer texels of the ``lights`` asked for, kept in a scratch file.
 
-    The file is unlinked from the start, so it disappears with the process
-    whatever happens; its pages live in the kernel's page cache, not in the
-    process's memory.  :meth:`read_rows` reads rows of spooled lights back
+    The file (see :func:`scml.scratch.scratch_file`) is anonymous or unlinked
+    from the start, so it disappears with the process whatever happens.  It
+    is made in memory when the whole spool takes at most ``memory_share``
+    (0-1) of the available memory, else on disk; either way its pages are
+    not the process's resident memory.  :meth:`read_rows` reads rows of spooled lights back
     without decoding; :meth:`acquisition` wraps the spool as an
     :class:`~scml.acquisition.Acquisition` when every light and row was
     spooled.  ``row_step`` > 1 (or a callable giving it from the first
     photo's H×W×C shape) keeps only every ``row_step``-th row of each photo,
     from row 0: all that the sampled fit PSNR reads (see
     :func:`~scml.fit_quality.psnr_row_step`).
+
+    :meth:`add` only queues a photo: a thread of the spool's own writes it
+    (``os.pwrite`` releases the GIL), so the writing overlaps the pass's
+    folds on the core the decoder leaves idle.  The caller must keep each
+    photo's texels unchanged until :meth:`flush`, which waits for the writes
+    queued so far; every read flushes first.
     """
 
-    def __init__(self, lights, row_step=1):
+    def __init__(self, lights, row_step=1, memory_share: float = MEMORY_SHARE):
         self.lights = sorted(set(int(light) for light in lights))
+        self.memory_share = memory_share
         self._slot = {light: slot for slot, light in enumerate(self.lights)}
         self._file = None
         self._texels = None
@@ -114,22 +124,38 @@ class ImageSpool:
         # Every row_step-th image row is kept (from row 0); a callable picks it from the first photo's shape.
         self._row_step = row_step
         self.row_step = row_step if isinstance(row_step, int) else None
+        self._writer: ThreadPoolExecutor | None = None
+        self._pending: list = []
 
     def __contains__(self, light: int) -> bool:
         return light in self._slot
 
     def add(self, light: int, pixels: np.ndarray) -> None:
-        """Keep ``pixels`` (H×W×C texels of ``light``) if that light is spooled."""
+        """Queue ``pixels`` (H×W×C texels of ``light``, left unchanged until :meth:`flush`) if that light is spooled."""
         slot = self._slot.get(light)
         if slot is None:
             return
         if self._file is None:
-            self._file = tempfile.TemporaryFile(prefix="scml-spool-")
             self.shape, self.dtype = pixels.shape, pixels.dtype
             if self.row_step is None:
                 self.row_step = max(1, int(self._row_step(pixels.shape)))
-        data = np.ascontiguousarray(pixels[::self.row_step])
-        os.pwrite(self._file.fileno(), memoryview(data.reshape(-1)).cast("B"), slot * data.nbytes)
+            spool_bytes = len(self.lights) * int(np.prod(self.stored_shape)) * pixels.dtype.itemsize
+            self._file = scratch_file(spool_bytes, "scml-spool-", self.memory_share)
+            self._writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="scml-spool")
+        self._pending.append(self._writer.submit(self._write, slot, pixels))
+
+    def _write(self, slot: int, pixels: np.ndarray) -> None:
+        data = memoryview(np.ascontiguousarray(pixels[::self.row_step]).reshape(-1)).cast("B")
+        offset, descriptor = slot * len(data), self._file.fileno()
+        while len(data):  # pwrite may write less than asked
+            written = os.pwrite(descriptor, data, offset)
+            data, offset = data[written:], offset + written
+
+    def flush(self) -> None:
+        """Wait until every queued photo is written; a failed write raises here (e.g. ``OSError`` on a full disk)."""
+        pending, self._pending = self._pending, []
+        for write in pending:
+            write.result()
 
     @property
     def stored_shape(self) -> tuple:
@@ -138,12 +164,19 @@ class ImageSpool:
         return (height,) + tuple(self.shape[1:])
 
     @property
+    def in_memory(self) -> bool:
+        """Whether the spool's file lives in memory (see :func:`scml.scratch.scratch_file`); False before the first photo."""
+        return self._file is not None and in_memory(self._file)
+
+    @property
     def backing(self):
-        """The temporary file: slot after slot of H×W×C texels (the layout of a :class:`~scml.fit._stack.TexelStack`)."""
+        """The scratch file (flushed): slot after slot of H×W×C texels (the layout of a :class:`~scml.fit._stack.TexelStack`)."""
+        self.flush()
         return self._file
 
     def texels(self) -> np.ndarray:
         """Read-only memory map L×H×W×C of the spooled lights, in light order."""
+        self.flush()
         if self._texels is None:
             if self._file is None:
                 raise FitError("the acquisition has no images")
@@ -159,6 +192,7 @@ class ImageSpool:
         :meth:`texels`: the pages read stay in the page cache, out of the
         process's resident memory.
         """
+        self.flush()
         if self._file is None:
             raise FitError("the acquisition has no images")
         if top % self.row_step or step % self.row_step:
@@ -196,8 +230,11 @@ class ImageSpool:
         return SpooledAcquisition(source, self)
 
     def close(self) -> None:
-        """Drop the memory map and the temporary file."""
+        """Drop the memory map and the scratch file (after the queued writes, whose failures are dropped too)."""
         self._texels = None
+        if self._writer is not None:
+            self._writer.shutdown(wait=True)
+            self._writer, self._pending = None, []
         if self._file is not None:
             self._file.close()
             self._file = None
@@ -276,17 +313,12 @@ def _run_pass(acquisition, folds: list, mixed: list, spool, progress, block_byte
     lights = len(acquisition)
     hold = block_images_for(acquisition, block_bytes)
     block, shape, dtype, first, filled = [], None, None, 0, 0
-    channel_scale = None
+    channel_scale, allocating = None, None
     images = acquisition.iter_pixels(prefetch=hold, hold=hold)
     for index, pixels in enumerate(images):
         if shape is None:
             shape, dtype = pixels.shape, pixels.dtype
-            values = int(np.prod(shape))
-            for fold in folds:
-                fold.shape = shape
-                fold.result = populated_zeros((values, fold.operator.shape[0]), np.float32)
-            for fold in mixed:
-                fold.result = populated_zeros((values // shape[-1], fold.weights.shape[2]), np.float32)
+            allocating = _allocate_results(folds, mixed, shape)
             channel_scale = np.ones((hold, shape[-1]), np.float32)
         if pixels.dtype != dtype or pixels.shape != shape:
             raise FitError("all images of an acquisition must have the same size and bit depth")
@@ -310,15 +342,61 @@ def _run_pass(acquisition, folds: list, mixed: list, spool, progress, block_byte
             fold.columns.append(fold.operator[:, index] * factor)
         filled += 1
         if filled == hold or index == lights - 1:
+            if allocating is not None:
+                allocating.join()
+                allocating = None
             _fold_block(folds, mixed, block, first, channel_scale[:filled], acquisition.signal == "srgb")
+            if spool is not None:
+                spool.flush()  # the decoder may reuse the block's memory once the next photo is asked for
             first += filled
             filled, block = 0, []
         if progress is not None:
             progress.update(1)
     if shape is None:
         raise FitError("the acquisition has no images")
+    if allocating is not None:
+        allocating.join()
     if filled:
         _fold_block(folds, mixed, block, first, channel_scale[:filled], acquisition.signal == "srgb")
+    if spool is not None:
+        spool.flush()
+
+
+class _Allocation(threading.Thread):
+    """The consumers' zero-filled results, made on a thread while the first block of photos is still decoding.
+
+    Populating the pages of the coefficients (0.25 ms per MB, 0.2-0.3 s for
+    an 8-megapixel HSH fit) releases the GIL, so it no longer delays the
+    first fold.  :meth:`join` re-raises what the allocation raised.
+    """
+
+    def __init__(self, folds: list, mixed: list, shape: tuple):
+        super().__init__(name="scml-allocate", daemon=True)
+        self.folds, self.mixed, self.shape, self.error = folds, mixed, shape, None
+
+    def run(self) -> None:
+        try:
+            values = int(np.prod(self.shape))
+            for fold in self.folds:
+                fold.result = populated_zeros((values, fold.operator.shape[0]), np.float32)
+            for fold in self.mixed:
+                fold.result = populated_zeros((values // self.shape[-1], fold.weights.shape[2]), np.float32)
+        except BaseException as error:  # noqa: BLE001 - handed to the pass, which raises it
+            self.error = error
+
+    def join(self, timeout=None) -> None:
+        super().join(timeout)
+        if self.error is not None:
+            raise self.error
+
+
+def _allocate_results(folds: list, mixed: list, shape: tuple) -> _Allocation:
+    """Start making every consumer's result for photos of H×W×C ``shape`` (see :class:`_Allocation`)."""
+    for fold in folds:
+        fold.shape = shape
+    allocation = _Allocation(folds, mixed, shape)
+    allocation.start()
+    return allocation
 
 
 def _fold_block(folds: list, mixed: list, block: list, first: int, channel_scale: np.ndarray, srgb: bool) -> None:
@@ -362,7 +440,12 @@ TILE_VALUES = 64 * 1024
 def _fold(folds: list, block: list, channel_scale: np.ndarray, linear: bool) -> None:
     """fold.result (P×M, C order) += float(block)ᵀ (P×b) @ weights (b×M) for every fold, in place, a tile at a time.
 
-    The tile's texels are converted to floats once for all ``folds``.
+    The tile's texels are converted to floats once for all ``folds``.  A
+    fold of one term (the ambient map's weighted mean) is a matrix-vector
+    product: BLAS's sgemv took a quarter of the time of a one-row sgemm
+    (0.054 against 0.226 s per block of ten 8-megapixel photos), and its
+    tile sum is added to the result afterwards, as sgemm adds its own; the
+    sums may round differently in the last bit.
     """
     weights = [np.asfortranarray(np.stack(fold.columns, axis=1).astype(np.float32)) for fold in folds]  # M×b
     channels = channel_scale.shape[1]
@@ -385,7 +468,10 @@ def _fold(folds: list, block: list, channel_scale: np.ndarray, linear: bool) -> 
         if scaled:
             out.reshape(len(block), -1, channels)[:] *= channel_scale[:, None, :]
         for fold, weight in zip(folds, weights):
-            sgemm(1.0, weight, out.T, beta=1.0, c=fold.result[start:start + width].T, trans_b=1, overwrite_c=1)
+            if weight.shape[0] == 1:
+                fold.result[start:start + width, 0] += sgemv(1.0, out.T, weight[0])
+            else:
+                sgemm(1.0, weight, out.T, beta=1.0, c=fold.result[start:start + width].T, trans_b=1, overwrite_c=1)
 
 
 def accumulate_mixed(acquisition, weights: np.ndarray, linear: bool = False, progress=None,
