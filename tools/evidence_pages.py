@@ -350,10 +350,13 @@ def encode_section() -> list[str]:
               "per plane; and the ambient map's one-term fold is a matrix-vector product (BLAS sgemv, a quarter of "
               "a one-row sgemm's time).  The files are the same bytes except the ambient map, whose float32 sums "
               "round differently in the last bit: 40 of 24 million texels of the benchmark stack's map move by one "
-              "level.  Starting the decoder before the fitters are imported stays off (`scml.cli.EARLY_DECODING`): "
-              "in five interleaved rounds at load 7-8 it was not faster (median ratio to the floor ptm 3.29 on "
-              "against 3.18 off, hsh2 3.58 against 3.36), as in an earlier session at load 5-7; an idle machine, "
-              "where the second core is free during the imports, has not been measured.", "",
+              "level.  For PTM and HSH encodes the decoder starts before the fitters are imported "
+              "(`scml.cli.EARLY_DECODING`), so the second core decodes during the imports: in interleaved A/B runs "
+              "on the idle machine (fresh processes, 8 MP x 60) ptm took 7.64 s with it against 7.97 s without "
+              "(medians of 4 rounds, faster in every round) and hsh2 12.65 against 13.85 s (3 rounds, faster in every "
+              "round; the machine drifted from round to round).  Photometric-stereo encodes do not start early: "
+              "hsh2,ps was slower with it in every round (median 21.9 against 17.3 s).  At load 7-8 an earlier A/B "
+              "had shown no gain, since the second core was never free during the imports.", "",
               "The CPU seconds go, per phase (`bench/encode_profile.py`, timers around the pipeline's phases, CPU "
               "seconds of the encoder's process, the decoding child apart; on this stack at load 3, before this "
               "session's changes): `--models ptm` imports 2.4, shared pass 6.7 (folds 5.1) beside 4.7 of decoding, "

@@ -296,9 +296,11 @@ def _pyramid_arguments(parser, command: str = "encode") -> None:
 
 # Models whose encode begins with the shared full-size pass over the photos (PCA-RBF samples at a reduced size
 # first, auto cross-validates first): for these the decoding can start before the fitting code is imported.
-EARLY_DECODE_MODELS = ("ptm", "ptm-lrgb", "hsh1", "hsh2", "hsh3", "ps", "ps-ls")
-# Off: not measured faster at moderate load (see the Performance page).
-EARLY_DECODING = False
+# Photometric stereo is left out: interleaved A/B runs on the idle machine (8 MP x 60, fresh processes) had
+# hsh2,ps slower with the early start (median 21.9 s against 17.3 s, 3 rounds), while ptm (7.64 against 7.97 s,
+# 4 rounds) and hsh2 (12.65 against 13.85 s, 3 rounds) were faster in every round.
+EARLY_DECODE_MODELS = ("ptm", "ptm-lrgb", "hsh1", "hsh2", "hsh3")
+EARLY_DECODING = True
 
 
 def cmd_encode(args) -> int:

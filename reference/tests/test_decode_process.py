@@ -1,5 +1,6 @@
 """The child-process decoder: same texels as a direct decode, views valid while held, clear errors, no leftovers."""
 import multiprocessing
+import traceback
 from pathlib import Path
 
 import numpy as np
@@ -104,7 +105,7 @@ def test_an_encode_started_early_decodes_each_photo_once_and_writes_the_same_fil
     from scml.scenes import sphere, synthrti_dome, write_acquisition
 
     import scml.cli
-    monkeypatch.setattr(scml.cli, "EARLY_DECODING", True)  # off by default (see scml.cli)
+    monkeypatch.setattr(scml.cli, "EARLY_DECODING", True)
     write_acquisition(sphere(size=40, seed=3, specular=0.3), synthrti_dome(), tmp_path, fmt="jpg")
     monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
     log = tmp_path / "decodes.txt"
@@ -117,18 +118,18 @@ def test_an_encode_started_early_decodes_each_photo_once_and_writes_the_same_fil
     original_start = decode_process.Decoding.__init__
 
     def recording(self, *args, **kwargs):
-        started.append(args[1:])
+        started.append(any(frame.name == "_start_decoding" for frame in traceback.extract_stack()))
         original_start(self, *args, **kwargs)
     monkeypatch.setattr(decode_process.Decoding, "__init__", recording)
-    assert main(["encode", str(tmp_path / "dirs.lp"), "-o", str(tmp_path / "cli.glb"), "--models", "hsh2,ps"]) == 0
+    assert main(["encode", str(tmp_path / "dirs.lp"), "-o", str(tmp_path / "cli.glb"), "--models", "hsh2"]) == 0
     capsys.readouterr()
     names = log.read_text().split()
     lights = len(open_lp(tmp_path / "dirs.lp"))
     assert sorted(names) == sorted(set(names)) and len(names) == lights  # every photo once
-    assert len(started) == 1  # the early decoder served the pass: no second one was started
+    assert started == [True]  # started by the CLI before the fit, and it served the pass: no second one
     log.unlink()
     # and the file of the plain, step-by-step API
-    encode_acquisition(open_lp(tmp_path / "dirs.lp"), tmp_path / "api.glb", ["hsh2", "ps"])
+    encode_acquisition(open_lp(tmp_path / "dirs.lp"), tmp_path / "api.glb", ["hsh2"])
     assert (tmp_path / "cli.glb").read_bytes() == (tmp_path / "api.glb").read_bytes()
     assert not multiprocessing.active_children()
 
