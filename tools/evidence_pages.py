@@ -521,7 +521,7 @@ def batch_section() -> list[str]:
              f"{bench['item']}, converted by a loop of `scml import` (one fresh process per file) and by `scml batch` "
              "(start-up of its local Dask cluster and validation of every output included); the re-run finds every "
              "output up to date. See [Collections](collections.md#speed).", "",
-             "| job | seconds | items per minute | × the loop | unchanged re-run s |", "|---|---|---|---|---|",
+             "| job | seconds | items per minute | speed-up over the loop | unchanged re-run s |", "|---|---|---|---|---|",
              f"| loop of `scml import` | {serial['seconds']:.1f} | {serial['itemsPerMinute']:.0f} | 1.00 | |"]
     for workers, run in sorted(bench["batch"].items()):
         lines.append(f"| `scml batch --workers {workers}` | {run['seconds']:.1f} | {run['itemsPerMinute']:.0f} | "
