@@ -23,7 +23,8 @@ from __future__ import annotations
 import threading
 
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, types
+from numba.extending import overload
 
 SATURATED = 0.98
 DARK = 1e-4
@@ -227,70 +228,70 @@ _NO_STATS = np.zeros((0, 4), np.int32)
 @njit(cache=True, parallel=True, error_model="numpy")
 def _band_from_texels(texels, table, light_scale, row_gain, column_gain, lights, normals, albedo, stats):
     n, pixels, channels = texels.shape
-    width = column_gain.shape[0]
     for chunk in prange((pixels + CHUNK_PIXELS - 1) // CHUNK_PIXELS):
         first = chunk * CHUNK_PIXELS
         size = min(pixels, first + CHUNK_PIXELS) - first
         # Work arrays once per chunk of pixels: allocating them per pixel cost more than the estimator.
         values, samples, usable, weights, g, candidate = _work_arrays(size, n, channels)
-        third = np.float32(1.0 / channels)
-        # Gathered pixel by pixel (the lights' texels are read as 3N streams, each line used by a few pixels), so
-        # that the writes are contiguous and each pixel's luminance is summed while its values are at hand:
-        # 13 % less time than gathering light by light and summing the luminance in a second pass.
-        if row_gain.shape[0] == 0:
-            # No falloff: without the gains' two look-ups and product per sample the gather took 40 % less time.
-            for q in range(size):
-                for k in range(n):
-                    total = np.float32(0.0)
-                    for c in range(channels):
-                        value = table[texels[k, first + q, c]] * light_scale[k, c]
-                        values[q, c, k] = value
-                        total += value
-                    samples[q, k] = total * third
-        else:
-            row, column = _coordinates(first, size, width)
-            for q in range(size):
-                for k in range(n):
-                    gain = row_gain[row[q], k] * column_gain[column[q], k]
-                    total = np.float32(0.0)
-                    for c in range(channels):
-                        value = table[texels[k, first + q, c]] * (light_scale[k, c] * gain)
-                        values[q, c, k] = value
-                        total += value
-                    samples[q, k] = total * third
+        _gather(texels, table, light_scale, row_gain, column_gain, first, size, values, samples)
         _fit_chunk(lights, values, samples, usable, weights, g, candidate, normals, albedo, first, stats)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def _band_from_values(linear, light_scale, row_gain, column_gain, lights, normals, albedo, stats):
     n, pixels, channels = linear.shape
-    width = column_gain.shape[0]
     for chunk in prange((pixels + CHUNK_PIXELS - 1) // CHUNK_PIXELS):
         first = chunk * CHUNK_PIXELS
         size = min(pixels, first + CHUNK_PIXELS) - first
         values, samples, usable, weights, g, candidate = _work_arrays(size, n, channels)
-        third = np.float32(1.0 / channels)
-        if row_gain.shape[0] == 0:
-            for q in range(size):
-                for k in range(n):
-                    total = np.float32(0.0)
-                    for c in range(channels):
-                        value = linear[k, first + q, c] * light_scale[k, c]
-                        values[q, c, k] = value
-                        total += value
-                    samples[q, k] = total * third
-        else:
-            row, column = _coordinates(first, size, width)
-            for q in range(size):
-                for k in range(n):
-                    gain = row_gain[row[q], k] * column_gain[column[q], k]
-                    total = np.float32(0.0)
-                    for c in range(channels):
-                        value = linear[k, first + q, c] * (light_scale[k, c] * gain)
-                        values[q, c, k] = value
-                        total += value
-                    samples[q, k] = total * third
+        _gather(linear, light_scale, light_scale, row_gain, column_gain, first, size, values, samples)
         _fit_chunk(lights, values, samples, usable, weights, g, candidate, normals, albedo, first, stats)
+
+
+def _value(source, table, k, pixel, c):
+    """Linear value of sample (light k, pixel, channel c): ``table[texel]`` for integer texels, the value itself
+    for float ones (compiled code only; see the overload below)."""
+    raise TypeError("_value is only called from compiled code")
+
+
+@overload(_value, jit_options=FAST)
+def _value_for(source, table, k, pixel, c):
+    # Chosen by the texels' type when the caller is compiled, so the read costs nothing at run time.
+    if isinstance(source.dtype, types.Integer):
+        return lambda source, table, k, pixel, c: table[source[k, pixel, c]]
+    return lambda source, table, k, pixel, c: source[k, pixel, c]
+
+
+@njit(**FAST)
+def _gather(source, table, light_scale, row_gain, column_gain, first, size, values, samples):
+    """A chunk's C×N values (light scale and gains applied) and N luminance samples per pixel, pixels
+    [first, first + size) of an N×P×C ``source`` (integer texels read through ``table``, or linear floats)."""
+    n, _, channels = source.shape
+    third = np.float32(1.0 / channels)
+    # Gathered pixel by pixel (the lights' texels are read as 3N streams, each line used by a few pixels), so
+    # that the writes are contiguous and each pixel's luminance is summed while its values are at hand:
+    # 13 % less time than gathering light by light and summing the luminance in a second pass.
+    if row_gain.shape[0] == 0:
+        # No falloff: without the gains' two look-ups and product per sample the gather took 40 % less time.
+        for q in range(size):
+            for k in range(n):
+                total = np.float32(0.0)
+                for c in range(channels):
+                    value = _value(source, table, k, first + q, c) * light_scale[k, c]
+                    values[q, c, k] = value
+                    total += value
+                samples[q, k] = total * third
+    else:
+        row, column = _coordinates(first, size, column_gain.shape[0])
+        for q in range(size):
+            for k in range(n):
+                gain = row_gain[row[q], k] * column_gain[column[q], k]
+                total = np.float32(0.0)
+                for c in range(channels):
+                    value = _value(source, table, k, first + q, c) * (light_scale[k, c] * gain)
+                    values[q, c, k] = value
+                    total += value
+                samples[q, k] = total * third
 
 
 @njit(**FAST)
