@@ -358,7 +358,8 @@ def encode_section() -> list[str]:
               "on the idle machine (fresh processes, 8 MP x 60) ptm took 7.64 s with it against 7.97 s without "
               "(medians of 4 rounds, faster in every round) and hsh2 12.65 against 13.85 s (3 rounds, faster in every "
               "round; the machine drifted from round to round).  Photometric-stereo encodes do not start early: "
-              "hsh2,ps was slower with it in every round (median 21.9 against 17.3 s).  At load 7-8 an earlier A/B "
+              "hsh2,ps gained nothing from it (medians 21.9 against 17.3 s in one series of 3 rounds, 15.5 against "
+              "15.5 s in another of 4).  At load 7-8 an earlier A/B "
               "had shown no gain, since the second core was never free during the imports.", "",
               "The CPU seconds go, per phase (`bench/encode_profile.py`, timers around the pipeline's phases, CPU "
               "seconds of the encoder's process, the decoding child apart; on this stack at load 3, before this "
