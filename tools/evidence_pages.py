@@ -317,8 +317,9 @@ def fit_speed_section(results: dict) -> list[str]:
               "ext4's /tmp had cost 1.82 ms per MB against 0.39 in memory).  Rows marked "
               "(before) ran the package as it was before these changes (commit eedda0f), right before "
               "the current run of the same job.  The ps-robust "
-              f"rows of the per-scene tables above are from the `scml bench` run of {results['date']}, which "
-              "predates this kernel (robust PS then took 36-236 times the decode floor)."]
+              f"rows of the per-scene tables above are from the `scml bench` run of {results['date']} (small "
+              "scenes, where robust PS takes 3-6 times the decode floor; the run of 2026-12-13, before the compiled "
+              "kernel, had 36-236 times)."]
     return lines
 
 
