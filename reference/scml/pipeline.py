@@ -122,26 +122,29 @@ def fit_models(acquisition: Acquisition, names: list[str], ambient: bool = False
     model is fitted, before the fit PSNR is scored (an encoder starts
     compressing the planes there).
     """
-    caught, plans, others, seconds = {}, {}, [], {}
-    sampled = any(MODEL_FITTERS.get(name, ("",))[0] in ("rbf", "bilinear") for name in names)
-    if sampled and sample_reduction(acquisition) > 1:
+    if any(_samples_a_basis(name) for name in names) and sample_reduction(acquisition) > 1:
         # The shared pass's decoding starts now, on the other core, beside the PCA fits' reduced-size sampling pass.
         acquisition.start_decoding(*[block_images_for(acquisition, DEFAULT_BLOCK_BYTES)] * 2)
     try:
-        return _fit_models(acquisition, names, ambient, light_falloff, on_fitted, caught, plans, others, seconds)
+        return _fit_models(acquisition, names, ambient, light_falloff, on_fitted)
     finally:
         acquisition.stop_decoding()  # when a fit failed before the pass took the decoding over
 
 
-def _fit_models(acquisition, names, ambient, light_falloff, on_fitted, caught, plans, others, seconds):
+def _samples_a_basis(name: str) -> bool:
+    """Whether model ``name`` is a PCA model (PCA-RBF, bilinear) whose basis comes from a sampling pass of its own."""
+    return name in MODEL_FITTERS and MODEL_FITTERS[name][0] in ("rbf", "bilinear")
+
+
+def _fit_models(acquisition, names, ambient, light_falloff, on_fitted):
     """The rest of :func:`fit_models`, once the decoding may have started."""
+    caught, plans, others, seconds = {}, {}, [], {}
     with progress_bar(len(acquisition), "read and fit") as bar:
         for name in names:
             start = time.perf_counter()
             with warnings.catch_warnings(record=True) as recorded:
                 warnings.simplefilter("always")
-                if name in MODEL_PLANS and not (MODEL_FITTERS[name][0] in ("rbf", "bilinear")
-                                                 and sample_reduction(acquisition) == 1):
+                if name in MODEL_PLANS and not (_samples_a_basis(name) and sample_reduction(acquisition) == 1):
                     plans[name] = MODEL_PLANS[name](acquisition, bar)
                 else:
                     others.append(name)

@@ -11,9 +11,8 @@ fit PSNR, robust photometric stereo).
 from __future__ import annotations
 
 import os
-import threading
 import warnings
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -343,7 +342,7 @@ def _run_pass(acquisition, folds: list, mixed: list, spool, progress, block_byte
         filled += 1
         if filled == hold or index == lights - 1:
             if allocating is not None:
-                allocating.join()
+                allocating.result()
                 allocating = None
             _fold_block(folds, mixed, block, first, channel_scale[:filled], acquisition.signal == "srgb")
             if spool is not None:
@@ -355,47 +354,33 @@ def _run_pass(acquisition, folds: list, mixed: list, spool, progress, block_byte
     if shape is None:
         raise FitError("the acquisition has no images")
     if allocating is not None:
-        allocating.join()
+        allocating.result()
     if filled:
         _fold_block(folds, mixed, block, first, channel_scale[:filled], acquisition.signal == "srgb")
     if spool is not None:
         spool.flush()
 
 
-class _Allocation(threading.Thread):
-    """The consumers' zero-filled results, made on a thread while the first block of photos is still decoding.
+def _allocate_results(folds: list, mixed: list, shape: tuple) -> Future:
+    """Start making every consumer's zero-filled result for photos of H×W×C ``shape``, on a thread while the first
+    block of photos is still decoding; the future's ``result()`` re-raises what the allocation raised.
 
     Populating the pages of the coefficients (0.25 ms per MB, 0.2-0.3 s for
     an 8-megapixel HSH fit) releases the GIL, so it no longer delays the
-    first fold.  :meth:`join` re-raises what the allocation raised.
+    first fold.
     """
-
-    def __init__(self, folds: list, mixed: list, shape: tuple):
-        super().__init__(name="scml-allocate", daemon=True)
-        self.folds, self.mixed, self.shape, self.error = folds, mixed, shape, None
-
-    def run(self) -> None:
-        try:
-            values = int(np.prod(self.shape))
-            for fold in self.folds:
-                fold.result = populated_zeros((values, fold.operator.shape[0]), np.float32)
-            for fold in self.mixed:
-                fold.result = populated_zeros((values // self.shape[-1], fold.weights.shape[2]), np.float32)
-        except BaseException as error:  # noqa: BLE001 - handed to the pass, which raises it
-            self.error = error
-
-    def join(self, timeout=None) -> None:
-        super().join(timeout)
-        if self.error is not None:
-            raise self.error
-
-
-def _allocate_results(folds: list, mixed: list, shape: tuple) -> _Allocation:
-    """Start making every consumer's result for photos of H×W×C ``shape`` (see :class:`_Allocation`)."""
     for fold in folds:
         fold.shape = shape
-    allocation = _Allocation(folds, mixed, shape)
-    allocation.start()
+    values = int(np.prod(shape))
+
+    def allocate() -> None:
+        for fold in folds:
+            fold.result = populated_zeros((values, fold.operator.shape[0]), np.float32)
+        for fold in mixed:
+            fold.result = populated_zeros((values // shape[-1], fold.weights.shape[2]), np.float32)
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="scml-allocate")
+    allocation = pool.submit(allocate)
+    pool.shutdown(wait=False)  # the submitted allocation still runs; the thread ends with it
     return allocation
 
 
