@@ -49,8 +49,8 @@ class PTMModel:
         """Unit normals H×W×3: direction of the luminance maximum (closed form, rim fallback)."""
         if self.color_model == "lrgb":
             return ptm_normals(self.coefficients[..., :6])
-        # The channel mean is taken band by band inside the normals' own chunks: no full-size luminance array.
-        return ptm_normals(self.coefficients, channel_mean)
+        # The channel mean is taken pixel by pixel inside the normals' loop: no full-size luminance array.
+        return ptm_normals(self.coefficients, per_channel=True)
 
 
 def channel_mean(coefficients: np.ndarray) -> np.ndarray:
@@ -66,18 +66,23 @@ def channel_mean(coefficients: np.ndarray) -> np.ndarray:
     return total
 
 
-def ptm_normals(a: np.ndarray, luminance=None) -> np.ndarray:
-    """Normals from H×W×6 PTM luminance coefficients (SCML-PTM-5), a chunk of pixels at a time.
+def ptm_normals(a: np.ndarray, per_channel: bool = False) -> np.ndarray:
+    """Normals from H×W×6 PTM luminance coefficients (SCML-PTM-5), a band of rows at a time on every core.
 
     Interior maximum in closed form; otherwise the maximum on the rim (lz = 0),
     where L(θ) is a trigonometric polynomial of degree 2: the best of 32
-    angles refined by Newton steps on L'(θ) = 0.  With ``luminance`` (e.g.
-    :func:`channel_mean`), ``a`` is H×W×C×6 and each band of rows is turned
-    into its H'×W×6 luminance coefficients first.
+    angles refined by Newton steps on L'(θ) = 0.  With ``per_channel``, ``a``
+    is H×W×C×6 and the luminance is the channel mean (:func:`channel_mean`),
+    taken pixel by pixel.  The per-pixel loop is compiled
+    (:mod:`scml._ptm_normals_kernel`).
     """
+    from ._ptm_normals_kernel import ptm_normals_rows
+
     def band(rows: np.ndarray) -> np.ndarray:
-        coefficients = luminance(rows) if luminance is not None else rows
-        return _ptm_normals_chunk(coefficients.reshape(-1, 6).astype(np.float64))
+        pixels = rows.reshape(-1, rows.shape[2], rows.shape[3]) if per_channel else rows.reshape(-1, 1, rows.shape[-1])
+        out = np.empty((len(pixels), 3), np.float32)
+        ptm_normals_rows(pixels, _RIM_ANGLES, _RIM_BASIS, out)
+        return out
     return map_row_bands(band, a, 3)
 
 
@@ -110,32 +115,6 @@ RIM_COARSE = 32
 _RIM_ANGLES = np.linspace(0, 2 * math.pi, RIM_COARSE, endpoint=False)
 _RIM_BASIS = np.stack([np.cos(_RIM_ANGLES) ** 2, np.sin(_RIM_ANGLES) ** 2, np.cos(_RIM_ANGLES) * np.sin(_RIM_ANGLES),
                        np.cos(_RIM_ANGLES), np.sin(_RIM_ANGLES)])
-
-
-def _ptm_normals_chunk(a: np.ndarray) -> np.ndarray:
-    a0, a1, a2, a3, a4 = (a[:, k] for k in range(5))
-    det = 4 * a0 * a1 - a2 * a2
-    safe = np.where(np.abs(det) > 1e-12, det, 1.0)
-    lu0 = (a2 * a4 - 2 * a1 * a3) / safe
-    lv0 = (a2 * a3 - 2 * a0 * a4) / safe
-    interior = (det > 1e-12) & (a0 < 0) & (lu0 * lu0 + lv0 * lv0 < 1)
-    out = np.empty((len(a), 3))
-    out[:, 0] = np.where(interior, lu0, 0.0)
-    out[:, 1] = np.where(interior, lv0, 0.0)
-    rim = ~interior
-    if np.any(rim):
-        r = a[rim]
-        theta = _RIM_ANGLES[np.argmax(r[:, :5] @ _RIM_BASIS, axis=1)]
-        for _ in range(4):
-            c1, s1 = np.cos(theta), np.sin(theta)
-            c2, s2 = 2 * c1 * c1 - 1, 2 * s1 * c1
-            first = (r[:, 1] - r[:, 0]) * s2 + r[:, 2] * c2 - r[:, 3] * s1 + r[:, 4] * c1
-            second = 2 * (r[:, 1] - r[:, 0]) * c2 - 2 * r[:, 2] * s2 - r[:, 3] * c1 - r[:, 4] * s1
-            step = np.where(second < -1e-12, first / np.where(second < -1e-12, second, -1.0), 0.0)
-            theta = theta - np.clip(step, -0.2, 0.2)
-        out[rim, 0], out[rim, 1] = np.cos(theta), np.sin(theta)
-    out[:, 2] = np.sqrt(np.clip(1 - out[:, 0] ** 2 - out[:, 1] ** 2, 0, 1))
-    return out
 
 
 @dataclass

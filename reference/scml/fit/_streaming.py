@@ -22,7 +22,8 @@ from threadpoolctl import threadpool_limits
 
 from ..acquisition import Acquisition, linear_lookup_table
 from ._blas import accumulate_product
-from ._convert_kernel import convert, gather_converted
+from ._convert_kernel import gather_converted
+from ._fold_kernel import fold_arrays, load_compiled
 from ..bases import srgb_to_linear
 from ..errors import FitError, ScmlWarning
 from ..memory import DEFAULT_BLOCK_BYTES, block_images, populated_zeros  # noqa: F401 - re-exported
@@ -319,6 +320,8 @@ def _run_pass(acquisition, folds: list, mixed: list, spool, progress, block_byte
             shape, dtype = pixels.shape, pixels.dtype
             allocating = _allocate_results(folds, mixed, shape)
             channel_scale = np.ones((hold, shape[-1]), np.float32)
+            if folds:
+                load_compiled()  # about 1 s in a fresh process: spent while the rest of the first block decodes
         if pixels.dtype != dtype or pixels.shape != shape:
             raise FitError("all images of an acquisition must have the same size and bit depth")
         if spool is not None:
@@ -423,20 +426,32 @@ TILE_VALUES = 64 * 1024
 
 
 def _fold(folds: list, block: list, channel_scale: np.ndarray, linear: bool) -> None:
-    """fold.result (P×M, C order) += float(block)ᵀ (P×b) @ weights (b×M) for every fold, in place, a tile at a time.
+    """fold.result (P×M, C order) += float(block)ᵀ (P×b) @ weights (b×M) for every fold, in place.
 
-    The tile's texels are converted to floats once for all ``folds``.  A
-    fold of one term (the ambient map's weighted mean) is a matrix-vector
-    product: BLAS's sgemv took a quarter of the time of a one-row sgemm
-    (0.054 against 0.226 s per block of ten 8-megapixel photos), and its
-    tile sum is added to the result afterwards, as sgemm adds its own; the
-    sums may round differently in the last bit.
+    Integer texels go to the compiled loop of :mod:`scml.fit._fold_kernel`,
+    which converts each tile once for all ``folds`` (0.5 against 1.1 s for a
+    block of ten 8-megapixel photos folded into PTM and the ambient map
+    through BLAS); float texels (rare: float TIFFs) take :func:`_fold_floats`.
     """
-    weights = [np.asfortranarray(np.stack(fold.columns, axis=1).astype(np.float32)) for fold in folds]  # M×b
+    weights = [np.stack(fold.columns, axis=1).astype(np.float32) for fold in folds]  # M×b
+    dtype = block[0].dtype
+    if dtype == np.float32:
+        _fold_floats(folds, weights, block, channel_scale, linear)
+        return
+    table = linear_lookup_table(dtype) if linear else np.empty(0, np.float32)
+    fold_arrays([np.ascontiguousarray(image) for image in block], table, channel_scale, np.concatenate(weights),
+                [fold.result for fold in folds])
+
+
+def _fold_floats(folds: list, weights: list, block: list, channel_scale: np.ndarray, linear: bool) -> None:
+    """:func:`_fold` of float32 texels through BLAS, a tile at a time.
+
+    A fold of one term (the ambient map's weighted mean) is a matrix-vector
+    product, whose tile sum is added to the result afterwards.
+    """
+    weights = [np.asfortranarray(weight) for weight in weights]
     channels = channel_scale.shape[1]
     scaled = not np.all(channel_scale == 1.0)
-    dtype = block[0].dtype
-    table = linear_lookup_table(dtype) if linear and dtype != np.float32 else None
     tile = TILE_VALUES - TILE_VALUES % channels
     floats = np.empty((len(block), tile), np.float32)
     for start in range(0, len(block[0]), tile):
@@ -444,12 +459,10 @@ def _fold(folds: list, block: list, channel_scale: np.ndarray, linear: bool) -> 
         out = floats[:, :width]
         for row, image in zip(out, block):
             part = image[start:start + width]
-            if table is not None:
-                convert(part, table, row)
-            elif linear:
+            if linear:
                 row[:] = srgb_to_linear(part)
             else:
-                np.copyto(row, part, casting="unsafe")
+                np.copyto(row, part)
         if scaled:
             out.reshape(len(block), -1, channels)[:] *= channel_scale[:, None, :]
         for fold, weight in zip(folds, weights):

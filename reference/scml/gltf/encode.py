@@ -35,9 +35,10 @@ SOURCES_FOLDER = "sources"
 CUBE_NET = {"front": (0, 0), "top": (0, 1), "bottom": (0, -1), "left": (-1, 0), "right": (1, 0), "back": (2, 0)}
 GENERATOR = f"scml {__version__} (EXT_scml reference encoder)"
 # How the encoder deflates the PNGs of fitted models' coefficient planes: chosen from bench/png_sweep.py on the
-# planes of 8-megapixel encodes (see the Performance page).  Maps, which legacy imports derive too, keep
-# encode_png's defaults, so that imports stay byte-for-byte and free of the compiled filter.
-PNG_OPTIONS = {"level": 2, "row_filter": "up"}
+# planes of 8-megapixel encodes (see the Performance page): zlib-ng's run-length strategy wrote 3.9-4.0 % fewer
+# bytes than libdeflate level 2 (the earlier choice) in 0-45 % less CPU time.  Maps, which legacy imports derive
+# too, keep encode_png's defaults, so that imports stay byte-for-byte and free of the compiled filter.
+PNG_OPTIONS = {"fast": True, "row_filter": "up"}
 
 
 @dataclass

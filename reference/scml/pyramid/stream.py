@@ -36,6 +36,7 @@ from ..acquisition import Acquisition
 from ..atomic_write import temporary_output_folder
 from ..bases import linear_to_srgb
 from ..errors import ScmlError
+from ..fit._fold_kernel import load_compiled
 from ..fit._streaming import FitPlan, LinearFold, run_pass, solve_operator
 from ..fit.linear import hsh_plan, ptm_plan
 from ..fit.photometric_stereo import _from_scaled_normals, _light_scale, _texel_table
@@ -47,7 +48,7 @@ from ..horizon import raise_to_horizon
 from ..imageio import encode_png
 from ..maps import ambient_fold, ambient_values
 from ..memory import resident_bytes
-from ..models import LambertianModel, PTMModel, ptm_normals
+from ..models import LambertianModel
 from ..progress import progress_bar
 from .bands import READ_ROWS, BandReader, reduced_stack
 from .derive import halve_normals, halve_srgb, halve_texels
@@ -174,7 +175,9 @@ def stream_encode(acquisition: Acquisition, names: list[str], maps: tuple, outpu
     reader = BandReader(acquisition)
     height, width, channels = reader.shape
     lights = len(acquisition)
-    # The budget bounds the whole process: what it holds already (interpreter, libraries, open decoders) is spent.
+    # The budget bounds the whole process: what it holds already (interpreter, libraries, open decoders, the
+    # compiled folding loop) is spent.
+    load_compiled()
     held = resident_bytes()
     budget = options.budget_mib * MiB - held
     if budget < 16 * MiB:
@@ -520,15 +523,6 @@ def _map_method(semantic: str, names: list[str], lambertian: str | None) -> str:
     return NORMAL_METHODS[names[0]]
 
 
-def _normals(model) -> np.ndarray:
-    """``model.normals()``; for RGB PTMs the channel mean by two additions (numpy's mean over the middle axis of
-    H x W x 3 x 6 coefficients is several times slower)."""
-    if isinstance(model, PTMModel) and model.color_model == "rgb":
-        c = model.coefficients
-        return ptm_normals((c[:, :, 0] + c[:, :, 1] + c[:, :, 2]) / np.float32(3))
-    return model.normals()
-
-
 def _display_texels(values: np.ndarray) -> np.ndarray:
     return np.rint(np.clip(values, 0, 1) * np.float32(255)).astype(np.uint8)
 
@@ -536,7 +530,7 @@ def _display_texels(values: np.ndarray) -> np.ndarray:
 def _map_texels(semantic: str, models: dict, names: list[str], lambertian: str | None, ambient, signal: str) -> np.ndarray:
     """A band's 8-bit texels of a map, encoded as the flat encoder encodes that map."""
     if semantic == "normal":
-        normals = models[lambertian].normal if lambertian else _normals(models[names[0]])
+        normals = models[lambertian].normal if lambertian else models[names[0]].normals()
         return np.rint((np.clip(np.asarray(normals, np.float32), -1, 1) + 1) * np.float32(127.5)).astype(np.uint8)
     if semantic == "albedo":
         return _display_texels(linear_to_srgb(models[lambertian].albedo))

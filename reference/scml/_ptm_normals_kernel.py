@@ -1,0 +1,61 @@
+"""Normals of PTM coefficients, compiled (numba): the per-pixel loop of :func:`scml.models.ptm_normals`.
+
+Why compiled: in numpy the closed-form maximum and the rim search took some
+twenty passes over each chunk's pixels (float64 temporaries, masks, the rim
+pixels gathered and scattered), 2.2 CPU s for 8 megapixels; here each pixel
+is read once.  The arithmetic is numpy's, in the same order and precision
+(float64, no fused multiply-adds), so the normals are the same.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, nogil=True)
+def ptm_normals_rows(coefficients, rim_angles, rim_basis, out):
+    """out[p] = the unit normal of pixel p's PTM (SCML-PTM-5) for float32 P × C × 6 (or more) ``coefficients``.
+
+    The luminance polynomial is the mean of the C channels' (float32 sums in
+    channel order, as :func:`scml.models.channel_mean`), taken in float64.
+    ``rim_angles`` (float64 R) and ``rim_basis`` (float64 5 × R) are the rim
+    search's coarse angles and their basis values; ``out`` is float32 P × 3.
+    """
+    pixels, channels = coefficients.shape[0], coefficients.shape[1]
+    coarse = rim_angles.shape[0]
+    a = np.empty(6)
+    for p in range(pixels):
+        for k in range(6):
+            total = coefficients[p, 0, k]
+            for c in range(1, channels):
+                total += coefficients[p, c, k]
+            if channels > 1:
+                total /= np.float32(channels)
+            a[k] = total
+        a0, a1, a2, a3, a4 = a[0], a[1], a[2], a[3], a[4]
+        det = 4 * a0 * a1 - a2 * a2
+        safe = det if abs(det) > 1e-12 else 1.0
+        lu0 = (a2 * a4 - 2 * a1 * a3) / safe
+        lv0 = (a2 * a3 - 2 * a0 * a4) / safe
+        if det > 1e-12 and a0 < 0 and lu0 * lu0 + lv0 * lv0 < 1:
+            x, y = lu0, lv0
+        else:
+            best, theta = -np.inf, rim_angles[0]
+            for i in range(coarse):
+                value = (a0 * rim_basis[0, i] + a1 * rim_basis[1, i] + a2 * rim_basis[2, i]
+                         + a3 * rim_basis[3, i] + a4 * rim_basis[4, i])
+                if value > best:
+                    best, theta = value, rim_angles[i]
+            for _ in range(4):
+                c1, s1 = math.cos(theta), math.sin(theta)
+                c2, s2 = 2 * c1 * c1 - 1, 2 * s1 * c1
+                first = (a1 - a0) * s2 + a2 * c2 - a3 * s1 + a4 * c1
+                second = 2 * (a1 - a0) * c2 - 2 * a2 * s2 - a3 * c1 - a4 * s1
+                step = first / second if second < -1e-12 else 0.0
+                theta = theta - min(max(step, -0.2), 0.2)
+            x, y = math.cos(theta), math.sin(theta)
+        out[p, 0] = x
+        out[p, 1] = y
+        out[p, 2] = math.sqrt(min(max(1 - x ** 2 - y ** 2, 0.0), 1.0))

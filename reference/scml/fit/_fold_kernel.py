@@ -1,0 +1,159 @@
+"""The least-squares folds of one block of photos, compiled (numba): the inner loop of the shared pass.
+
+Why compiled: folding a block of ten 8-megapixel photos into a PTM fit and
+the ambient map through BLAS took 1.1 s on the 2-core VM: OpenBLAS's
+product with 6 rows and 10 inner terms ran at 2.5 GFLOP/s, and the
+one-term ambient product another 0.3 s.  Here a short tile of every photo's
+texels is converted once (it stays in the core's cache), multiplied by every
+fold's weights four photos at a time, and the sums are added to each fold's
+pixel-major coefficients, which are read and written once per block: 0.5 s
+for the same block.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import carray, njit, types
+from numba.extending import intrinsic
+
+# Values per tile: a multiple of 1, 2, 3 and 4 channels, small enough that the tile's floats of a block of
+# photos and their sums stay in the core's L2 cache.
+TILE_VALUES = 1536
+
+
+def fold_arrays(images: list, table: np.ndarray, channel_scale: np.ndarray, weights: np.ndarray, results: list) -> None:
+    """results[g][v, m] += Σ_j weights[T_g + m, j] · x_j[v] for every fold g (T_g: its first row), in place.
+
+    ``images`` are b 1-D C-contiguous integer texel arrays of one length P
+    and dtype (C channels interleaved); x_j[v] = images[j][v] as a float, or
+    ``table[images[j][v]]`` when ``table`` (float32, one entry per texel
+    value) is not empty, times ``channel_scale[j, v % C]`` (float32 b × C).
+    ``weights`` are float32 T × b, every fold's terms one after another;
+    ``results`` the folds' C-contiguous float32 P × M_g arrays.  The arrays
+    are handed to the compiled loop by address (a list of arrays would be a
+    numba container, whose methods compile anew in every process: 1.4 s), so
+    they must stay alive and unchanged in shape until this returns, as they do.
+    """
+    addresses = np.array([image.ctypes.data for image in images], np.int64)
+    result_addresses = np.array([result.ctypes.data for result in results], np.int64)
+    first_terms = np.cumsum([0] + [result.shape[1] for result in results]).astype(np.int64)
+    fold_block(addresses, images[0].shape[0], images[0][:0], table, np.ascontiguousarray(channel_scale, np.float32),
+               np.ascontiguousarray(weights, np.float32), result_addresses, first_terms)
+
+
+@intrinsic
+def _pointer(typingctx, address, witness):
+    """The int64 ``address`` as a pointer to elements of the array ``witness``'s dtype (for numba.carray)."""
+    signature = types.CPointer(witness.dtype)(address, witness)
+
+    def codegen(context, builder, signature, arguments):
+        return builder.inttoptr(arguments[0], context.get_value_type(signature.return_type))
+    return signature, codegen
+
+
+@njit(cache=True, nogil=True, fastmath={"contract"})
+def fold_block(addresses, values, texel, table, channel_scale, weights, result_addresses, first_terms):
+    """The loop of :func:`fold_arrays`: ``addresses`` of the images (``values`` texels each, of the dtype of the
+    empty array ``texel``), ``result_addresses`` of the folds' results, ``first_terms`` (G + 1) their rows in
+    ``weights``."""
+    count = addresses.shape[0]
+    channels = channel_scale.shape[1]
+    terms = weights.shape[0]
+    looked_up = table.shape[0] > 0
+    scaled = False
+    for j in range(count):
+        for c in range(channels):
+            if channel_scale[j, c] != 1.0:
+                scaled = True
+    floats = np.empty((count, TILE_VALUES), np.float32)
+    sums = np.empty((terms, TILE_VALUES), np.float32)
+    witness = np.empty(0, np.float32)
+    for start in range(0, values, TILE_VALUES):
+        width = min(TILE_VALUES, values - start)
+        for j in range(count):
+            image = carray(_pointer(addresses[j], texel), (values,))
+            _convert(image, start, width, table, looked_up, floats[j])
+            if scaled:
+                _scale(floats[j], width, channel_scale[j])
+        for t in range(terms):
+            _weighted_sum(floats, weights[t], width, sums[t])
+        for g in range(result_addresses.shape[0]):
+            terms_g = first_terms[g + 1] - first_terms[g]
+            flat = carray(_pointer(result_addresses[g], witness), (values * terms_g,))
+            _add_transposed(flat, sums, first_terms[g], terms_g, start, width)
+
+
+@njit(nogil=True, inline="always", fastmath={"contract"})
+def _convert(image, start, width, table, looked_up, row):
+    if looked_up:
+        for v in range(width):
+            row[v] = table[image[start + v]]
+    else:
+        for v in range(width):
+            row[v] = np.float32(image[start + v])
+
+
+@njit(nogil=True, inline="always", fastmath={"contract"})
+def _scale(row, width, scale):
+    channels = scale.shape[0]
+    for v in range(0, width, channels):
+        for c in range(channels):
+            row[v + c] *= scale[c]
+
+
+@njit(nogil=True, inline="always", fastmath={"contract"})
+def _weighted_sum(floats, weight, width, total):
+    """total[:width] = Σ_j weight[j] · floats[j, :width], four photos per sweep (fewer loads and stores per product)."""
+    count = floats.shape[0]
+    for v in range(width):
+        total[v] = 0.0
+    j = 0
+    while j + 4 <= count:
+        w0, w1, w2, w3 = weight[j], weight[j + 1], weight[j + 2], weight[j + 3]
+        f0, f1, f2, f3 = floats[j], floats[j + 1], floats[j + 2], floats[j + 3]
+        for v in range(width):
+            total[v] += w0 * f0[v] + w1 * f1[v] + w2 * f2[v] + w3 * f3[v]
+        j += 4
+    while j < count:
+        w0, f0 = weight[j], floats[j]
+        for v in range(width):
+            total[v] += w0 * f0[v]
+        j += 1
+
+
+@njit(nogil=True, inline="always", fastmath={"contract"})
+def _add_transposed(flat, sums, offset, terms, start, width):
+    """flat[(start + v) · terms + m] += sums[offset + m, v]: with the common term counts as constants, so that the
+    compiler unrolls the terms of a pixel (2.6 times faster than a loop over a run-time count)."""
+    if terms == 1:
+        _add_terms(flat, sums, offset, start, width, 1)
+    elif terms == 3:
+        _add_terms(flat, sums, offset, start, width, 3)
+    elif terms == 4:
+        _add_terms(flat, sums, offset, start, width, 4)
+    elif terms == 6:
+        _add_terms(flat, sums, offset, start, width, 6)
+    elif terms == 9:
+        _add_terms(flat, sums, offset, start, width, 9)
+    elif terms == 16:
+        _add_terms(flat, sums, offset, start, width, 16)
+    else:
+        _add_terms(flat, sums, offset, start, width, terms)
+
+
+@njit(nogil=True, inline="always", fastmath={"contract"})
+def _add_terms(flat, sums, offset, start, width, terms):
+    base = start * terms
+    for v in range(width):
+        for m in range(terms):
+            flat[base + v * terms + m] += sums[offset + m, v]
+
+
+def load_compiled() -> None:
+    """Run :func:`fold_block` once on a few texels, so that numba and the compiled loop are loaded now.
+
+    Loading takes about 45 MiB of resident memory on the first compiled call
+    of a process (numba's compiler state); a memory-bounded encode calls this
+    before it measures what the process already holds.
+    """
+    fold_arrays([np.zeros(3, np.uint8)], np.empty(0, np.float32), np.ones((1, 3), np.float32),
+                np.ones((1, 1), np.float32), [np.zeros((3, 1), np.float32)])
