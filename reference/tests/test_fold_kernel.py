@@ -1,0 +1,42 @@
+"""The compiled least-squares fold of the shared pass (scml.fit._fold_kernel) against the same sums in float64."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from scml.acquisition import linear_lookup_table
+from scml.fit._fold_kernel import TILE_VALUES, fold_arrays
+
+
+def expected_sums(images, table, channel_scale, weights, starts):
+    """float64 Σ_j weights[t, j] · x_j for every term t, split into the folds' P × M results."""
+    values = np.stack([table[image] if len(table) else image.astype(np.float64) for image in images])
+    channels = channel_scale.shape[1]
+    values = values.reshape(len(images), -1, channels) * channel_scale[:, None, :]
+    sums = weights.astype(np.float64) @ values.reshape(len(images), -1)
+    return [sums[first:last].T for first, last in zip(starts[:-1], starts[1:])]
+
+
+# Term counts with their own unrolled loop (1, 3, 4, 6, 9, 16) and two without (2, 5); photo counts below, at
+# and above the four-photo sweep; value counts that end in a part tile.
+@pytest.mark.parametrize("photos, terms, channels, dtype, looked_up, scaled", [
+    (10, (6, 1), 3, np.uint8, False, False),
+    (7, (9, 1), 3, np.uint8, False, True),
+    (3, (16, 3), 3, np.uint16, False, False),
+    (5, (4, 2, 5), 1, np.uint8, True, True),
+    (1, (3,), 3, np.uint16, True, False),
+])
+def test_fold_adds_every_folds_weighted_sum_of_the_photos(photos, terms, channels, dtype, looked_up, scaled):
+    rng = np.random.default_rng(photos)
+    values = 2 * TILE_VALUES * channels + 7 * channels  # two whole tiles and a part one
+    top = np.iinfo(dtype).max
+    images = [rng.integers(0, top + 1, values, dtype=dtype) for _ in range(photos)]
+    table = linear_lookup_table(np.dtype(dtype)) if looked_up else np.empty(0, np.float32)
+    scale = (rng.uniform(0.5, 2.0, (photos, channels)) if scaled else np.ones((photos, channels))).astype(np.float32)
+    weights = rng.standard_normal((sum(terms), photos)).astype(np.float32) / (top if not looked_up else 1)
+    starts = np.cumsum((0,) + terms)
+    earlier = [rng.standard_normal((values, m)).astype(np.float32) for m in terms]
+    results = [r.copy() for r in earlier]
+    fold_arrays(images, table, scale, weights, results)
+    for result, before, added in zip(results, earlier, expected_sums(images, table.astype(np.float64), scale, weights, starts)):
+        np.testing.assert_allclose(result, before + added, rtol=2e-6, atol=2e-5)
