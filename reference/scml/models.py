@@ -74,9 +74,9 @@ def ptm_normals(a: np.ndarray, per_channel: bool = False) -> np.ndarray:
     angles refined by Newton steps on L'(θ) = 0.  With ``per_channel``, ``a``
     is H×W×C×6 and the luminance is the channel mean (:func:`channel_mean`),
     taken pixel by pixel.  The per-pixel loop is compiled
-    (:mod:`scml._ptm_normals_kernel`).
+    (:mod:`scml._polynomial_normals_kernel`).
     """
-    from ._ptm_normals_kernel import ptm_normals_rows
+    from ._polynomial_normals_kernel import ptm_normals_rows
 
     def band(rows: np.ndarray) -> np.ndarray:
         pixels = rows.reshape(-1, rows.shape[2], rows.shape[3]) if per_channel else rows.reshape(-1, 1, rows.shape[-1])
@@ -132,15 +132,20 @@ class HSHModel:
         return np.clip(self.coefficients @ basis, 0, 1)
 
     def normals(self) -> np.ndarray:
-        """Unit normals by the three-light method (SCML-HSH-4)."""
+        """Unit normals by the three-light method (SCML-HSH-4), pixel by pixel in a compiled loop (float32 sums in
+        term order: on the 8 MP benchmark stack 68 of its 8 million normals round to another 8-bit texel than the
+        same formula through numpy's matrix products)."""
         theta = math.pi / 4
         lights = np.array([[math.sin(theta) * math.cos(p), math.sin(theta) * math.sin(p), math.cos(theta)]
                            for p in (math.pi / 6, 5 * math.pi / 6, 3 * math.pi / 2)])
         basis = hsh_basis(lights, self.order).T.astype(np.float32)
         inverse = np.linalg.inv(lights).T.astype(np.float32)
+        from ._polynomial_normals_kernel import hsh_normals_rows
 
         def band(rows: np.ndarray) -> np.ndarray:
-            return _normalise_field((channel_mean(rows) @ basis) @ inverse)
+            out = np.empty((rows.shape[0] * rows.shape[1], 3), np.float32)
+            hsh_normals_rows(rows.reshape(-1, rows.shape[2], rows.shape[3]), basis, inverse, out)
+            return out
         return map_row_bands(band, self.coefficients, 3)
 
 

@@ -62,7 +62,7 @@ def test_planes_quantised_together_are_the_bytes_of_planes_quantised_alone(bits,
         assert got == expected, group
 
 
-def test_hsh_normals_by_bands_equal_the_whole_image_formula():
+def test_hsh_normals_pixel_by_pixel_follow_the_whole_image_formula():
     rng = np.random.default_rng(3)
     coefficients = (rng.standard_normal((70, 41, 3, 9)) * 0.3).astype(np.float32)
     coefficients[5, 7] = 0.0  # a zero luminance gradient: the fallback normal
@@ -72,7 +72,8 @@ def test_hsh_normals_by_bands_equal_the_whole_image_formula():
     luminance = channel_mean(coefficients) @ hsh_basis(lights, 2).T.astype(np.float32)
     expected = _normalise_field(luminance @ np.linalg.inv(lights).T.astype(np.float32))
     got = HSHModel(coefficients, 2).normals()
-    assert got.dtype == np.float32 and np.array_equal(got, expected)
+    # float32 sums in term order against BLAS's: a few units in the last place, far below a 16-bit level (3e-5)
+    assert got.dtype == np.float32 and np.abs(got - expected).max() < 2e-6
     assert np.array_equal(got[5, 7], [0, 0, 1])
 
 

@@ -1,4 +1,4 @@
-"""Integer texels to floats by table look-up, compiled (numba): the conversion step of PCA-RBF's folds and sample.
+"""Integer texels to floats by table look-up, compiled (numba): the conversion step of the shared pass.
 
 Why compiled: ``np.take`` with uint8 indices first widens every index to a
 machine integer, about 4.5 ns per value; gathering a tile of every image of
@@ -18,6 +18,13 @@ def gather_converted(texels, table, out, image):
     for p in range(pixels):
         for c in range(channels):
             out[p, image, c] = table[texels[p, c]]
+
+
+@njit(cache=True, nogil=True)
+def convert(texels, table, out):
+    """out[v] = table[texels[v]] for the 1-D integer ``texels``; ``out`` float32 of the same length."""
+    for v in range(texels.shape[0]):
+        out[v] = table[texels[v]]
 
 
 @njit(cache=True, nogil=True)

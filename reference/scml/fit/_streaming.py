@@ -22,7 +22,7 @@ from threadpoolctl import threadpool_limits
 
 from ..acquisition import Acquisition, linear_lookup_table
 from ._blas import accumulate_product
-from ._convert_kernel import gather_converted
+from ._convert_kernel import convert, gather_converted
 from ._fold_kernel import fold_arrays, load_compiled
 from ..bases import srgb_to_linear
 from ..errors import FitError, ScmlWarning
@@ -425,33 +425,42 @@ def accumulate(acquisition, operator: np.ndarray, linear: bool = False, progress
 TILE_VALUES = 64 * 1024
 
 
+# Folds of at most this many terms go through the compiled loop; larger ones through BLAS.  On blocks of ten
+# 8-megapixel photos in the same runs: PTM's 6 terms with the ambient map's 1, 0.90-0.98 s compiled against
+# 0.92-1.13 s through BLAS; HSH2's 9 terms with the ambient map, 1.19-1.35 s compiled against 0.70-1.12 s.
+# OpenBLAS's product gains on the loop as the terms grow, and its one-term product (sgemv) is slow.
+COMPILED_FOLD_TERMS = 8
+
+
 def _fold(folds: list, block: list, channel_scale: np.ndarray, linear: bool) -> None:
     """fold.result (P×M, C order) += float(block)ᵀ (P×b) @ weights (b×M) for every fold, in place.
 
-    Integer texels go to the compiled loop of :mod:`scml.fit._fold_kernel`,
-    which converts each tile once for all ``folds`` (0.5 against 1.1 s for a
-    block of ten 8-megapixel photos folded into PTM and the ambient map
-    through BLAS); float texels (rare: float TIFFs) take :func:`_fold_floats`.
+    Integer texels of folds of up to :data:`COMPILED_FOLD_TERMS` terms go to
+    the compiled loop of :mod:`scml.fit._fold_kernel`, which converts each
+    tile once for all of them; the other folds (and float texels, rare: float
+    TIFFs) take :func:`_fold_blas`.
     """
-    weights = [np.stack(fold.columns, axis=1).astype(np.float32) for fold in folds]  # M×b
     dtype = block[0].dtype
-    if dtype == np.float32:
-        _fold_floats(folds, weights, block, channel_scale, linear)
-        return
-    table = linear_lookup_table(dtype) if linear else np.empty(0, np.float32)
-    fold_arrays([np.ascontiguousarray(image) for image in block], table, channel_scale, np.concatenate(weights),
-                [fold.result for fold in folds])
+    compiled = [fold for fold in folds if dtype != np.float32 and fold.operator.shape[0] <= COMPILED_FOLD_TERMS]
+    others = [fold for fold in folds if not any(fold is c for c in compiled)]
+    if compiled:
+        table = linear_lookup_table(dtype) if linear else np.empty(0, np.float32)
+        weights = np.concatenate([np.stack(fold.columns, axis=1) for fold in compiled]).astype(np.float32)  # T×b
+        fold_arrays([np.ascontiguousarray(image) for image in block], table, channel_scale, weights,
+                    [fold.result for fold in compiled])
+    if others:
+        _fold_blas(others, block, channel_scale, linear)
 
 
-def _fold_floats(folds: list, weights: list, block: list, channel_scale: np.ndarray, linear: bool) -> None:
-    """:func:`_fold` of float32 texels through BLAS, a tile at a time.
-
-    A fold of one term (the ambient map's weighted mean) is a matrix-vector
-    product, whose tile sum is added to the result afterwards.
-    """
-    weights = [np.asfortranarray(weight) for weight in weights]
+def _fold_blas(folds: list, block: list, channel_scale: np.ndarray, linear: bool) -> None:
+    """:func:`_fold` through BLAS, a tile at a time: the tile's texels are converted to floats once for all
+    ``folds``, then each fold adds one in-place product (a one-term fold a matrix-vector product, whose tile sum
+    is added to the result afterwards)."""
+    weights = [np.asfortranarray(np.stack(fold.columns, axis=1).astype(np.float32)) for fold in folds]  # M×b
     channels = channel_scale.shape[1]
     scaled = not np.all(channel_scale == 1.0)
+    dtype = block[0].dtype
+    table = linear_lookup_table(dtype) if linear and dtype != np.float32 else None
     tile = TILE_VALUES - TILE_VALUES % channels
     floats = np.empty((len(block), tile), np.float32)
     for start in range(0, len(block[0]), tile):
@@ -459,10 +468,12 @@ def _fold_floats(folds: list, weights: list, block: list, channel_scale: np.ndar
         out = floats[:, :width]
         for row, image in zip(out, block):
             part = image[start:start + width]
-            if linear:
+            if table is not None:
+                convert(part, table, row)
+            elif linear:
                 row[:] = srgb_to_linear(part)
             else:
-                np.copyto(row, part)
+                np.copyto(row, part, casting="unsafe")
         if scaled:
             out.reshape(len(block), -1, channels)[:] *= channel_scale[:, None, :]
         for fold, weight in zip(folds, weights):

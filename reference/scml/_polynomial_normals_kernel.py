@@ -1,10 +1,10 @@
-"""Normals of PTM coefficients, compiled (numba): the per-pixel loop of :func:`scml.models.ptm_normals`.
+"""Normals of per-channel polynomial models (PTM, HSH), compiled (numba): their per-pixel loops.
 
-Why compiled: in numpy the closed-form maximum and the rim search took some
-twenty passes over each chunk's pixels (float64 temporaries, masks, the rim
-pixels gathered and scattered), 2.2 CPU s for 8 megapixels; here each pixel
-is read once.  The arithmetic is numpy's, in the same order and precision
-(float64, no fused multiply-adds), so the normals are the same.
+Why compiled: in numpy the PTM's closed-form maximum and rim search took
+some twenty passes over each chunk's pixels (float64 temporaries, masks, the
+rim pixels gathered and scattered), 2.9 CPU s for 8 megapixels against 0.7
+here; the HSH three-light normals' channel mean, two small matrix products
+and normalisation 2.0 CPU s against 0.9.  Each pixel is read once.
 """
 from __future__ import annotations
 
@@ -59,3 +59,35 @@ def ptm_normals_rows(coefficients, rim_angles, rim_basis, out):
         out[p, 0] = x
         out[p, 1] = y
         out[p, 2] = math.sqrt(min(max(1 - x ** 2 - y ** 2, 0.0), 1.0))
+
+
+@njit(cache=True, nogil=True)
+def hsh_normals_rows(coefficients, basis, inverse, out):
+    """out[p] = unit((mean_c coefficients[p, c, :]) · ``basis`` · ``inverse``) for float32 P × C × n ``coefficients``.
+
+    ``basis`` float32 n × 3 (the HSH basis at the three lights of SCML-HSH-4),
+    ``inverse`` float32 3 × 3 (the lights' inverse, transposed); float32
+    arithmetic throughout, sums in term order.  Where the vector's length is
+    at most 1e-12 the normal is (0, 0, 1).  ``out`` is float32 P × 3.
+    """
+    pixels, channels, terms = coefficients.shape
+    luminance = np.empty(terms, np.float32)
+    for p in range(pixels):
+        for k in range(terms):
+            total = coefficients[p, 0, k]
+            for c in range(1, channels):
+                total += coefficients[p, c, k]
+            luminance[k] = total / np.float32(channels)
+        s0, s1, s2 = np.float32(0.0), np.float32(0.0), np.float32(0.0)
+        for k in range(terms):
+            s0 += luminance[k] * basis[k, 0]
+            s1 += luminance[k] * basis[k, 1]
+            s2 += luminance[k] * basis[k, 2]
+        x = s0 * inverse[0, 0] + s1 * inverse[1, 0] + s2 * inverse[2, 0]
+        y = s0 * inverse[0, 1] + s1 * inverse[1, 1] + s2 * inverse[2, 1]
+        z = s0 * inverse[0, 2] + s1 * inverse[1, 2] + s2 * inverse[2, 2]
+        length = np.sqrt(x * x + y * y + z * z)
+        if length > 1e-12:
+            out[p, 0], out[p, 1], out[p, 2] = x / length, y / length, z / length
+        else:
+            out[p, 0], out[p, 1], out[p, 2] = 0.0, 0.0, 1.0
