@@ -425,10 +425,12 @@ def accumulate(acquisition, operator: np.ndarray, linear: bool = False, progress
 TILE_VALUES = 64 * 1024
 
 
-# Folds of at most this many terms go through the compiled loop; larger ones through BLAS.  On blocks of ten
+# Folds of at most this many terms go through the compiled loop, larger ones through BLAS.  On blocks of ten
 # 8-megapixel photos in the same runs: PTM's 6 terms with the ambient map's 1, 0.90-0.98 s compiled against
-# 0.92-1.13 s through BLAS; HSH2's 9 terms with the ambient map, 1.19-1.35 s compiled against 0.70-1.12 s.
-# OpenBLAS's product gains on the loop as the terms grow, and its one-term product (sgemv) is slow.
+# 0.92-1.13 s through BLAS; HSH2's 9 terms with the ambient map, 1.19-1.35 s compiled against 0.70-1.12 s
+# (OpenBLAS's product gains on the loop as the terms grow).  A one-term fold (the ambient map) joins BLAS's
+# folds when there are any: a second conversion of the texels for it alone made an hsh2 encode's folds 1.4 s
+# slower.
 COMPILED_FOLD_TERMS = 8
 
 
@@ -438,11 +440,18 @@ def _fold(folds: list, block: list, channel_scale: np.ndarray, linear: bool) -> 
     Integer texels of folds of up to :data:`COMPILED_FOLD_TERMS` terms go to
     the compiled loop of :mod:`scml.fit._fold_kernel`, which converts each
     tile once for all of them; the other folds (and float texels, rare: float
-    TIFFs) take :func:`_fold_blas`.
+    TIFFs) take :func:`_fold_blas`, with the one-term folds when there are
+    any.  A fit's coefficients so depend only on its own number of terms,
+    never on the other folds of the pass.
     """
     dtype = block[0].dtype
-    compiled = [fold for fold in folds if dtype != np.float32 and fold.operator.shape[0] <= COMPILED_FOLD_TERMS]
-    others = [fold for fold in folds if not any(fold is c for c in compiled)]
+    terms = [fold.operator.shape[0] for fold in folds]
+    if dtype == np.float32:
+        compiled = []
+    else:
+        blas = any(count > COMPILED_FOLD_TERMS for count in terms)
+        compiled = [fold for fold, count in zip(folds, terms) if count <= COMPILED_FOLD_TERMS and not (blas and count == 1)]
+    others = [fold for fold in folds if not any(fold is chosen for chosen in compiled)]
     if compiled:
         table = linear_lookup_table(dtype) if linear else np.empty(0, np.float32)
         weights = np.concatenate([np.stack(fold.columns, axis=1) for fold in compiled]).astype(np.float32)  # T×b
