@@ -225,7 +225,8 @@ class _PCAModel(ABC):
 
         The responses are linearised first when the model's signal is sRGB.
         A chunk of pixels is relit at every direction by one matrix product
-        (the YCbCr / YCoCg transform folded into it), then offset by the
+        (the YCbCr / YCoCg transform folded into it; a row of the chunk's
+        pixels per direction and channel), then offset by the
         mean, clamped, linearised, averaged over the channels, projected and
         normalised in one compiled loop (:mod:`scml._normals_kernel`);
         chunks run on every core.
@@ -250,13 +251,13 @@ class _PCAModel(ABC):
             transform = RGB_FROM_YCOCG if self.color_model == "ycocg" else RGB_FROM_YCC
             means, components = means @ transform.T, components @ transform.T
         n = len(means)
-        weights = components.reshape(k, n * 3).astype(np.float32)
+        weights = np.ascontiguousarray(components.reshape(k, n * 3).T, np.float32)  # (N·3) × K
         means = np.ascontiguousarray(means, np.float32)
         chunk_size = max(1, PIXEL_CHUNK * 4 // max(n, 16))
 
         def chunk(start: int) -> None:
-            values = np.asarray(flat[start:start + chunk_size], np.float32) @ weights
-            project_responses(values.reshape(-1, n, 3), means, self.signal == "srgb", eotf_table, operator,
+            responses = weights @ np.asarray(flat[start:start + chunk_size], np.float32).T  # direction by direction
+            project_responses(responses, means, self.signal == "srgb", eotf_table, operator,
                               out[start:start + chunk_size])
 
         with threadpool_limits(limits=1, user_api="blas"), ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
