@@ -87,7 +87,7 @@ def hsh_normals_rows(coefficients, basis, inverse, out):
         y = s0 * inverse[0, 1] + s1 * inverse[1, 1] + s2 * inverse[2, 1]
         z = s0 * inverse[0, 2] + s1 * inverse[1, 2] + s2 * inverse[2, 2]
         length = np.sqrt(x * x + y * y + z * z)
-        if length > 1e-12:
+        if length > np.float32(1e-12):
             out[p, 0], out[p, 1], out[p, 2] = x / length, y / length, z / length
         else:
             out[p, 0], out[p, 1], out[p, 2] = 0.0, 0.0, 1.0

@@ -66,23 +66,40 @@ def channel_mean(coefficients: np.ndarray) -> np.ndarray:
     return total
 
 
+# Below this many pixels, normals are computed in numpy unless numba is loaded already: importing it and loading
+# compiled code costs about 1.3 s, which a small legacy import would spend for nothing.
+COMPILED_NORMALS_PIXELS = 4 << 20
+
+
+def compiled_normals(pixels: int) -> bool:
+    """Whether normals of ``pixels`` pixels are computed by the compiled loops (both ways give the same floats)."""
+    import sys
+    return pixels >= COMPILED_NORMALS_PIXELS or "numba" in sys.modules
+
+
 def ptm_normals(a: np.ndarray, per_channel: bool = False) -> np.ndarray:
     """Normals from H×W×6 PTM luminance coefficients (SCML-PTM-5), a band of rows at a time on every core.
 
     Interior maximum in closed form; otherwise the maximum on the rim (lz = 0),
     where L(θ) is a trigonometric polynomial of degree 2: the best of 32
     angles refined by Newton steps on L'(θ) = 0.  With ``per_channel``, ``a``
-    is H×W×C×6 and the luminance is the channel mean (:func:`channel_mean`),
-    taken pixel by pixel.  The per-pixel loop is compiled
-    (:mod:`scml._polynomial_normals_kernel`).
+    is H×W×C×6 and the luminance is the channel mean (:func:`channel_mean`).
+    On large images (see :func:`compiled_normals`) the per-pixel loop is
+    compiled (:mod:`scml._polynomial_normals_kernel`, four times faster),
+    else :func:`_ptm_normals_chunk`: the same arithmetic in the same order.
     """
-    from ._polynomial_normals_kernel import ptm_normals_rows
+    if compiled_normals(a.shape[0] * a.shape[1]):
+        from ._polynomial_normals_kernel import ptm_normals_rows
 
-    def band(rows: np.ndarray) -> np.ndarray:
-        pixels = rows.reshape(-1, rows.shape[2], rows.shape[3]) if per_channel else rows.reshape(-1, 1, rows.shape[-1])
-        out = np.empty((len(pixels), 3), np.float32)
-        ptm_normals_rows(pixels, _RIM_ANGLES, _RIM_BASIS, out)
-        return out
+        def band(rows: np.ndarray) -> np.ndarray:
+            pixels = rows.reshape(-1, rows.shape[2], rows.shape[3]) if per_channel else rows.reshape(-1, 1, rows.shape[-1])
+            out = np.empty((len(pixels), 3), np.float32)
+            ptm_normals_rows(pixels, _RIM_ANGLES, _RIM_BASIS, out)
+            return out
+    else:
+        def band(rows: np.ndarray) -> np.ndarray:
+            coefficients = channel_mean(rows) if per_channel else rows
+            return _ptm_normals_chunk(coefficients.reshape(-1, 6).astype(np.float64))
     return map_row_bands(band, a, 3)
 
 
@@ -117,6 +134,33 @@ _RIM_BASIS = np.stack([np.cos(_RIM_ANGLES) ** 2, np.sin(_RIM_ANGLES) ** 2, np.co
                        np.cos(_RIM_ANGLES), np.sin(_RIM_ANGLES)])
 
 
+def _ptm_normals_chunk(a: np.ndarray) -> np.ndarray:
+    """float64 P × 3 normals of float64 P × 6 luminance coefficients: :func:`ptm_normals` in numpy."""
+    a0, a1, a2, a3, a4 = (a[:, k] for k in range(5))
+    det = 4 * a0 * a1 - a2 * a2
+    safe = np.where(np.abs(det) > 1e-12, det, 1.0)
+    lu0 = (a2 * a4 - 2 * a1 * a3) / safe
+    lv0 = (a2 * a3 - 2 * a0 * a4) / safe
+    interior = (det > 1e-12) & (a0 < 0) & (lu0 * lu0 + lv0 * lv0 < 1)
+    out = np.empty((len(a), 3))
+    out[:, 0] = np.where(interior, lu0, 0.0)
+    out[:, 1] = np.where(interior, lv0, 0.0)
+    rim = ~interior
+    if np.any(rim):
+        r = a[rim]
+        theta = _RIM_ANGLES[np.argmax(r[:, :5] @ _RIM_BASIS, axis=1)]
+        for _ in range(4):
+            c1, s1 = np.cos(theta), np.sin(theta)
+            c2, s2 = 2 * c1 * c1 - 1, 2 * s1 * c1
+            first = (r[:, 1] - r[:, 0]) * s2 + r[:, 2] * c2 - r[:, 3] * s1 + r[:, 4] * c1
+            second = 2 * (r[:, 1] - r[:, 0]) * c2 - 2 * r[:, 2] * s2 - r[:, 3] * c1 - r[:, 4] * s1
+            step = np.where(second < -1e-12, first / np.where(second < -1e-12, second, -1.0), 0.0)
+            theta = theta - np.clip(step, -0.2, 0.2)
+        out[rim, 0], out[rim, 1] = np.cos(theta), np.sin(theta)
+    out[:, 2] = np.sqrt(np.clip(1 - out[:, 0] ** 2 - out[:, 1] ** 2, 0, 1))
+    return out
+
+
 @dataclass
 class HSHModel:
     """HSH coefficients H×W×C×n, n = (order + 1)²."""
@@ -132,21 +176,43 @@ class HSHModel:
         return np.clip(self.coefficients @ basis, 0, 1)
 
     def normals(self) -> np.ndarray:
-        """Unit normals by the three-light method (SCML-HSH-4), pixel by pixel in a compiled loop (float32 sums in
-        term order: on the 8 MP benchmark stack 68 of its 8 million normals round to another 8-bit texel than the
-        same formula through numpy's matrix products)."""
+        """Unit normals by the three-light method (SCML-HSH-4): float32 sums in term order, pixel by pixel in a
+        compiled loop on large images (see :func:`compiled_normals`), else by numpy in the same order."""
         theta = math.pi / 4
         lights = np.array([[math.sin(theta) * math.cos(p), math.sin(theta) * math.sin(p), math.cos(theta)]
                            for p in (math.pi / 6, 5 * math.pi / 6, 3 * math.pi / 2)])
         basis = hsh_basis(lights, self.order).T.astype(np.float32)
         inverse = np.linalg.inv(lights).T.astype(np.float32)
-        from ._polynomial_normals_kernel import hsh_normals_rows
+        height, width = self.coefficients.shape[:2]
+        if compiled_normals(height * width):
+            from ._polynomial_normals_kernel import hsh_normals_rows
 
-        def band(rows: np.ndarray) -> np.ndarray:
-            out = np.empty((rows.shape[0] * rows.shape[1], 3), np.float32)
-            hsh_normals_rows(rows.reshape(-1, rows.shape[2], rows.shape[3]), basis, inverse, out)
-            return out
+            def band(rows: np.ndarray) -> np.ndarray:
+                out = np.empty((rows.shape[0] * rows.shape[1], 3), np.float32)
+                hsh_normals_rows(rows.reshape(-1, rows.shape[2], rows.shape[3]), basis, inverse, out)
+                return out
+        else:
+            def band(rows: np.ndarray) -> np.ndarray:
+                return _hsh_normals_chunk(channel_mean(rows).reshape(-1, basis.shape[0]), basis, inverse)
         return map_row_bands(band, self.coefficients, 3)
+
+
+def _hsh_normals_chunk(luminance: np.ndarray, basis: np.ndarray, inverse: np.ndarray) -> np.ndarray:
+    """float32 P × 3 unit normals of float32 P × n luminance coefficients: the sums of
+    :func:`~scml._polynomial_normals_kernel.hsh_normals_rows` in numpy, term by term (a matrix product would sum
+    them in BLAS's order)."""
+    sums = [luminance[:, 0] * basis[0, light] for light in range(3)]
+    for term in range(1, luminance.shape[1]):
+        for light in range(3):
+            sums[light] += luminance[:, term] * basis[term, light]
+    x, y, z = (sums[0] * inverse[0, i] + sums[1] * inverse[1, i] + sums[2] * inverse[2, i] for i in range(3))
+    length = np.sqrt(x * x + y * y + z * z)
+    out = np.zeros((len(luminance), 3), np.float32)
+    out[:, 2] = 1.0
+    valid = length > np.float32(1e-12)
+    for axis, value in enumerate((x, y, z)):
+        out[valid, axis] = value[valid] / length[valid]
+    return out
 
 
 @dataclass

@@ -3,6 +3,7 @@ plane-by-plane quantisation and the whole-image normals give, bit for bit."""
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -10,7 +11,8 @@ import pytest
 from scml.bases import hsh_basis
 from scml.gltf.encode import _plane_image, _submit_planes, channel_groups
 from scml.gltf.quantize import quantize, quantize_channels
-from scml.models import _RIM_ANGLES, _RIM_BASIS, HSHModel, PTMModel, _normalise_field, channel_mean
+from scml import models
+from scml.models import HSHModel, PTMModel, _normalise_field, _ptm_normals_chunk, channel_mean
 
 
 class _Inline:
@@ -62,7 +64,11 @@ def test_planes_quantised_together_are_the_bytes_of_planes_quantised_alone(bits,
         assert got == expected, group
 
 
-def test_hsh_normals_pixel_by_pixel_follow_the_whole_image_formula():
+@pytest.mark.parametrize("compiled", [False, True])
+def test_hsh_normals_follow_the_whole_image_formula(compiled, monkeypatch):
+    monkeypatch.setattr(models, "COMPILED_NORMALS_PIXELS", 0 if compiled else 1 << 40)
+    if not compiled:
+        monkeypatch.delitem(sys.modules, "numba", raising=False)  # restored after the test
     rng = np.random.default_rng(3)
     coefficients = (rng.standard_normal((70, 41, 3, 9)) * 0.3).astype(np.float32)
     coefficients[5, 7] = 0.0  # a zero luminance gradient: the fallback normal
@@ -77,37 +83,26 @@ def test_hsh_normals_pixel_by_pixel_follow_the_whole_image_formula():
     assert np.array_equal(got[5, 7], [0, 0, 1])
 
 
-def numpy_ptm_normals(a: np.ndarray) -> np.ndarray:
-    """SCML-PTM-5 in numpy over all pixels at once (the encoder's compiled loop must give the same floats)."""
-    a0, a1, a2, a3, a4 = (a[:, k] for k in range(5))
-    det = 4 * a0 * a1 - a2 * a2
-    safe = np.where(np.abs(det) > 1e-12, det, 1.0)
-    lu0 = (a2 * a4 - 2 * a1 * a3) / safe
-    lv0 = (a2 * a3 - 2 * a0 * a4) / safe
-    interior = (det > 1e-12) & (a0 < 0) & (lu0 * lu0 + lv0 * lv0 < 1)
-    out = np.empty((len(a), 3))
-    out[:, 0] = np.where(interior, lu0, 0.0)
-    out[:, 1] = np.where(interior, lv0, 0.0)
-    rim = ~interior
-    if np.any(rim):
-        r = a[rim]
-        theta = _RIM_ANGLES[np.argmax(r[:, :5] @ _RIM_BASIS, axis=1)]
-        for _ in range(4):
-            c1, s1 = np.cos(theta), np.sin(theta)
-            c2, s2 = 2 * c1 * c1 - 1, 2 * s1 * c1
-            first = (r[:, 1] - r[:, 0]) * s2 + r[:, 2] * c2 - r[:, 3] * s1 + r[:, 4] * c1
-            second = 2 * (r[:, 1] - r[:, 0]) * c2 - 2 * r[:, 2] * s2 - r[:, 3] * c1 - r[:, 4] * s1
-            step = np.where(second < -1e-12, first / np.where(second < -1e-12, second, -1.0), 0.0)
-            theta = theta - np.clip(step, -0.2, 0.2)
-        out[rim, 0], out[rim, 1] = np.cos(theta), np.sin(theta)
-    out[:, 2] = np.sqrt(np.clip(1 - out[:, 0] ** 2 - out[:, 1] ** 2, 0, 1))
-    return out
+def test_hsh_normals_are_the_same_floats_compiled_and_in_numpy(monkeypatch):
+    rng = np.random.default_rng(5)
+    coefficients = (rng.standard_normal((53, 37, 3, 16)) * 0.3).astype(np.float32)
+    coefficients[2, 3] = 0.0
+    monkeypatch.setattr(models, "COMPILED_NORMALS_PIXELS", 0)
+    compiled = HSHModel(coefficients, 3).normals()
+    monkeypatch.setattr(models, "COMPILED_NORMALS_PIXELS", 1 << 40)
+    monkeypatch.delitem(sys.modules, "numba", raising=False)
+    assert np.array_equal(HSHModel(coefficients, 3).normals(), compiled)
 
 
-def test_ptm_normals_by_bands_equal_the_whole_image_formula():
+@pytest.mark.parametrize("compiled", [False, True])
+def test_ptm_normals_by_bands_equal_the_whole_image_formula(compiled, monkeypatch):
+    monkeypatch.setattr(models, "COMPILED_NORMALS_PIXELS", 0 if compiled else 1 << 40)
+    if not compiled:
+        monkeypatch.delitem(sys.modules, "numba", raising=False)
     rng = np.random.default_rng(4)
     coefficients = (rng.standard_normal((66, 29, 3, 6)) * 0.3).astype(np.float32)
     coefficients[..., 0:2] = -np.abs(coefficients[..., 0:2])  # many interior maxima besides the rim ones
-    expected = numpy_ptm_normals(channel_mean(coefficients).reshape(-1, 6).astype(np.float64))
+    expected = _ptm_normals_chunk(channel_mean(coefficients).reshape(-1, 6).astype(np.float64))
     got = PTMModel(coefficients).normals()
     assert np.array_equal(got.reshape(-1, 3), expected.astype(np.float32))
+

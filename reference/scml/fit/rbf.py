@@ -7,6 +7,8 @@ blending the per-light basis with Gaussian kernel weights (SCML-RBF-1).
 """
 from __future__ import annotations
 
+import threading
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -158,7 +160,10 @@ def pca_fit(acquisition: Acquisition, components: int, color_model: str, linear:
     directions = raise_to_horizon(acquisition.directions)
     n = len(directions)
     scale = _intensity_scale(acquisition, n)
+    loading = _load_in_background() if smooth else None
     texels = _sample_texels(acquisition, seed, progress)
+    if loading is not None:
+        loading.join()
     record = {}
     choice = None
     if smooth:
@@ -291,6 +296,21 @@ def _intensity_scale(acquisition: Acquisition, n: int) -> np.ndarray:
         return np.ones((n, 3), np.float32)
     intensities = np.asarray(acquisition.intensities, np.float64).reshape(n, -1)
     return (1.0 / np.broadcast_to(intensities, (n, 3))).astype(np.float32)
+
+
+def _load_in_background() -> threading.Thread:
+    """A started thread that loads what the sample's analysis needs next (numba's compiler state with the compiled
+    conversion, SciPy's Legendre functions), about 1.2 s in a fresh process, while this one waits for the sample's
+    photos to decode (the wait releases the GIL).  A failure here is left for the real call to report."""
+    def load() -> None:
+        try:
+            from scipy.special import lpmv  # noqa: F401 - imported for the smoothing choice
+            convert_rows(np.zeros((1, 1), np.uint8), np.zeros(256, np.float32), np.zeros((1, 1), np.float32))
+        except Exception:  # noqa: BLE001 - only a head start
+            pass
+    thread = threading.Thread(target=load, name="scml-load-pca", daemon=True)
+    thread.start()
+    return thread
 
 
 def _sample_texels(acquisition: Acquisition, seed: int, bar) -> np.ndarray:
