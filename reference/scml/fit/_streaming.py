@@ -17,7 +17,6 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-from scipy.linalg.blas import sgemm, sgemv
 from threadpoolctl import threadpool_limits
 
 from ..acquisition import Acquisition, linear_lookup_table
@@ -465,6 +464,7 @@ def _fold_blas(folds: list, block: list, channel_scale: np.ndarray, linear: bool
     """:func:`_fold` through BLAS, a tile at a time: the tile's texels are converted to floats once for all
     ``folds``, then each fold adds one in-place product (a one-term fold a matrix-vector product, whose tile sum
     is added to the result afterwards)."""
+    from scipy.linalg.blas import sgemm, sgemv  # here: a pass of PTM folds alone never loads SciPy (0.4 s)
     weights = [np.asfortranarray(np.stack(fold.columns, axis=1).astype(np.float32)) for fold in folds]  # M×b
     channels = channel_scale.shape[1]
     scaled = not np.all(channel_scale == 1.0)
