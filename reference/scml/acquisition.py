@@ -189,13 +189,20 @@ def to_float(pixels: np.ndarray, linear: bool = False) -> np.ndarray:
     return np.take(_lookup_table(np.iinfo(pixels.dtype).max + 1, linear), pixels)
 
 
-def read_pixels(path: Path, reduce: int = 1) -> np.ndarray:
+def read_pixels(path: Path, reduce: int = 1, into=None) -> np.ndarray:
     """Decode one image (JPEG, 8/16-bit PNG, TIFF, TGA) to its integer texels, uint8 or uint16 H×W×C (C = 1 or 3).
 
     ``reduce`` (1, 2, 4 or 8) lets a JPEG decode at that fraction of its size
-    by DCT scaling, several times faster; other formats ignore it.
+    by DCT scaling, several times faster; other formats ignore it.  With
+    ``into`` (a writable buffer of bytes), 8-bit JPEGs are decoded straight
+    into it and the result is a view of it (see :func:`_decode_into`); other
+    images, or texels that would not fit, come back as a new array.
     """
     path = Path(path)
+    if into is not None:
+        decoded = _decode_into(path, reduce, into)
+        if decoded is not None:
+            return decoded
     try:
         if path.suffix.lower() in (".tif", ".tiff"):
             import tifffile
@@ -227,6 +234,59 @@ def read_pixels(path: Path, reduce: int = 1) -> np.ndarray:
             return np.clip(pixels, 0, 1).astype(np.float32)
         pixels = np.clip(pixels, 0, 65535).astype(np.uint16)
     return np.ascontiguousarray(pixels)
+
+
+def _decode_into(path: Path, reduce: int, buffer) -> np.ndarray | None:
+    """:func:`read_pixels` of an 8-bit greyscale or RGB image that Pillow reads (JPEG, TGA, BMP) straight into
+    ``buffer`` (a writable buffer of bytes): the texels as a view of it, or None for any other image or when the
+    texels would not fit.
+
+    Pillow keeps RGB
+    at four bytes a pixel and packs them on the way out; packed here chunk
+    by chunk into ``buffer`` rather than into a bytes object that is then
+    copied again, a decoding process spent 80 instead of 133 ms per
+    8-megapixel JPEG (65 of them decoding).
+    """
+    path = Path(path)
+    if path.suffix.lower() in (".tif", ".tiff", ".png"):
+        return None  # 16-bit PNGs and TIFFs need read_pixels; 8-bit PNGs are rare in captures
+    try:
+        with Image.open(path) as image:
+            if reduce > 1 and image.format == "JPEG":
+                image.draft(image.mode, (image.width // reduce, image.height // reduce))
+            if image.mode not in ("L", "RGB"):
+                return None
+            channels = 1 if image.mode == "L" else 3
+            shape = (image.height, image.width, channels)
+            if image.width * image.height * channels > len(buffer) or not image.width * image.height:
+                return None
+            image.load()
+            _pack_into(image, memoryview(buffer).cast("B"))
+    except FileNotFoundError:
+        raise AcquisitionError(f"{path}: image file not found") from None
+    except (OSError, ValueError, SyntaxError, Image.DecompressionBombError) as error:
+        raise AcquisitionError(f"{path}: cannot decode image ({error})") from None
+    return np.frombuffer(buffer, np.uint8, int(np.prod(shape))).reshape(shape)
+
+
+def _pack_into(image, target: memoryview) -> None:
+    """Pillow's packed raw texels of a loaded ``image``, written into ``target`` as its raw encoder emits them
+    (what ``Image.tobytes`` joins into one bytes object)."""
+    from PIL import ImageFile
+    encoder = Image._getencoder(image.mode, "raw", image.mode)
+    try:
+        encoder.setimage(image.im, (0, 0, *image.size))
+        chunk, at = max(ImageFile.MAXBLOCK, image.width * 4), 0
+        while True:
+            _, status, data = encoder.encode(chunk)
+            target[at:at + len(data)] = data
+            at += len(data)
+            if status:
+                break
+        if status < 0:
+            raise OSError(f"encoder error {status} while unpacking the texels")
+    finally:
+        encoder.cleanup()
 
 
 def decoded_bytes(path: Path) -> int:

@@ -67,18 +67,21 @@ def _worker(requests, replies, slots: list, slot_bytes: int) -> None:
         if request is None:
             return
         index, path, slot, reduce = request
+        if slot not in populated:
+            _populate(slots[slot])
+            populated.add(slot)
         try:
-            pixels = read_pixels(Path(path), reduce)
+            # 8-bit JPEGs are decoded straight into the slot; other images come as an array, copied in below.
+            pixels = read_pixels(Path(path), reduce, into=slots[slot])
         except AcquisitionError as error:
             replies.put((index, str(error), None, None))
             continue
         if pixels.nbytes > slot_bytes:
             replies.put((index, "size", pixels.shape, pixels.dtype.str))
             continue
-        if slot not in populated:
-            _populate(slots[slot])
-            populated.add(slot)
-        np.frombuffer(slots[slot], pixels.dtype, pixels.size).reshape(pixels.shape)[...] = pixels
+        target = np.frombuffer(slots[slot], pixels.dtype, pixels.size)
+        if not np.shares_memory(target, pixels):
+            target.reshape(pixels.shape)[...] = pixels
         replies.put((index, None, pixels.shape, pixels.dtype.str))
 
 

@@ -67,6 +67,33 @@ def test_a_reduced_decode_shrinks_jpegs_by_dct_scaling_and_leaves_other_formats(
     assert read_pixels(tmp_path / "a.png", reduce=4).shape == (48, 64, 3)
 
 
+@pytest.mark.parametrize("mode, reduce", [("RGB", 1), ("L", 1), ("RGB", 4)])
+def test_a_jpeg_decoded_into_a_buffer_is_the_same_texels_in_it(tmp_path, mode, reduce):
+    rng = np.random.default_rng(7)
+    picture = rng.integers(0, 256, (61, 83, 3), dtype=np.uint8)
+    Image.fromarray(picture).convert(mode).save(tmp_path / "a.jpg", quality=90)
+    expected = read_pixels(tmp_path / "a.jpg", reduce)
+    buffer = bytearray(expected.nbytes + 5)
+    got = read_pixels(tmp_path / "a.jpg", reduce, into=buffer)
+    assert np.shares_memory(got, np.frombuffer(buffer, np.uint8))  # decoded in place, not copied in
+    assert got.shape == expected.shape and got.dtype == expected.dtype
+    np.testing.assert_array_equal(got, expected)
+
+
+def test_images_that_cannot_go_into_the_buffer_come_back_as_their_own_array(tmp_path):
+    Image.fromarray(np.full((20, 30, 3), 9, np.uint8)).save(tmp_path / "a.jpg")
+    Image.fromarray(np.full((20, 30, 3), 9, np.uint8)).save(tmp_path / "a.png")
+    Image.fromarray(np.full((20, 30, 4), 9, np.uint8)).save(tmp_path / "rgba.tga")
+    for name, size in (("a.jpg", 20 * 30 * 3 - 1), ("a.png", 1 << 16), ("rgba.tga", 1 << 16)):  # too small; PNG; RGBA
+        buffer = bytearray(size)
+        got = read_pixels(tmp_path / name, into=buffer)
+        assert not np.shares_memory(got, np.frombuffer(buffer, np.uint8)), name
+        np.testing.assert_array_equal(got, read_pixels(tmp_path / name))
+    (tmp_path / "broken.jpg").write_bytes((tmp_path / "a.jpg").read_bytes()[:200])
+    with pytest.raises(AcquisitionError, match="broken.jpg: cannot decode image"):
+        read_pixels(tmp_path / "broken.jpg", into=bytearray(1 << 16))
+
+
 def test_the_rbf_sample_pass_reduces_only_images_large_enough():
     from scml.fit.rbf import PCA_SAMPLE_PIXELS, sample_reduction
 
@@ -87,11 +114,11 @@ def _logged_decodes(monkeypatch, log: Path):
     import scml.acquisition
     original = scml.acquisition.read_pixels
 
-    def logging(path, reduce=1):
+    def logging(path, reduce=1, **options):
         if reduce == 1:
             with open(log, "a") as stream:
                 stream.write(Path(path).name + "\n")
-        return original(path, reduce)
+        return original(path, reduce, **options)
     monkeypatch.setattr(scml.acquisition, "read_pixels", logging)
     monkeypatch.setattr(scml.acquisition, "PROCESS_DECODE_BYTES", 0)
 

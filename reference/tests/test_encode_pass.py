@@ -31,10 +31,10 @@ def decodes(monkeypatch):
     counts = Counter()
     original = scml.acquisition.read_pixels
 
-    def counting(path, reduce=1):
+    def counting(path, reduce=1, **options):
         if reduce == 1:
             counts[Path(path).name] += 1
-        return original(path, reduce)
+        return original(path, reduce, **options)
     monkeypatch.setattr(scml.acquisition, "read_pixels", counting)
     monkeypatch.setattr(scml.acquisition, "PROCESS_DECODE_BYTES", 1 << 62)
     return counts

@@ -98,10 +98,10 @@ def test_an_rbf_encode_decodes_beside_its_sampling_pass_each_photo_once_and_writ
     log = tmp_path / "decodes.txt"
     original_read = scml.acquisition.read_pixels
 
-    def logging(path, reduce=1):  # the children are forked with the patch, so they log too
+    def logging(path, reduce=1, **options):  # the children are forked with the patch, so they log too
         with open(log, "a") as stream:
             stream.write(f"{Path(path).name} {reduce}\n")
-        return original_read(path, reduce)
+        return original_read(path, reduce, **options)
     monkeypatch.setattr(scml.acquisition, "read_pixels", logging)
     started = []
     original_start = decode_process.Decoding.__init__
