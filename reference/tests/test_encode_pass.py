@@ -235,3 +235,32 @@ def test_the_fit_step_records_which_lights_and_rows_its_psnr_scored(photos, tmp_
         assert step["residuals"]["scoredRowStep"] == expected_step
         assert step["residuals"]["scoredLights"] == len(psnr_lights(len(acquisition)))
         assert step["residuals"]["psnr"] == round(report.models["hsh2"]["fitPsnr"], 3)
+
+
+ONE_THREAD_CHILD = """
+import sys
+from threadpoolctl import threadpool_info
+import scml.fit._streaming as streaming
+from scml.acquisition import open_lp
+from scml.fit import fit_hsh
+seen = []
+original = streaming._fold_blas
+def recording(*args, **kwargs):
+    original(*args, **kwargs)  # then every BLAS library it used is loaded: each must be held to one thread
+    seen.extend(library["num_threads"] for library in threadpool_info() if library["user_api"] == "blas")
+streaming._fold_blas = recording
+fit_hsh(open_lp(sys.argv[1]), 2)  # nine terms: the BLAS path
+print(sorted(set(seen)))
+"""
+
+
+def test_the_passs_blas_folds_run_on_one_thread(photos):
+    """BLAS threads beside the decoding process only contend with it: every BLAS library the folds use is limited
+    to one thread while they run (SciPy's OpenBLAS is limited only if loaded before the limit is set).  A fresh
+    process, so that no earlier import has loaded SciPy's BLAS already."""
+    import subprocess
+    import sys
+    result = subprocess.run([sys.executable, "-c", ONE_THREAD_CHILD, str(photos)], capture_output=True, text=True,
+                            timeout=300, env={**__import__("os").environ, "OPENBLAS_NUM_THREADS": "2"})
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip().splitlines()[-1] == "[1]", result.stdout

@@ -17,6 +17,9 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+# Imported with the module, before run_pass limits BLAS to one thread: threadpoolctl limits only the BLAS
+# libraries loaded when its limit is set, and SciPy's OpenBLAS is not numpy's.
+from scipy.linalg.blas import sgemm, sgemv
 from threadpoolctl import threadpool_limits
 
 from ..acquisition import Acquisition, linear_lookup_table
@@ -319,7 +322,7 @@ def _run_pass(acquisition, folds: list, mixed: list, spool, progress, block_byte
             shape, dtype = pixels.shape, pixels.dtype
             allocating = _allocate_results(folds, mixed, shape)
             channel_scale = np.ones((hold, shape[-1]), np.float32)
-            if folds:
+            if compiled_folds(folds, dtype):
                 load_compiled()  # about 1 s in a fresh process: spent while the rest of the first block decodes
         if pixels.dtype != dtype or pixels.shape != shape:
             raise FitError("all images of an acquisition must have the same size and bit depth")
@@ -433,6 +436,15 @@ TILE_VALUES = 64 * 1024
 COMPILED_FOLD_TERMS = 8
 
 
+def compiled_folds(folds: list, dtype) -> list:
+    """The ``folds`` that :func:`_fold` gives the compiled loop for texels of ``dtype`` (see :data:`COMPILED_FOLD_TERMS`)."""
+    if dtype == np.float32:
+        return []
+    terms = [fold.operator.shape[0] for fold in folds]
+    blas = any(count > COMPILED_FOLD_TERMS for count in terms)
+    return [fold for fold, count in zip(folds, terms) if count <= COMPILED_FOLD_TERMS and not (blas and count == 1)]
+
+
 def _fold(folds: list, block: list, channel_scale: np.ndarray, linear: bool) -> None:
     """fold.result (P×M, C order) += float(block)ᵀ (P×b) @ weights (b×M) for every fold, in place.
 
@@ -444,12 +456,7 @@ def _fold(folds: list, block: list, channel_scale: np.ndarray, linear: bool) -> 
     never on the other folds of the pass.
     """
     dtype = block[0].dtype
-    terms = [fold.operator.shape[0] for fold in folds]
-    if dtype == np.float32:
-        compiled = []
-    else:
-        blas = any(count > COMPILED_FOLD_TERMS for count in terms)
-        compiled = [fold for fold, count in zip(folds, terms) if count <= COMPILED_FOLD_TERMS and not (blas and count == 1)]
+    compiled = compiled_folds(folds, dtype)
     others = [fold for fold in folds if not any(fold is chosen for chosen in compiled)]
     if compiled:
         table = linear_lookup_table(dtype) if linear else np.empty(0, np.float32)
@@ -464,7 +471,6 @@ def _fold_blas(folds: list, block: list, channel_scale: np.ndarray, linear: bool
     """:func:`_fold` through BLAS, a tile at a time: the tile's texels are converted to floats once for all
     ``folds``, then each fold adds one in-place product (a one-term fold a matrix-vector product, whose tile sum
     is added to the result afterwards)."""
-    from scipy.linalg.blas import sgemm, sgemv  # here: a pass of PTM folds alone never loads SciPy (0.4 s)
     weights = [np.asfortranarray(np.stack(fold.columns, axis=1).astype(np.float32)) for fold in folds]  # M×b
     channels = channel_scale.shape[1]
     scaled = not np.all(channel_scale == 1.0)
