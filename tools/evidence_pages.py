@@ -376,7 +376,7 @@ def encode_section() -> list[str]:
               "item1 upscaled 6× every 12th row scored 0.07-0.18 dB above the full PSNR, every 13th 0.01-0.03 dB.  "
               "Measured by `bench/psnr_sample.py` against the full definition on the same spool (table below), the "
               "sampled score is within 0.01 dB at an eighth to a tenth of the CPU time.",
-              "- **Model planes are deflated at libdeflate level 2** instead of 6, with the same Up row filter "
+              "- **Model planes were deflated at libdeflate level 2** instead of 6 (since replaced, see below), with the same Up row filter "
               "(`scml.gltf.encode.PNG_OPTIONS`): 7.0-7.3 % more plane bytes for 2.2-2.5× less deflate CPU "
               "(`bench/png_sweep.py`, table below).  Level 1 would save another fifth of level 6's time for another "
               "3 % of bytes; level 3 costs 20-36 % more deflate time than level 2 for 2.5 % fewer bytes.  Paeth "
@@ -403,18 +403,59 @@ def encode_section() -> list[str]:
               "and hsh2,ps 7.12×.  The next session's changes (planes compressed beside the fit PSNR and normals, one "
               "quantisation pass, the in-memory spool written on its own thread, the GIL-free threaded PCA-RBF fold, "
               "PCA-RBF's full-size decoder started beside its sampling pass, compiled normals, the early decoder for "
-              "PTM and HSH) bring the table at the top of this section (idle machine, load 1.1-2.5, best of two): "
+              "PTM and HSH) brought (idle machine, load 1.1-2.5, best of two, floor 3.77 s): "
               "ptm 2.09×, hsh2 2.43×, rbf 4.01× (3.67× in a best-of-three run at load 0.9-2.2 that timed the "
-              "package before them at 4.52× in the same rounds) and hsh2,ps 3.69×.  The targets (2, 2, 3 and 3.5×) "
-              "are still not met.  PCA-RBF and bilinear encodes decode the photos twice: once at a quarter of their "
+              "package before them at 4.52× in the same rounds) and hsh2,ps 3.69×.  The changes listed below give "
+              "the table at the top of this section (2026-12-17 08:55-09:06 UTC, load 1.3-2.8, best of two, the "
+              "\"before\" rows the package before them in the same rounds): ptm 2.24 → 2.10×, hsh2 2.78 → 2.30×, "
+              "rbf 4.62 → 4.53×, bilinear 5.43 → 4.45×, hsh2,ps 4.24 → 4.35× (CPU s 17.1 → 15.9, 20.8 → 16.8, "
+              "34.8 → 34.5, 41.2 → 33.5, 33.0 → 32.3).  The machine was slower that day than the day before (the "
+              "same decode floor took 4.2-6.6 s against 3.8 s, and varied by half between rounds), and the ratios "
+              "of the same code were higher.  The targets (2, 2, 3 and 3.5×) are still not met.  PCA-RBF and bilinear encodes decode the photos twice: once at a quarter of their "
               "size for the sample that chooses the basis, which must exist before the shared pass can project onto "
               "it, and once in full in that pass.", "",
-              "A compiled fold kernel (converting each block's integer texels and updating every fold's coefficients "
-              "in one loop) was tried and measured against the present float conversion and single-threaded sgemm: "
-              "two loop orders were 2.9× and 4.5× slower than the sgemm.  Stacking the ambient map's "
-              "weights onto the model's in one sgemm call saved 15-25 % of the fold time in a micro-benchmark, but "
-              "the folds would then share one coefficient array, and every consumer of a model's coefficients "
-              "would copy them out of the strided view; not done.", "",
+              "Later changes, each measured on this stack (8 MP x 60) against the code before it:", "",
+              "- **A compiled fold** (`scml.fit._fold_kernel`): a short tile of every photo of a block is converted "
+              "once, multiplied by every fold's weights four photos at a time and added to each fold's pixel-major "
+              "coefficients, with the common term counts unrolled; the arrays reach the compiled loop by address. "
+              "On a block of ten photos folded into PTM and the ambient map it took 0.62-0.98 s against 0.92-1.13 s "
+              "for the float conversion and OpenBLAS's sgemm and sgemv in the same runs.  OpenBLAS gains on it as "
+              "the terms grow (HSH2's 9 terms with the ambient map: 1.19-1.35 s compiled, 0.70-1.12 s through BLAS), "
+              "so folds of more than 8 terms, and one-term folds beside them, stay with BLAS "
+              "(`scml.fit._streaming.COMPILED_FOLD_TERMS`); each fit's coefficients depend only on its own term "
+              "count.  The compiled sums are float32 in photo order with fused multiply-adds, so PTM coefficients "
+              "can differ from BLAS's in the last bit (the 8 MP stack's fit PSNR is the same to five decimals).  "
+              "An earlier attempt with two other loop orders had been 2.9 and 4.5 times slower than the sgemm.",
+              "- **Planes are deflated with zlib-ng's run-length strategy** instead of libdeflate level 2 "
+              "(`scml.gltf.encode.PNG_OPTIONS`; `bench/png_sweep.py` now measures it, table below): 3.9-4.0 % fewer "
+              "plane bytes than level 2 (2.8-3.2 % more than level 6), and on the hsh2 planes 22-43 % less deflate "
+              "CPU than level 2 in three runs; on the ptm planes from 29 % more to 33 % less (the runs' spread).",
+              "- **Normals of PTM and HSH models are compiled per-pixel loops** on images of 4 MP or more, or when "
+              "numba is loaded anyway (every encode; small legacy imports stay in numpy, which would spend 1.3 s "
+              "loading numba): PTM 0.70 against 2.93 CPU s, the same floats as numpy's (numpy's arithmetic in its "
+              "order); HSH 0.9 against 2.0 CPU s, float32 sums in term order, so 68 of the stack's 8 million normals "
+              "round to another 8-bit texel than through numpy's matrix products (the numpy path now sums in the same "
+              "order, so both paths give the same floats).",
+              "- **PCA normals relight a chunk direction by direction**, so the compiled projection runs along pixels: "
+              "PCA-RBF normals 3.2-4.0 s wall, 6.2-7.7 CPU s, against 4.8-5.1 s, 9.5-10.0 CPU s; BLAS sums the "
+              "relighting product in another order, and 1 of the 8 million normals moves by one texel.",
+              "- **The decoding process decodes 8-bit JPEGs straight into its shared-memory slot**: Pillow's packer "
+              "writes the texels there, where `np.asarray` had packed them into a new bytes object then copied into "
+              "the slot; 80 against 133 ms of CPU per photo (65 ms of it the decode).  The floor decodes the same way, "
+              "so it dropped too.",
+              "- **Start-up**: PCA-RBF's sampling loads numba's compiler state and SciPy's Legendre functions on a "
+              "thread while its sample decodes (the sampling 5.26 → 3.93 s).  Importing SciPy's BLAS only when a "
+              "BLAS fold runs would save a PTM encode 0.4 s, but it then loads after the pass has limited BLAS to "
+              "one thread, and threadpoolctl limits only the libraries loaded by then: HSH2's folds ran on two "
+              "threads against the decoding process (26.8 against 20.7 CPU s for the job); a test now guards it.", "",
+              "Deflate levels against zlib-ng's run-length strategy, on the planes of this stack's files (one run on "
+              "the idle machine, `bench/png_sweep.py --levels 1,2,6`; one thread, CPU seconds of the deflate):", "",
+              "| planes | Up 1 | Up 2 | Up 6 | **Up, run-length (default)** |",
+              "|---|---|---|---|---|",
+              "| ptm: bytes × Up 6, deflate CPU s | 1.103, 1.05 | 1.070, 1.53 | 1.000, 3.83 | **1.028, 1.98** |",
+              "| hsh2: bytes × Up 6, deflate CPU s | 1.104, 2.20 | 1.073, 3.62 | 1.000, 7.02 | **1.032, 2.05** |",
+              "", "Two more runs of Up 2 against run-length, CPU s: ptm 1.71 / 1.70 and 2.70 / 1.81; hsh2 3.83 / 2.84 "
+              "and 3.64 / 2.63.", "",
               "Fit PSNR over every row against the sampled one (`bench/psnr_sample.py`, PTM, HSH order 2 and "
               "least-squares photometric stereo fitted in one pass; CPU seconds of the scoring of the three models; "
               "at load 8-15):", "",
@@ -425,13 +466,13 @@ def encode_section() -> list[str]:
               "| the same, every 13th row | 13 | 34.2568 → 34.2671 | 37.5000 → 37.5201 | 30.9251 → 30.9524 | 14.77 → 1.28 |",
               "| the same, every 12th row (not prime to 6) | 12 | 34.2568 → 34.3586 | 37.5000 → 37.6755 | 30.9251 → 30.9978 | 15.41 → 0.89 |",
               "| RealRTI item1, item7 (487×439, 310×310) | 1 | equal | equal | equal | - |", "",
-              "Deflate levels and row filters on the planes of this stack's encodes (`bench/png_sweep.py` on the "
-              "files written with level 6; one thread, CPU seconds of the deflate alone; at load 8-15, so compare "
-              "within a column; ptm: six planes, 47.9 megapixels, hsh2: nine, 71.9 megapixels):", "",
+              "Deflate levels and row filters on the planes of this stack's encodes, an earlier run (`bench/png_sweep.py` "
+              "on the files written with level 6; one thread, CPU seconds of the deflate alone; at load 8-15, so "
+              "compare within a column; ptm: six planes, 47.9 megapixels, hsh2: nine, 71.9 megapixels):", "",
               "| filter, level | ptm bytes × Up 6 | ptm deflate CPU s | hsh2 bytes × Up 6 | hsh2 deflate CPU s |",
               "|---|---|---|---|---|",
               "| Up 1 | 1.103 | 1.36 | 1.104 | 2.16 |",
-              "| **Up 2 (default)** | **1.070** | **2.52** | **1.073** | **4.00** |",
+              "| Up 2 (the default before run-length) | 1.070 | 2.52 | 1.073 | 4.00 |",
               "| Up 3 | 1.042 | 3.43 | 1.046 | 4.81 |",
               "| Up 4 | 1.030 | 4.02 | 1.031 | 6.06 |",
               "| Up 6 (before) | 1.000 | 5.44 | 1.000 | 10.08 |",
@@ -440,8 +481,8 @@ def encode_section() -> list[str]:
               "| None, Sub, Average 6 (earlier run) | 1.648, 1.145, 1.076 | 4.46, 6.76, 4.82 | - | - |", "",
               "Each photo is decoded once per encode: one shared pass feeds every fit, the ambient map and a spool "
               "of the photos the fit PSNR (and photometric stereo) read back; only PCA-RBF adds a sampling pass at a "
-              "quarter of the photos' size.  PNG planes are deflated by libdeflate on every core (it releases the "
-              "GIL); at level 6 it wrote 0.8 % fewer bytes than zlib's level 6 in a third of the time.", "",
+              "quarter of the photos' size.  PNG planes are deflated on every core (zlib-ng releases the GIL); maps by "
+              "libdeflate at level 6, which wrote 0.8 % fewer bytes than zlib's level 6 in a third of the time.", "",
               "**Where the spool lives.** The spool (and the stack of a photometric-stereo fit on its own) is an "
               "anonymous in-memory file (`memfd_create`) when it takes at most a quarter of the memory the kernel "
               "reports as available (`MemAvailable`) at its first photo, else an unlinked file in the temporary "
