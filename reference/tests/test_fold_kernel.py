@@ -17,7 +17,7 @@ def expected_sums(images, table, channel_scale, weights, starts):
     return [sums[first:last].T for first, last in zip(starts[:-1], starts[1:])]
 
 
-# Term counts with their own unrolled loop (1, 3, 4, 6, 9, 16) and two without (2, 5); photo counts below, at
+# Term counts with their own unrolled loop (1, 3, 4, 6) and without (2, 5, 9, 16); photo counts below, at
 # and above the four-photo sweep; value counts that end in a part tile.
 @pytest.mark.parametrize("photos, terms, channels, dtype, looked_up, scaled", [
     (10, (6, 1), 3, np.uint8, False, False),

@@ -122,8 +122,9 @@ def _weighted_sum(floats, weight, width, total):
 
 @njit(nogil=True, inline="always", fastmath={"contract"})
 def _add_transposed(flat, sums, offset, terms, start, width):
-    """flat[(start + v) · terms + m] += sums[offset + m, v]: with the common term counts as constants, so that the
-    compiler unrolls the terms of a pixel (2.6 times faster than a loop over a run-time count)."""
+    """flat[(start + v) · terms + m] += sums[offset + m, v]: with the term counts of the folds the shared pass
+    compiles (the ambient map 1, least-squares PS 3, HSH1 4, PTM 6) as constants, so that the compiler unrolls
+    the terms of a pixel (2.6 times faster than a loop over a run-time count)."""
     if terms == 1:
         _add_terms(flat, sums, offset, start, width, 1)
     elif terms == 3:
@@ -132,10 +133,6 @@ def _add_transposed(flat, sums, offset, terms, start, width):
         _add_terms(flat, sums, offset, start, width, 4)
     elif terms == 6:
         _add_terms(flat, sums, offset, start, width, 6)
-    elif terms == 9:
-        _add_terms(flat, sums, offset, start, width, 9)
-    elif terms == 16:
-        _add_terms(flat, sums, offset, start, width, 16)
     else:
         _add_terms(flat, sums, offset, start, width, terms)
 
