@@ -241,11 +241,10 @@ def _decode_into(path: Path, reduce: int, buffer) -> np.ndarray | None:
     ``buffer`` (a writable buffer of bytes): the texels as a view of it, or None for any other image or when the
     texels would not fit.
 
-    Pillow keeps RGB
-    at four bytes a pixel and packs them on the way out; packed here chunk
-    by chunk into ``buffer`` rather than into a bytes object that is then
-    copied again, a decoding process spent 80 instead of 133 ms per
-    8-megapixel JPEG (65 of them decoding).
+    Pillow keeps RGB at four bytes a pixel and packs them on the way out;
+    packed here chunk by chunk into ``buffer`` rather than into a bytes
+    object that is then copied again, a decoding process spent 80 instead
+    of 133 ms per 8-megapixel JPEG (65 of them decoding).
     """
     path = Path(path)
     if path.suffix.lower() in (".tif", ".tiff", ".png"):

@@ -177,3 +177,57 @@ def test_early_decoding_with_other_settings_is_stopped_and_a_pass_decodes_afresh
     acquisition.stop_decoding()
     assert not multiprocessing.active_children()
     acquisition.stop_decoding()  # stopping twice is harmless
+
+
+FUZZ_CHILD = """
+import resource, sys
+from pathlib import Path
+import numpy as np
+resource.setrlimit(resource.RLIMIT_AS, (1 << 30, 1 << 30))  # a decode that runs away fails here, not the machine
+from scml.acquisition import read_pixels
+from scml.errors import AcquisitionError
+source = Path(sys.argv[1]).read_bytes()
+rng = np.random.default_rng(11)
+outcomes = {"same": 0, "refused": 0}
+for trial in range(int(sys.argv[2])):
+    data = bytearray(source)
+    for _ in range(int(rng.integers(1, 8))):  # flip bytes, cut the tail or repeat a run
+        if not data:
+            break
+        kind, at = int(rng.integers(3)), int(rng.integers(len(data)))
+        if kind == 0:
+            data[at] = int(rng.integers(256))
+        elif kind == 1:
+            del data[at:]
+        else:
+            data[at:at] = data[at:at + int(rng.integers(1, 64))]
+    path = Path(sys.argv[3]) / "fuzzed.jpg"
+    path.write_bytes(bytes(data))
+    try:
+        plain = read_pixels(path)
+    except AcquisitionError:
+        plain = None
+    try:
+        into = read_pixels(path, into=bytearray(1 << 16))
+    except AcquisitionError:
+        into = None
+    # both ways agree: the same texels, or both refuse with the one-line error
+    assert (plain is None) == (into is None), trial
+    if plain is not None:
+        assert np.array_equal(plain, into), trial
+    outcomes["same" if plain is not None else "refused"] += 1
+print(outcomes)
+"""
+
+
+def test_fuzzed_jpegs_decoded_into_a_buffer_give_the_same_texels_or_the_same_refusal(tmp_path):
+    """Mutated JPEGs, each read with and without a buffer, in a process held to 1 GiB of address space and 120 s."""
+    import subprocess
+    import sys
+    rng = np.random.default_rng(2)
+    Image.fromarray(rng.integers(0, 256, (40, 56, 3), dtype=np.uint8)).save(tmp_path / "seed.jpg", quality=85)
+    result = subprocess.run([sys.executable, "-c", FUZZ_CHILD, str(tmp_path / "seed.jpg"), "300", str(tmp_path)],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr[-2000:]
+    outcomes = eval(result.stdout.strip().splitlines()[-1])  # noqa: S307 - the child's own dict literal
+    assert outcomes["same"] > 0 and outcomes["refused"] > 0, outcomes  # the mutations reached both outcomes
