@@ -96,20 +96,26 @@ class Acquisition:
         slot_bytes = self.image_bytes()
         if self._decodes_in_a_process(prefetch, slot_bytes):
             if early is not None and early.settings == (tuple(map(str, self.images)), slot_bytes, prefetch, hold, reduce):
-                decoded = iter(early)
+                decoding = early
             else:
                 if early is not None:
                     early.close()
-                decoded = decode_process.iter_decoded(self.images, slot_bytes, prefetch, hold, reduce)
-            for index, pixels in enumerate(decoded):
-                if expected is None:
-                    expected = (pixels.shape, pixels.dtype)
-                    if reduce == 1:
-                        self.shape = pixels.shape
-                elif (pixels.shape, pixels.dtype) != expected:
-                    raise AcquisitionError(f"{self.images[index].name}: {describe_texels(pixels.shape, pixels.dtype)} "
-                                           f"differs from the first image's {describe_texels(*expected)}")
-                yield pixels
+                decoding = decode_process.Decoding(self.images, slot_bytes, prefetch, hold, reduce)
+            outer, self._pass_decoding = self.__dict__.get("_pass_decoding"), decoding
+            try:
+                for index, pixels in enumerate(decoding):
+                    if expected is None:
+                        expected = (pixels.shape, pixels.dtype)
+                        if reduce == 1:
+                            self.shape = pixels.shape
+                    elif (pixels.shape, pixels.dtype) != expected:
+                        raise AcquisitionError(f"{self.images[index].name}: "
+                                               f"{describe_texels(pixels.shape, pixels.dtype)} "
+                                               f"differs from the first image's {describe_texels(*expected)}")
+                    yield pixels
+            finally:
+                self._pass_decoding = outer
+                decoding.close()
             return
         if early is not None:
             early.close()
@@ -129,6 +135,18 @@ class Acquisition:
                     raise AcquisitionError(f"{path.name}: {describe_texels(pixels.shape, pixels.dtype)} differs "
                                            f"from the first image's {describe_texels(*expected)}")
                 yield pixels
+
+    def decoding_idle(self) -> bool:
+        """Whether the images the running :meth:`iter_pixels` yields come from a decoding process that has decoded
+        every image asked of it so far.
+
+        That process then waits, its core free, until the caller takes the
+        next image: a caller may use the core meanwhile (the shared pass
+        folds a block on two threads then).  False when no decoding process
+        is running, as when images are decoded on a thread.
+        """
+        decoding = self.__dict__.get("_pass_decoding")
+        return decoding is not None and decoding.idle()
 
     def _decodes_in_a_process(self, prefetch: int, slot_bytes: int) -> bool:
         return (decode_process.available() and len(self.images) > prefetch

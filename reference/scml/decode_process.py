@@ -58,7 +58,9 @@ def _populate(slot: mmap.mmap) -> None:
             pass
 
 
-def _worker(requests, replies, slots: list, slot_bytes: int) -> None:
+def _worker(requests, replies, slots: list, slot_bytes: int, decoded=None) -> None:
+    """The child's loop: decode each requested image into its slot and reply; ``decoded`` (a shared counter, or
+    None) counts the requests answered."""
     from .acquisition import read_pixels
     _keep_large_allocations()
     populated = set()
@@ -75,14 +77,22 @@ def _worker(requests, replies, slots: list, slot_bytes: int) -> None:
             pixels = read_pixels(Path(path), reduce, into=slots[slot])
         except AcquisitionError as error:
             replies.put((index, str(error), None, None))
+            _count(decoded)
             continue
         if pixels.nbytes > slot_bytes:
             replies.put((index, "size", pixels.shape, pixels.dtype.str))
+            _count(decoded)
             continue
         target = np.frombuffer(slots[slot], pixels.dtype, pixels.size)
         if not np.shares_memory(target, pixels):
             target.reshape(pixels.shape)[...] = pixels
         replies.put((index, None, pixels.shape, pixels.dtype.str))
+        _count(decoded)
+
+
+def _count(decoded) -> None:
+    if decoded is not None:
+        decoded.value += 1  # only this process writes it
 
 
 def iter_decoded(paths: list, slot_bytes: int, prefetch: int, hold: int, reduce: int = 1) -> Iterator[np.ndarray]:
@@ -116,8 +126,9 @@ class Decoding:
                       for _ in range(self.count)]
         context = multiprocessing.get_context("fork")
         self.requests, self.replies = context.SimpleQueue(), context.Queue()
-        self.child = context.Process(target=_worker, args=(self.requests, self.replies, self.slots, slot_bytes),
-                                     daemon=True)
+        self.decoded = context.RawValue("q", 0)
+        self.child = context.Process(target=_worker, args=(self.requests, self.replies, self.slots, slot_bytes,
+                                                           self.decoded), daemon=True)
         self.child.start()
         self.closed = False
         # Before the caller holds anything, every slot but one can be filled; afterwards image j may be
@@ -156,6 +167,11 @@ class Decoding:
                 yield np.frombuffer(self.slots[index % count], dtype, int(np.prod(shape))).reshape(shape)
         finally:
             self.close()
+
+    def idle(self) -> bool:
+        """Whether the child has decoded every image asked of it: it then waits, its core free, until the caller
+        takes another image (requests are made only as images are taken)."""
+        return self.closed or self.decoded.value >= self.requested
 
     def close(self) -> None:
         """Stop the child (it finishes the image it is decoding); the slots stay valid for views already given."""

@@ -1,5 +1,6 @@
 """The child-process decoder: same texels as a direct decode, views valid while held, clear errors, no leftovers."""
 import multiprocessing
+import time
 import traceback
 from pathlib import Path
 
@@ -35,6 +36,43 @@ def test_views_match_direct_decodes_while_the_caller_holds_hold_of_them(tmp_path
         for kept, view in held:  # the three newest views are intact although the decoder has moved on
             np.testing.assert_array_equal(view, read_pixels(paths[kept]))
     assert not multiprocessing.active_children()
+
+
+def _wait(condition, seconds: float = 30.0) -> bool:
+    for _ in range(int(seconds / 0.01)):
+        if condition():
+            return True
+        time.sleep(0.01)
+    return False
+
+
+@needs_fork
+def test_the_decoder_is_idle_only_once_every_image_asked_of_it_is_decoded(tmp_path, monkeypatch):
+    """What lets the pass fold on the decoder's core: idle() is False while a requested image is still decoding."""
+    import scml.acquisition
+    paths = images(tmp_path, 6)
+    release = tmp_path / "release"
+    original = scml.acquisition.read_pixels
+
+    def held(path, reduce=1, **options):  # the child decodes img02 and later only once the test allows it
+        if Path(path).name >= "img02" and not _wait(release.exists):
+            raise AssertionError("never released")
+        return original(path, reduce, **options)
+    monkeypatch.setattr(scml.acquisition, "read_pixels", held)
+    decoding = decode_process.Decoding(paths, read_pixels(paths[0]).nbytes, prefetch=2, hold=2)
+    try:
+        assert decoding.requested == 4
+        assert _wait(lambda: decoding.decoded.value == 2)
+        time.sleep(0.2)
+        assert not decoding.idle()  # img02 and img03 are asked for and not decoded
+        release.touch()
+        assert _wait(decoding.idle)
+        assert decoding.decoded.value == 4
+        for index, pixels in enumerate(decoding):
+            np.testing.assert_array_equal(pixels, read_pixels(paths[index]))
+        assert decoding.idle()
+    finally:
+        decoding.close()
 
 
 @needs_fork

@@ -20,8 +20,10 @@ from numba.extending import intrinsic
 TILE_VALUES = 1536
 
 
-def fold_arrays(images: list, table: np.ndarray, channel_scale: np.ndarray, weights: np.ndarray, results: list) -> None:
-    """results[g][v, m] += Σ_j weights[T_g + m, j] · x_j[v] for every fold g (T_g: its first row), in place.
+def fold_arrays(images: list, table: np.ndarray, channel_scale: np.ndarray, weights: np.ndarray, results: list,
+                start: int = 0, stop: int | None = None) -> None:
+    """results[g][v, m] += Σ_j weights[T_g + m, j] · x_j[v] for every fold g (T_g: its first row), in place,
+    for the values v in [start, stop) (default all; ``start`` a multiple of :data:`TILE_VALUES`).
 
     ``images`` are b 1-D C-contiguous integer texel arrays of one length P
     and dtype (C channels interleaved); x_j[v] = images[j][v] as a float, or
@@ -33,10 +35,15 @@ def fold_arrays(images: list, table: np.ndarray, channel_scale: np.ndarray, weig
     numba container, whose methods compile anew in every process: 1.4 s), so
     they must stay alive and unchanged in shape until this returns, as they do.
     """
-    addresses = np.array([image.ctypes.data for image in images], np.int64)
-    result_addresses = np.array([result.ctypes.data for result in results], np.int64)
+    stop = images[0].shape[0] if stop is None else stop
+    if start % TILE_VALUES or not 0 <= start <= stop <= images[0].shape[0]:
+        raise ValueError(f"values [{start}, {stop}) are not a run of whole tiles of the images")
+    # A run's tiles start where the whole array's do, so each value's sums are the same bytes.
+    addresses = np.array([image.ctypes.data + start * image.itemsize for image in images], np.int64)
+    result_addresses = np.array([result.ctypes.data + start * result.shape[1] * result.itemsize
+                                 for result in results], np.int64)
     first_terms = np.cumsum([0] + [result.shape[1] for result in results]).astype(np.int64)
-    fold_block(addresses, images[0].shape[0], images[0][:0], table, np.ascontiguousarray(channel_scale, np.float32),
+    fold_block(addresses, stop - start, images[0][:0], table, np.ascontiguousarray(channel_scale, np.float32),
                np.ascontiguousarray(weights, np.float32), result_addresses, first_terms)
 
 

@@ -10,6 +10,7 @@ fit PSNR, robust photometric stereo).
 """
 from __future__ import annotations
 
+import functools
 import os
 import warnings
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -18,16 +19,18 @@ from typing import Callable
 
 import numpy as np
 # Imported with the module, before run_pass limits BLAS to one thread: threadpoolctl limits only the BLAS
-# libraries loaded when its limit is set, and SciPy's OpenBLAS is not numpy's.
-from scipy.linalg.blas import sgemm, sgemv
+# libraries loaded when its limit is set, and SciPy's OpenBLAS (the one scml.fit._blas calls) is not numpy's.
+import scipy.linalg.cython_blas  # noqa: F401
 from threadpoolctl import threadpool_limits
 
 from ..acquisition import Acquisition, linear_lookup_table
-from ._blas import accumulate_product
+from ._blas import accumulate_product, add_weighted_rows, weighted_row_sum
 from ._convert_kernel import convert, gather_converted
-from ._fold_kernel import fold_arrays, load_compiled
+from ._fold_kernel import TILE_VALUES as FOLD_TILE_VALUES, fold_arrays, load_compiled
+from ._idle_core import run_boundaries, share_with_idle_core
 from ..bases import srgb_to_linear
 from ..errors import FitError, ScmlWarning
+from ..models import COMPILED_NORMALS_PIXELS
 from ..memory import DEFAULT_BLOCK_BYTES, block_images, populated_zeros  # noqa: F401 - re-exported
 from ..scratch import MEMORY_SHARE, in_memory, scratch_file
 
@@ -317,13 +320,17 @@ def _run_pass(acquisition, folds: list, mixed: list, spool, progress, block_byte
     block, shape, dtype, first, filled = [], None, None, 0, 0
     channel_scale, allocating = None, None
     images = acquisition.iter_pixels(prefetch=hold, hold=hold)
+    idle = _idle_decoder(acquisition)
     for index, pixels in enumerate(images):
         if shape is None:
             shape, dtype = pixels.shape, pixels.dtype
             allocating = _allocate_results(folds, mixed, shape)
             channel_scale = np.ones((hold, shape[-1]), np.float32)
-            if compiled_folds(folds, dtype):
-                load_compiled()  # about 1 s in a fresh process: spent while the rest of the first block decodes
+            if compiled_folds(folds, dtype) or np.prod(shape[:2]) >= COMPILED_NORMALS_PIXELS:
+                # About 0.5-1 s in a fresh process, spent while the results are allocated and the rest of the
+                # first block decodes; an encode this large loads numba anyway after the pass (to quantise the
+                # planes, compute the normals), when no other work would fill the other core.
+                load_compiled()
         if pixels.dtype != dtype or pixels.shape != shape:
             raise FitError("all images of an acquisition must have the same size and bit depth")
         if spool is not None:
@@ -349,7 +356,7 @@ def _run_pass(acquisition, folds: list, mixed: list, spool, progress, block_byte
             if allocating is not None:
                 allocating.result()
                 allocating = None
-            _fold_block(folds, mixed, block, first, channel_scale[:filled], acquisition.signal == "srgb")
+            _fold_block(folds, mixed, block, first, channel_scale[:filled], acquisition.signal == "srgb", idle)
             if spool is not None:
                 spool.flush()  # the decoder may reuse the block's memory once the next photo is asked for
             first += filled
@@ -361,9 +368,17 @@ def _run_pass(acquisition, folds: list, mixed: list, spool, progress, block_byte
     if allocating is not None:
         allocating.result()
     if filled:
-        _fold_block(folds, mixed, block, first, channel_scale[:filled], acquisition.signal == "srgb")
+        _fold_block(folds, mixed, block, first, channel_scale[:filled], acquisition.signal == "srgb", idle)
     if spool is not None:
         spool.flush()
+
+
+def _idle_decoder(acquisition):
+    """What tells :func:`_fold` that the pass's decoding process is waiting, so that a second thread may fold
+    (None on a single core, or for acquisitions that decode otherwise)."""
+    if fold_threads() < 2 or not hasattr(acquisition, "decoding_idle"):
+        return None
+    return acquisition.decoding_idle
 
 
 def _allocate_results(folds: list, mixed: list, shape: tuple) -> Future:
@@ -389,9 +404,10 @@ def _allocate_results(folds: list, mixed: list, shape: tuple) -> Future:
     return allocation
 
 
-def _fold_block(folds: list, mixed: list, block: list, first: int, channel_scale: np.ndarray, srgb: bool) -> None:
+def _fold_block(folds: list, mixed: list, block: list, first: int, channel_scale: np.ndarray, srgb: bool,
+                idle=None) -> None:
     if not mixed:
-        _fold_linear(folds, block, channel_scale, srgb)
+        _fold_linear(folds, block, channel_scale, srgb, idle)
         return
     # The mixed folds' pixel runs go to a thread per core; the linear folds run on this thread meanwhile.
     flat = [image.reshape(-1, channel_scale.shape[1]) for image in block]
@@ -406,12 +422,12 @@ def _fold_block(folds: list, mixed: list, block: list, first: int, channel_scale
                 future.result()
 
 
-def _fold_linear(folds: list, block: list, channel_scale: np.ndarray, srgb: bool) -> None:
+def _fold_linear(folds: list, block: list, channel_scale: np.ndarray, srgb: bool, idle=None) -> None:
     groups = {}
     for fold in folds:
         groups.setdefault(fold.linear and srgb, []).append(fold)
     for linear, members in groups.items():
-        _fold(members, block, channel_scale, linear)
+        _fold(members, block, channel_scale, linear, idle)
     for fold in folds:
         fold.columns = []
 
@@ -445,7 +461,12 @@ def compiled_folds(folds: list, dtype) -> list:
     return [fold for fold, count in zip(folds, terms) if count <= COMPILED_FOLD_TERMS and not (blas and count == 1)]
 
 
-def _fold(folds: list, block: list, channel_scale: np.ndarray, linear: bool) -> None:
+# Runs per block and kind of fold that the idle core may take (see scml.fit._idle_core): some 40 ms each for
+# blocks of ten 8-megapixel photos, so that the second thread joins soon after the decoder falls idle.
+IDLE_CORE_RUNS = 16
+
+
+def _fold(folds: list, block: list, channel_scale: np.ndarray, linear: bool, idle=None) -> None:
     """fold.result (P×M, C order) += float(block)ᵀ (P×b) @ weights (b×M) for every fold, in place.
 
     Integer texels of folds of up to :data:`COMPILED_FOLD_TERMS` terms go to
@@ -453,33 +474,49 @@ def _fold(folds: list, block: list, channel_scale: np.ndarray, linear: bool) -> 
     tile once for all of them; the other folds (and float texels, rare: float
     TIFFs) take :func:`_fold_blas`, with the one-term folds when there are
     any.  A fit's coefficients so depend only on its own number of terms,
-    never on the other folds of the pass.
+    never on the other folds of the pass.  The values are folded in runs of
+    whole tiles, which a second thread shares whenever ``idle()`` says
+    another core is free (see :func:`~scml.fit._idle_core.share_with_idle_core`).
     """
     dtype = block[0].dtype
     compiled = compiled_folds(folds, dtype)
     others = [fold for fold in folds if not any(fold is chosen for chosen in compiled)]
+    values = len(block[0])
+    tasks = []
     if compiled:
         table = linear_lookup_table(dtype) if linear else np.empty(0, np.float32)
         weights = np.concatenate([np.stack(fold.columns, axis=1) for fold in compiled]).astype(np.float32)  # T×b
-        fold_arrays([np.ascontiguousarray(image) for image in block], table, channel_scale, weights,
-                    [fold.result for fold in compiled])
+        images = [np.ascontiguousarray(image) for image in block]
+        results = [fold.result for fold in compiled]
+        tasks += [functools.partial(fold_arrays, images, table, channel_scale, weights, results, start, stop)
+                  for start, stop in run_boundaries(values, FOLD_TILE_VALUES, IDLE_CORE_RUNS)]
     if others:
-        _fold_blas(others, block, channel_scale, linear)
+        tile = _blas_tile(channel_scale.shape[1])
+        tasks += [functools.partial(_fold_blas, others, block, channel_scale, linear, start, stop)
+                  for start, stop in run_boundaries(values, tile, IDLE_CORE_RUNS)]
+    share_with_idle_core(tasks, idle)
 
 
-def _fold_blas(folds: list, block: list, channel_scale: np.ndarray, linear: bool) -> None:
-    """:func:`_fold` through BLAS, a tile at a time: the tile's texels are converted to floats once for all
-    ``folds``, then each fold adds one in-place product (a one-term fold a matrix-vector product, whose tile sum
-    is added to the result afterwards)."""
+def _blas_tile(channels: int) -> int:
+    """Values per tile of :func:`_fold_blas`: whole pixels of ``channels`` channels."""
+    return TILE_VALUES - TILE_VALUES % channels
+
+
+def _fold_blas(folds: list, block: list, channel_scale: np.ndarray, linear: bool, first: int = 0,
+               stop: int | None = None) -> None:
+    """:func:`_fold` through BLAS for the values [first, stop) (``first`` a multiple of the tile), a tile at a time:
+    the tile's texels are converted to floats once for all ``folds``, then each fold adds one in-place product
+    (a one-term fold a matrix-vector product, whose tile sum is added to the result afterwards)."""
     weights = [np.asfortranarray(np.stack(fold.columns, axis=1).astype(np.float32)) for fold in folds]  # M×b
     channels = channel_scale.shape[1]
     scaled = not np.all(channel_scale == 1.0)
     dtype = block[0].dtype
     table = linear_lookup_table(dtype) if linear and dtype != np.float32 else None
-    tile = TILE_VALUES - TILE_VALUES % channels
+    tile = _blas_tile(channels)
+    stop = len(block[0]) if stop is None else stop
     floats = np.empty((len(block), tile), np.float32)
-    for start in range(0, len(block[0]), tile):
-        width = min(tile, len(block[0]) - start)
+    for start in range(first, stop, tile):
+        width = min(tile, stop - start)
         out = floats[:, :width]
         for row, image in zip(out, block):
             part = image[start:start + width]
@@ -491,11 +528,13 @@ def _fold_blas(folds: list, block: list, channel_scale: np.ndarray, linear: bool
                 np.copyto(row, part, casting="unsafe")
         if scaled:
             out.reshape(len(block), -1, channels)[:] *= channel_scale[:, None, :]
+        # Through ctypes, which leaves the GIL free for a second folding thread: the same BLAS calls as SciPy's
+        # sgemm and sgemv wrappers make (whose wrappers hold the GIL), so the same sums.
         for fold, weight in zip(folds, weights):
             if weight.shape[0] == 1:
-                fold.result[start:start + width, 0] += sgemv(1.0, out.T, weight[0])
+                fold.result[start:start + width, 0] += weighted_row_sum(out, weight[0])
             else:
-                sgemm(1.0, weight, out.T, beta=1.0, c=fold.result[start:start + width].T, trans_b=1, overwrite_c=1)
+                add_weighted_rows(weight, out, fold.result[start:start + width])
 
 
 def accumulate_mixed(acquisition, weights: np.ndarray, linear: bool = False, progress=None,
