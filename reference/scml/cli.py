@@ -296,11 +296,11 @@ def _pyramid_arguments(parser, command: str = "encode") -> None:
 
 # Models whose encode begins with the shared full-size pass over the photos (PCA-RBF samples at a reduced size
 # first, auto cross-validates first): for these the decoding can start before the fitting code is imported.
-# Photometric stereo is left out: in interleaved A/B runs on the idle machine (8 MP x 60, fresh processes) hsh2,ps
-# gained nothing from the early start (medians 21.9 against 17.3 s in one series of 3 rounds, 15.5 against 15.5 s in
-# another of 4), while ptm (7.64 against 7.97 s, 4 rounds) and hsh2 (12.65 against 13.85 s, 3 rounds) were faster
-# in every round.
-EARLY_DECODE_MODELS = ("ptm", "ptm-lrgb", "hsh1", "hsh2", "hsh3")
+# In interleaved A/B runs on the idle machine (8 MP x 60, fresh processes) ptm (7.64 against 7.97 s, 4 rounds) and
+# hsh2 (12.65 against 13.85 s, 3 rounds) were faster in every round.  Robust photometric stereo was left out while
+# it gained nothing (hsh2,ps medians 21.9 against 17.3 s in one series, 15.5 against 15.5 s in another); since the
+# pass folds on the decoder's idle core, hsh2,ps took 12.30-12.61 against 12.89-13.04 s (3 rounds, same bytes).
+EARLY_DECODE_MODELS = ("ptm", "ptm-lrgb", "hsh1", "hsh2", "hsh3", "ps")
 EARLY_DECODING = True
 
 

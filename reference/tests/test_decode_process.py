@@ -162,7 +162,9 @@ def _logged_decodes(monkeypatch, log: Path):
 
 
 @needs_fork
-def test_an_encode_started_early_decodes_each_photo_once_and_writes_the_same_file(tmp_path, monkeypatch, capsys):
+@pytest.mark.parametrize("models", ["hsh2", "hsh2,ps"])
+def test_an_encode_started_early_decodes_each_photo_once_and_writes_the_same_file(tmp_path, monkeypatch, capsys,
+                                                                                 models):
     """`scml encode` starts the decoder before importing the fitters; the file equals one from encode_acquisition."""
     from scml.acquisition import open_lp
     from scml.cli import main
@@ -186,7 +188,7 @@ def test_an_encode_started_early_decodes_each_photo_once_and_writes_the_same_fil
         started.append(any(frame.name == "_start_decoding" for frame in traceback.extract_stack()))
         original_start(self, *args, **kwargs)
     monkeypatch.setattr(decode_process.Decoding, "__init__", recording)
-    assert main(["encode", str(tmp_path / "dirs.lp"), "-o", str(tmp_path / "cli.glb"), "--models", "hsh2"]) == 0
+    assert main(["encode", str(tmp_path / "dirs.lp"), "-o", str(tmp_path / "cli.glb"), "--models", models]) == 0
     capsys.readouterr()
     names = log.read_text().split()
     lights = len(open_lp(tmp_path / "dirs.lp"))
@@ -194,7 +196,7 @@ def test_an_encode_started_early_decodes_each_photo_once_and_writes_the_same_fil
     assert started == [True]  # started by the CLI before the fit, and it served the pass: no second one
     log.unlink()
     # and the file of the plain, step-by-step API
-    encode_acquisition(open_lp(tmp_path / "dirs.lp"), tmp_path / "api.glb", ["hsh2"])
+    encode_acquisition(open_lp(tmp_path / "dirs.lp"), tmp_path / "api.glb", models.split(","))
     assert (tmp_path / "cli.glb").read_bytes() == (tmp_path / "api.glb").read_bytes()
     assert not multiprocessing.active_children()
 
