@@ -7,7 +7,9 @@ job once in turn, so a busy machine slows all jobs of a round alike; the
 fastest of ``--repeats`` rounds counts, every run is recorded.  Peak memory
 is the largest resident set of the job's processes, CPU seconds their user
 plus system time (both from ``wait4``): on a machine shared with other work
-CPU time varies less than wall time.  Writes
+CPU time varies less than wall time.  Before the rounds every encode job
+runs once untimed, so that no round pays numba's one-time compilation of
+the kernels (recorded as ``warm_up_seconds``).  Writes
 ``bench/results/encode_speed.json``.
 
 Usage: ``python bench/encode_speed.py [--stack FOLDER] [--repeats 2]``; without
@@ -116,7 +118,23 @@ def environment(job: str, before: Path | None) -> dict | None:
     return {**os.environ, "PYTHONPATH": str(before)}
 
 
+def warm_up(lp: Path, jobs: list[str], folder: Path, before: Path | None) -> dict[str, float]:
+    """Run every encode job once on the stack, untimed: the seconds of each, in which numba compiles and caches the
+    job's kernels if this machine has not yet.  A first encode after installing pays that once (7-25 s); a smaller
+    stack would not do, since at 8 MP some kernels see other array layouts and compile again."""
+    seconds = {}
+    for job in jobs:
+        if job == PAIR_FLOOR or JOBS[job.removesuffix(BEFORE)] is None:
+            continue
+        output = folder / "warm-up.glb"
+        seconds[job] = round(timed(command(job, lp, output), environment(job, before))["seconds"], 3)
+        output.unlink(missing_ok=True)
+        print(f"warm-up: {job:<28} {seconds[job]:7.2f} s", flush=True)
+    return seconds
+
+
 def run(lp: Path, jobs: list[str], repeats: int, folder: Path, before: Path | None = None) -> list[dict]:
+    warm_up_seconds = warm_up(lp, jobs, folder, before)
     runs = {job: [] for job in jobs}
     sizes = {}
     for round_index in range(repeats):
@@ -146,6 +164,8 @@ def run(lp: Path, jobs: list[str], repeats: int, folder: Path, before: Path | No
             row["ratio_to_two_core_decode"] = best["seconds"] / min(run["seconds"] for run in runs[PAIR_FLOOR])
         if job in sizes:
             row["file_bytes"] = sizes[job]
+        if job in warm_up_seconds:
+            row["warm_up_seconds"] = warm_up_seconds[job]
         results.append(row)
     return results
 
