@@ -54,6 +54,8 @@ RELIGHT_REFERENCE = {
                        "rbf --maps none --jpeg 90": "rbf 18"},
 }
 RELIGHT_JOBS = list(RELIGHT_REFERENCE["jobs"])
+# The acceptance of issue 15: the whole encode on the 8 MP x 60 stack within these multiples of the decode floor.
+TARGET_RATIOS = {"ptm": 2.0, "hsh2": 2.0, "rbf": 3.0, "hsh2,ps": 3.5}
 REALRTI = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "realrti" / "item1"
 DECODE = ("import sys; from pathlib import Path; from scml.acquisition import open_acquisition\n"
           "for _ in open_acquisition(Path(sys.argv[1])).iter_pixels(): pass\n")
@@ -231,7 +233,7 @@ def main(argv=None) -> int:
               "machine": {"platform": platform.platform(), "python": platform.python_version(),
                           "numpy": numpy.__version__, "cpus": os.cpu_count(),
                           "load_average_at_end": list(os.getloadavg())},
-              "stack": stack, "results": results}
+              "stack": stack, "target_ratios_to_decode": TARGET_RATIOS, "results": results}
     if args.relight:
         report["relight_reference"] = RELIGHT_REFERENCE
     args.output.parent.mkdir(parents=True, exist_ok=True)

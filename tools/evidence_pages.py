@@ -340,11 +340,12 @@ def encode_section() -> list[str]:
              "the photos, measured in the same rounds.  Default maps (normal, albedo, ambient) unless the job says otherwise.  "
              "Rows marked (before) ran the package as it was before this session's changes, in the same rounds; "
              "\"decode on 2 cores\" splits the photos between two decoding processes, the floor for a command that "
-             "could keep both cores busy from start to end.", "",
+             "could keep both cores busy from start to end.  Every encode job first runs once untimed (\"warm-up s\"): on "
+             "a fresh machine numba compiles the kernels in that run, which a user's first encode pays once.", "",
              *([figure("encode-speed", "scml encode time over the decode floor per model, before and after"), ""]
                if (EVIDENCE / "encode-speed.png").exists() else []),
-             "| job | seconds | × decode floor | × 2-core floor | ratio in each round | load in each round | CPU s | CPU × floor | peak MiB | file MiB |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| job | seconds | × decode floor | × 2-core floor | ratio in each round | load in each round | CPU s | CPU × floor | peak MiB | file MiB | warm-up s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     lines += _encode_rows(bench)
     lines += ["", "The floor is one core's work: the encoder decodes in a child process and fits, scores and writes in "
               "its own, so on two cores it can come close to the floor only if its own work overlaps the decoding and "
@@ -358,9 +359,10 @@ def encode_section() -> list[str]:
               "(`scml.cli.EARLY_DECODING`), so the second core decodes during the imports: in interleaved A/B runs "
               "on the idle machine (fresh processes, 8 MP x 60) ptm took 7.64 s with it against 7.97 s without "
               "(medians of 4 rounds, faster in every round) and hsh2 12.65 against 13.85 s (3 rounds, faster in every "
-              "round; the machine drifted from round to round).  Photometric-stereo encodes do not start early: "
-              "hsh2,ps gained nothing from it (medians 21.9 against 17.3 s in one series of 3 rounds, 15.5 against "
-              "15.5 s in another of 4).  At load 7-8 an earlier A/B "
+              "round; the machine drifted from round to round).  Photometric-stereo encodes did not start early "
+              "at first, since hsh2,ps gained nothing from it (medians 21.9 against 17.3 s in one series of 3 rounds, "
+              "15.5 against 15.5 s in another of 4); once the pass folded on the decoder's idle core (below) it did gain, "
+              "and they start early too.  At load 7-8 an earlier A/B "
               "had shown no gain, since the second core was never free during the imports.", "",
               "The CPU seconds go, per phase (`bench/encode_profile.py`, timers around the pipeline's phases, CPU "
               "seconds of the encoder's process, the decoding child apart; on this stack at load 3, before this "
@@ -405,13 +407,20 @@ def encode_section() -> list[str]:
               "PCA-RBF's full-size decoder started beside its sampling pass, compiled normals, the early decoder for "
               "PTM and HSH) brought (idle machine, load 1.1-2.5, best of two, floor 3.77 s): "
               "ptm 2.09×, hsh2 2.43×, rbf 4.01× (3.67× in a best-of-three run at load 0.9-2.2 that timed the "
-              "package before them at 4.52× in the same rounds) and hsh2,ps 3.69×.  The changes listed below give "
-              "the table at the top of this section (2026-12-17 08:55-09:06 UTC, load 1.3-2.8, best of two, the "
+              "package before them at 4.52× in the same rounds) and hsh2,ps 3.69×.  The first five changes listed below "
+              "gave (2026-12-17 08:55-09:06 UTC, load 1.3-2.8, best of two, the "
               "\"before\" rows the package before them in the same rounds): ptm 2.24 → 2.10×, hsh2 2.78 → 2.30×, "
               "rbf 4.62 → 4.53×, bilinear 5.43 → 4.45×, hsh2,ps 4.24 → 4.35× (CPU s 17.1 → 15.9, 20.8 → 16.8, "
               "34.8 → 34.5, 41.2 → 33.5, 33.0 → 32.3).  The machine was slower that day than the day before (the "
               "same decode floor took 4.2-6.6 s against 3.8 s, and varied by half between rounds), and the ratios "
-              "of the same code were higher.  The targets (2, 2, 3 and 3.5×) are still not met.  PCA-RBF and bilinear encodes decode the photos twice: once at a quarter of their "
+              "of the same code were higher.  The table at the top of this section (2026-12-17 10:55-11:06 UTC on a "
+              "fresh VM of the same type, load 1.9-2.9, best of two after an untimed warm-up run of every job) "
+              "times the package before the last two changes below (idle-core folding, early decoding for "
+              "photometric stereo) as \"before\": ptm 2.40 → 2.14×, hsh2 2.78 → 2.32×, rbf 4.42 → 4.47×, "
+              "bilinear 5.04 → 4.85×, hsh2,ps 5.26 → 5.18×, every file the same size.  On that VM two decoding "
+              "processes took 0.91 of one's wall time (5.5 against 3.5 CPU s), and a pure-Python loop took 1.9 s "
+              "alone at 10:48 (2.3 and 3.7 s two at once) and 3.5 s alone at 11:07 (3.6 s two at once): the host's share of the cores, "
+              "not the code, set much of the spread between runs.  The targets (2, 2, 3 and 3.5×) are still not met.  PCA-RBF and bilinear encodes decode the photos twice: once at a quarter of their "
               "size for the sample that chooses the basis, which must exist before the shared pass can project onto "
               "it, and once in full in that pass.", "",
               "Later changes, each measured on this stack (8 MP x 60) against the code before it:", "",
@@ -447,7 +456,24 @@ def encode_section() -> list[str]:
               "thread while its sample decodes (the sampling 5.26 → 3.93 s).  Importing SciPy's BLAS only when a "
               "BLAS fold runs would save a PTM encode 0.4 s, but it then loads after the pass has limited BLAS to "
               "one thread, and threadpoolctl limits only the libraries loaded by then: HSH2's folds ran on two "
-              "threads against the decoding process (26.8 against 20.7 CPU s for the job); a test now guards it.", "",
+              "threads against the decoding process (26.8 against 20.7 CPU s for the job); a test now guards it.",
+              "- **The pass folds on the decoder's idle core** (`scml.fit._idle_core`): the decoding process counts "
+              "the photos it has decoded in shared memory, and while it has decoded every photo asked of it (its core "
+              "idle until the pass asks for the next block) a second thread of the encoder folds part of the block.  "
+              "A block's fold is split into 16 runs of whole tiles, so each value's sums are the same bytes whichever "
+              "thread folds it; the BLAS folds call sgemm and sgemv through ctypes, since SciPy's wrappers hold the "
+              "GIL.  A block of ten 8 MP photos folded in 0.60 s on one thread and 0.32 s on two (idle machine); the "
+              "ptm encode took 7.45-7.60 s against 8.31-8.33 s in 3 interleaved rounds, the same file bytes; hsh2 the "
+              "same bytes, its gain within the noise.",
+              "- **Early decoding for photometric stereo too** (`scml.cli.EARLY_DECODE_MODELS`): with the idle-core "
+              "folds, hsh2,ps took 12.30-12.61 s against 12.89-13.04 s (3 interleaved rounds, same bytes).",
+              "- **Tried and dropped**: quantising the planes on the thread pool so the fit PSNR starts at once (the "
+              "PSNR slowed to 1.1 s, the cores stayed 1.4 busy: numba's loading holds the GIL); the robust PS kernel "
+              "split into stage functions (the same floats, 10 % slower, 1.39-1.42 against 1.26-1.28 CPU s per "
+              "megapixel band); its solves and weights run across the pixels of a chunk rather than per pixel (within "
+              "4e-7, but 1.64 against 1.26 CPU s: the per-pixel sums no longer stay in registers); huge pages for "
+              "the coefficient arrays (the first allocation took 0.98 s against 0.28 s with 4 KiB pages, later ones "
+              "0.14 s; three sweeps over the array took the same 0.26-0.27 s).", "",
               "Deflate levels against zlib-ng's run-length strategy, on the planes of this stack's files (one run on "
               "the idle machine, `bench/png_sweep.py --levels 1,2,6`; one thread, CPU seconds of the deflate):", "",
               "| planes | Up 1 | Up 2 | Up 6 | **Up, run-length (default)** |",
@@ -733,6 +759,12 @@ def encode_charts(folder: Path) -> list:
             if "decode on 2 cores" in rows:
                 axis.axvline(rows["decode on 2 cores"]["ratio_to_decode"], color="grey", linestyle="--", linewidth=0.8,
                              label="decode on 2 cores")
+            targets = [(position, bench.get("target_ratios_to_decode", {}).get(job)) for position, job in
+                       zip(positions, jobs)]
+            targets = [(position, target) for position, target in targets if target]
+            if targets:
+                axis.scatter([target for _, target in targets], [position for position, _ in targets], marker="|",
+                             s=700, color="black", linewidths=2, zorder=3, label="target (issue 15)")
             axis.set_yticks(positions, [f"--models {job}" for job in jobs])
             axis.invert_yaxis()
             axis.axvline(1.0, color="black", linewidth=0.8)
@@ -771,8 +803,9 @@ def _encode_rows(bench: dict) -> list[str]:
         cpu = (f"{row['cpu_seconds']:.1f} | {row['cpu_ratio_to_decode']:.2f}" if "cpu_seconds" in row else "- | -")
         two_core = f"{row['ratio_to_two_core_decode']:.2f}" if "ratio_to_two_core_decode" in row else "-"
         loads = ", ".join(f"{v:.1f}" for v in row.get("load_averages", [])) or "-"
+        warm_up = f"{row['warm_up_seconds']:.2f}" if "warm_up_seconds" in row else "-"
         lines.append(f"| {row['job']} | {row['seconds']:.2f} | {row['ratio_to_decode']:.2f} | {two_core} | {rounds} | "
-                     f"{loads} | {cpu} | {row['peak_rss_bytes'] / 2**20:.0f} | {file_size} |")
+                     f"{loads} | {cpu} | {row['peak_rss_bytes'] / 2**20:.0f} | {file_size} | {warm_up} |")
     return lines
 
 
