@@ -2,13 +2,24 @@
 
 Each example is a small, complete, valid EXT_scml file built from an
 analytic scene (a spherical cap under a hemisphere of lights) with
-``tools/gltf_builder.py``.  Run ``python tools/make_examples.py``; the test
-suite checks that the committed examples are what this script writes.
+``tools/gltf_builder.py``.  Run ``python tools/make_examples.py [--output
+FOLDER]``; the test suite checks that the committed examples are what this
+script writes.
+
+The fits behind the examples run through OpenBLAS, whose kernels are chosen
+for the CPU at start-up: on a CPU with AVX-512 (OpenBLAS's SkylakeX
+kernels) 19 of the example files came out different from those written
+with its Haswell (AVX2) kernels, in the last digits of float64 values and
+in a few plane texels.  So the script runs with ``OPENBLAS_CORETYPE`` set to
+:data:`BLAS_CORE` (re-running itself with it when it is not set), and the
+committed examples are the same bytes on every x86-64 CPU with AVX2.
 """
 from __future__ import annotations
 
+import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -20,6 +31,7 @@ import pyramid_example  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "spec" / "EXT_scml" / "examples"
+BLAS_CORE = "Haswell"
 WIDTH, HEIGHT = 8, 4
 
 
@@ -375,6 +387,26 @@ def write_all(folder: Path = EXAMPLES) -> list[Path]:
     return [builder.write(folder / builder.name) for builder in all_examples()]
 
 
+def _has_avx2() -> bool:
+    try:
+        return any(line.startswith("flags") and " avx2" in line for line in open("/proc/cpuinfo"))
+    except OSError:
+        return False
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--output", type=Path, default=EXAMPLES, help=f"the folder to write into (default {EXAMPLES})")
+    args = parser.parse_args(argv)
+    if os.environ.get("OPENBLAS_CORETYPE") != BLAS_CORE and _has_avx2():
+        # OpenBLAS reads the variable when it loads, so the process starts again with it.
+        script = str(Path(__file__).resolve())
+        os.execve(sys.executable, [sys.executable, script, *sys.argv[1:]],
+                  {**os.environ, "OPENBLAS_CORETYPE": BLAS_CORE})
+    for path in write_all(args.output):
+        print(path.relative_to(args.output))
+    return 0
+
+
 if __name__ == "__main__":
-    for path in write_all():
-        print(path.relative_to(ROOT))
+    sys.exit(main())

@@ -2,12 +2,12 @@
 import json
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pygltflib
 import pytest
 
-import make_examples
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -29,7 +29,10 @@ def khronos_reports(paths):
 
 
 def test_committed_examples_are_what_the_generator_writes(tmp_path):
-    make_examples.write_all(tmp_path)
+    # A fresh process, as `make examples` runs it: the script fixes OpenBLAS's kernels before numpy loads them.
+    result = subprocess.run([sys.executable, str(ROOT / "tools" / "make_examples.py"), "--output", str(tmp_path)],
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
     generated = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*") if p.is_file())
     committed = sorted(p.relative_to(EXAMPLES) for p in EXAMPLES.rglob("*") if p.is_file())
     assert generated == committed
