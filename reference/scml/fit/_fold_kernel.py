@@ -7,7 +7,8 @@ one-term ambient product another 0.3 s.  Here a short tile of every photo's
 texels is converted once (it stays in the core's cache), multiplied by every
 fold's weights four photos at a time, and the sums are added to each fold's
 pixel-major coefficients, which are read and written once per block: 0.5 s
-for the same block.
+for the same block, and 0.30 s once its loops index slices from 0 (0.58 s
+before, on another VM of the same type; a one-term fold 0.09 against 0.36 s).
 """
 from __future__ import annotations
 
@@ -91,12 +92,15 @@ def fold_block(addresses, values, texel, table, channel_scale, weights, result_a
 
 @njit(nogil=True, inline="always", fastmath={"contract"})
 def _convert(image, start, width, table, looked_up, row):
+    # Indexing a slice from 0, rather than the image at start + v, lets the compiler vectorise the loop (it must
+    # otherwise allow for negative indices): 8 times faster on its own.
+    texels = image[start:start + width]
     if looked_up:
         for v in range(width):
-            row[v] = table[image[start + v]]
+            row[v] = table[texels[v]]
     else:
         for v in range(width):
-            row[v] = np.float32(image[start + v])
+            row[v] = np.float32(texels[v])
 
 
 @njit(nogil=True, inline="always", fastmath={"contract"})
@@ -146,10 +150,11 @@ def _add_transposed(flat, sums, offset, terms, start, width):
 
 @njit(nogil=True, inline="always", fastmath={"contract"})
 def _add_terms(flat, sums, offset, start, width, terms):
-    base = start * terms
+    pixels = flat[start * terms:(start + width) * terms]  # slices indexed from 0 (see _convert)
+    rows = sums[offset:offset + terms]
     for v in range(width):
         for m in range(terms):
-            flat[base + v * terms + m] += sums[offset + m, v]
+            pixels[v * terms + m] += rows[m, v]
 
 
 def load_compiled() -> None:

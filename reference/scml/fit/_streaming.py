@@ -448,7 +448,8 @@ TILE_VALUES = 64 * 1024
 # 0.92-1.13 s through BLAS; HSH2's 9 terms with the ambient map, 1.19-1.35 s compiled against 0.70-1.12 s
 # (OpenBLAS's product gains on the loop as the terms grow).  A one-term fold (the ambient map) joins BLAS's
 # folds when there are any: a second conversion of the texels for it alone made an hsh2 encode's folds 1.4 s
-# slower.
+# slower.  With the compiled loops vectorised (see scml.fit._fold_kernel), HSH2's 9 terms with the ambient map
+# took 0.57-0.67 s compiled (its terms unrolled) against 0.48-0.69 s through BLAS: no reason to move the limit.
 COMPILED_FOLD_TERMS = 8
 
 
