@@ -421,9 +421,10 @@ def encode_section() -> list[str]:
               "file the same size.  An earlier run that day (10:55-11:06, load 1.9-2.9), before the vectorised "
               "fold, gave ptm 2.40 → 2.14×, hsh2 2.78 → 2.32×, rbf 4.42 → 4.47×, bilinear 5.04 → 4.85×, "
               "hsh2,ps 5.26 → 5.18×.  On that VM two decoding "
-              "processes took 0.91 of one's wall time (5.5 against 3.5 CPU s), and a pure-Python loop took 1.9 s "
+              "processes took 0.91-0.94 of one's wall time (5.5 against 3.5 CPU s), and a pure-Python loop took 1.9 s "
               "alone at 10:48 (2.3 and 3.7 s two at once) and 3.5 s alone at 11:07 (3.6 s two at once): the host's share of the cores, "
-              "not the code, set much of the spread between runs.  The targets (2, 2, 3 and 3.5×) are still not met.  PCA-RBF and bilinear encodes decode the photos twice: once at a quarter of their "
+              "not the code, set much of the spread between runs.  ptm's target (2×) held in both rounds of the last "
+              "run; those of hsh2 (2×), rbf (3×) and hsh2,ps (3.5×) are still not met.  PCA-RBF and bilinear encodes decode the photos twice: once at a quarter of their "
               "size for the sample that chooses the basis, which must exist before the shared pass can project onto "
               "it, and once in full in that pass.", "",
               "Later changes, each measured on this stack (8 MP x 60) against the code before it:", "",
