@@ -122,8 +122,9 @@ def environment(job: str, before: Path | None) -> dict | None:
 
 def warm_up(lp: Path, jobs: list[str], folder: Path, before: Path | None) -> dict[str, float]:
     """Run every encode job once on the stack, untimed: the seconds of each, in which numba compiles and caches the
-    job's kernels if this machine has not yet.  A first encode after installing pays that once (7-25 s); a smaller
-    stack would not do, since at 8 MP some kernels see other array layouts and compile again."""
+    job's kernels if this machine has not yet.  A first encode after installing pays that once: on a fresh VM,
+    round 1 took longer than round 2 on the 8 MP stack by 4.1 s (ptm), 1.9 (hsh2), 2.0 (rbf) and 23.9 (hsh2,ps).
+    A smaller stack would not do, since at 8 MP some kernels see other array layouts and compile again."""
     seconds = {}
     for job in jobs:
         if job == PAIR_FLOOR or JOBS[job.removesuffix(BEFORE)] is None:
