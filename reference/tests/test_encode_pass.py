@@ -249,7 +249,7 @@ def recording(*args, **kwargs):
     original(*args, **kwargs)  # then every BLAS library it used is loaded: each must be held to one thread
     seen.extend(library["num_threads"] for library in threadpool_info() if library["user_api"] == "blas")
 streaming._fold_blas = recording
-fit_hsh(open_lp(sys.argv[1]), 2)  # nine terms: the BLAS path
+fit_hsh(open_lp(sys.argv[1]), 3)  # sixteen terms: the BLAS path
 print(sorted(set(seen)))
 """
 

@@ -5,11 +5,11 @@ import threading
 
 import numpy as np
 import pytest
-from scipy.linalg.blas import sgemm, sgemv
+from scipy.linalg.blas import sgemm
 
 from scml.acquisition import open_lp
 from scml.fit import _streaming
-from scml.fit._blas import add_weighted_rows, weighted_row_sum
+from scml.fit._blas import add_weighted_rows
 from scml.fit._idle_core import run_boundaries, share_with_idle_core
 from scml.fit._streaming import LinearFold, run_pass
 from scml.fit.linear import hsh_plan, ptm_plan
@@ -117,18 +117,23 @@ def test_runs_cover_the_values_once_each_starting_on_a_granule(length, granule, 
 def test_blas_calls_without_the_gil_give_scipys_bytes():
     rng = np.random.default_rng(5)
     rows = rng.standard_normal((10, 700)).astype(np.float32)
-    for width in (700, 333):  # whole rows, and the first values of longer rows (a part tile)
-        part = rows[:, :width]
-        weights = np.asfortranarray(rng.standard_normal((9, 10)).astype(np.float32))
-        start = rng.standard_normal((width, 9)).astype(np.float32)
+    for terms in (9, 1):
+        weights = rng.standard_normal((terms, 10)).astype(np.float32)
+        start = rng.standard_normal((terms, 700)).astype(np.float32)
         ours, theirs = start.copy(), start.copy()
-        add_weighted_rows(weights, part, ours)
-        sgemm(1.0, weights, part.T, beta=1.0, c=theirs.T, trans_b=1, overwrite_c=1)
+        add_weighted_rows(weights, rows, ours)
+        sgemm(1.0, rows.T, weights.T, beta=1.0, c=theirs.T, overwrite_c=1)
         assert ours.tobytes() == theirs.tobytes()
-        weight = rng.standard_normal(10).astype(np.float32)
-        assert weighted_row_sum(part, weight).tobytes() == sgemv(1.0, part.T, weight).tobytes()
+        # A part tile: the first values of the rows, added to values in the middle of the result's rows.
+        ours, theirs = start.copy(), start.copy()
+        add_weighted_rows(weights, rows[:, :333], ours[:, 200:533])
+        part = theirs[:, 200:533].copy()
+        sgemm(1.0, rows[:, :333].T, weights.T, beta=1.0, c=part.T, overwrite_c=1)
+        assert ours[:, 200:533].tobytes() == part.tobytes()
+        assert ours[:, :200].tobytes() == start[:, :200].tobytes()
+        assert ours[:, 533:].tobytes() == start[:, 533:].tobytes()
     with pytest.raises(ValueError, match="do not chain"):
-        add_weighted_rows(np.asfortranarray(np.ones((9, 4), np.float32)), rows, np.zeros((700, 9), np.float32))
+        add_weighted_rows(np.ones((9, 4), np.float32), rows, np.zeros((9, 700), np.float32))
 
 
 @pytest.fixture(scope="module")
@@ -140,10 +145,10 @@ def photos(tmp_path_factory):
 
 
 def folded(photos, monkeypatch, idle) -> list:
-    """Coefficients of PTM (compiled fold), HSH2 (BLAS) and a one-term mean (BLAS beside HSH2) from one pass."""
+    """Coefficients of PTM (compiled fold), HSH3 (BLAS) and a one-term mean (BLAS beside HSH3) from one pass."""
     acquisition = open_lp(photos)
     monkeypatch.setattr(_streaming, "_idle_decoder", lambda _: idle)
-    ptm, hsh = ptm_plan(acquisition), hsh_plan(acquisition, 2)
+    ptm, hsh = ptm_plan(acquisition), hsh_plan(acquisition, 3)
     mean = LinearFold(np.full((1, len(acquisition)), 1.0 / len(acquisition)))
     run_pass(acquisition, ptm.folds + hsh.folds + [mean], block_bytes=8 << 20)
     return [ptm.finish().coefficients, hsh.finish().coefficients, mean.values()]

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from scml.bases import hsh_basis
-from scml.gltf.encode import _plane_image, _submit_planes, channel_groups
+from scml.gltf.encode import _plane_image, _submit_planes, channel_groups, term_planes
 from scml.gltf.quantize import quantize, quantize_channels
 from scml import models
 from scml.models import HSHModel, PTMModel, _normalise_field, _ptm_normals_chunk, channel_mean
@@ -54,10 +54,16 @@ def test_quantising_every_channel_at_once_matches_each_group_alone(bits, workers
         assert [scales[i] for i in group] == expected_scales
 
 
+@pytest.mark.parametrize("term_major", [False, True])
 @pytest.mark.parametrize("bits, jpeg", [(8, None), (16, None), (8, 85)])
-def test_planes_quantised_together_are_the_bytes_of_planes_quantised_alone(bits, jpeg):
+def test_planes_quantised_together_are_the_bytes_of_planes_quantised_alone(bits, jpeg, term_major):
     values = _coefficients(7)
-    together = [(group, future.result()) for group, future in _submit_planes(_Inline(), values, bits, jpeg, 4)]
+    coefficients = values.reshape(values.shape[:2] + (3, 4))  # HSH1: 4 terms per channel, channel-major
+    if term_major:  # as the shared pass leaves them: each term's plane contiguous
+        coefficients = np.moveaxis(np.ascontiguousarray(np.moveaxis(coefficients, -1, 0)), 0, -1)
+    model = HSHModel(coefficients, 1)
+    assert (term_planes(model) is not None) == term_major
+    together = [(group, future.result()) for group, future in _submit_planes(_Inline(), model, bits, jpeg)]
     alone = [(group, _plane_image(values[..., group], bits, jpeg)) for group in channel_groups(values.shape[-1], 4)]
     assert [g for g, _ in together] == [g for g, _ in alone]
     for (group, got), (_, expected) in zip(together, alone):

@@ -19,10 +19,6 @@ _SGEMM_TYPE = ctypes.CFUNCTYPE(None, ctypes.c_char_p, ctypes.c_char_p, _INT, _IN
                                _INT, ctypes.c_void_p, _INT, _FLOAT, ctypes.c_void_p, _INT)
 
 
-_SGEMV_TYPE = ctypes.CFUNCTYPE(None, ctypes.c_char_p, _INT, _INT, _FLOAT, ctypes.c_void_p, _INT, ctypes.c_void_p, _INT,
-                               _FLOAT, ctypes.c_void_p, _INT)
-
-
 def _routine(name: str):
     """The address of SciPy's BLAS routine ``name`` (its Cython BLAS table: the library SciPy's wrappers call)."""
     import scipy.linalg.cython_blas as cython_blas
@@ -39,11 +35,6 @@ def _sgemm():
     return _SGEMM_TYPE(_routine("sgemm"))
 
 
-@lru_cache(maxsize=1)
-def _sgemv():
-    return _SGEMV_TYPE(_routine("sgemv"))
-
-
 def _check_rows(*arrays: np.ndarray) -> None:
     for array in arrays:
         if array.dtype != np.float32 or array.ndim != 2 or array.strides[1] != 4 or (
@@ -52,51 +43,32 @@ def _check_rows(*arrays: np.ndarray) -> None:
 
 
 def add_weighted_rows(weights: np.ndarray, rows: np.ndarray, out: np.ndarray) -> None:
-    """out (P×M, C order) += (weights (M×b) @ rows (b×P))ᵀ, in place, without holding the GIL.
+    """out (M×P) += weights (M×b) @ rows (b×P), in place, without holding the GIL.
 
-    ``weights``: float32 M×b in Fortran order; ``rows``: float32 b×P whose
-    rows are contiguous (they may be the first P values of longer rows);
-    ``out``: float32 P×M in C order, or a slice of rows of one.  This is the
-    call ``scipy.linalg.blas.sgemm(1, weights, rows.T, beta=1, c=out.T,
-    trans_b=1, overwrite_c=1)`` makes, so the sums are the same bytes.
+    ``weights``: float32 M×b, C-contiguous; ``rows`` and ``out``: float32
+    b×P and M×P whose rows are contiguous (they may be the first P values,
+    or any P consecutive values, of longer rows).  This is the call
+    ``scipy.linalg.blas.sgemm(1, rows.T, weights.T, beta=1, c=out.T,
+    overwrite_c=1)`` makes, so the sums are the same bytes.
     """
     terms, inner = weights.shape
     points = rows.shape[1]
-    if rows.shape[0] != inner or out.shape != (points, terms) or weights.dtype != np.float32:
+    if rows.shape[0] != inner or out.shape != (terms, points) or weights.dtype != np.float32:
         raise ValueError(f"shapes {weights.shape}, {rows.shape}, {out.shape} do not chain")
-    if not weights.flags.f_contiguous or not out.flags.c_contiguous:
-        raise ValueError("Fortran-order weights and a C-order result are needed")
-    _check_rows(rows)
-    if points == 0:
+    if not weights.flags.c_contiguous:
+        raise ValueError("C-order weights are needed")
+    _check_rows(rows, out)
+    if points == 0 or terms == 0:
         return
-    m, n, k = ctypes.c_int(terms), ctypes.c_int(points), ctypes.c_int(inner)
-    lda, ldb, ldc = ctypes.c_int(terms), ctypes.c_int(rows.strides[0] // 4 if inner > 1 else points), ctypes.c_int(terms)
+    # Column-major view: outᵀ (P×M, ld = its row stride) += rowsᵀ (P×b) · weightsᵀ (b×M).
+    m, n, k = ctypes.c_int(points), ctypes.c_int(terms), ctypes.c_int(inner)
+    lda = ctypes.c_int(rows.strides[0] // 4 if inner > 1 else points)
+    ldb = ctypes.c_int(inner)
+    ldc = ctypes.c_int(out.strides[0] // 4 if terms > 1 else points)
     one = ctypes.c_float(1.0)
-    _sgemm()(b"N", b"T", ctypes.byref(m), ctypes.byref(n), ctypes.byref(k), ctypes.byref(one), weights.ctypes.data,
-             ctypes.byref(lda), rows.ctypes.data, ctypes.byref(ldb), ctypes.byref(one), out.ctypes.data,
+    _sgemm()(b"N", b"N", ctypes.byref(m), ctypes.byref(n), ctypes.byref(k), ctypes.byref(one), rows.ctypes.data,
+             ctypes.byref(lda), weights.ctypes.data, ctypes.byref(ldb), ctypes.byref(one), out.ctypes.data,
              ctypes.byref(ldc))
-
-
-def weighted_row_sum(rows: np.ndarray, weight: np.ndarray) -> np.ndarray:
-    """rowsᵀ (P×b) @ weight (b): a new float32 vector of P, computed without holding the GIL.
-
-    ``rows``: float32 b×P with contiguous rows (they may be the first P
-    values of longer rows); ``weight``: float32 b, contiguous.  This is
-    ``scipy.linalg.blas.sgemv(1, rows.T, weight)``, the same bytes.
-    """
-    inner, points = rows.shape
-    if weight.shape != (inner,) or weight.dtype != np.float32 or not weight.flags.c_contiguous:
-        raise ValueError(f"a contiguous float32 weight of {inner} values is needed")
-    _check_rows(rows)
-    result = np.zeros(points, np.float32)
-    if points == 0 or inner == 0:
-        return result
-    m, n = ctypes.c_int(points), ctypes.c_int(inner)
-    lda, step = ctypes.c_int(rows.strides[0] // 4 if inner > 1 else points), ctypes.c_int(1)
-    one, zero = ctypes.c_float(1.0), ctypes.c_float(0.0)
-    _sgemv()(b"N", ctypes.byref(m), ctypes.byref(n), ctypes.byref(one), rows.ctypes.data, ctypes.byref(lda),
-             weight.ctypes.data, ctypes.byref(step), ctypes.byref(zero), result.ctypes.data, ctypes.byref(step))
-    return result
 
 
 def accumulate_product(weights_t: np.ndarray, values: np.ndarray, out: np.ndarray) -> None:

@@ -6,9 +6,16 @@ product with 6 rows and 10 inner terms ran at 2.5 GFLOP/s, and the
 one-term ambient product another 0.3 s.  Here a short tile of every photo's
 texels is converted once (it stays in the core's cache), multiplied by every
 fold's weights four photos at a time, and the sums are added to each fold's
-pixel-major coefficients, which are read and written once per block: 0.5 s
-for the same block, and 0.30 s once its loops index slices from 0 (0.58 s
-before, on another VM of the same type; a one-term fold 0.09 against 0.36 s).
+coefficients, which are read and written once per block: 0.5 s for the same
+block, and 0.30 s once its loops index slices from 0 (0.58 s before, on
+another VM of the same type; a one-term fold 0.09 against 0.36 s).
+
+Why term-major coefficients (one row of all values per term): a tile's sums
+are then added along contiguous rows, in vector instructions.  Added to
+pixel-major coefficients (a pixel's terms side by side), each sum was a
+scalar load and store: HSH2's nine terms and the ambient map's one took
+0.53 s per block of ten 8-megapixel photos that way (0.31 s of it adding),
+0.21 s term-major, against 0.37 s through BLAS, on the 2-core VM.
 """
 from __future__ import annotations
 
@@ -18,12 +25,12 @@ from numba.extending import intrinsic
 
 # Values per tile: a multiple of 1, 2, 3 and 4 channels, small enough that the tile's floats of a block of
 # photos and their sums stay in the core's L2 cache.
-TILE_VALUES = 1536
+TILE_VALUES = 384
 
 
 def fold_arrays(images: list, table: np.ndarray, channel_scale: np.ndarray, weights: np.ndarray, results: list,
                 start: int = 0, stop: int | None = None) -> None:
-    """results[g][v, m] += Σ_j weights[T_g + m, j] · x_j[v] for every fold g (T_g: its first row), in place,
+    """results[g][m, v] += Σ_j weights[T_g + m, j] · x_j[v] for every fold g (T_g: its first row), in place,
     for the values v in [start, stop) (default all; ``start`` a multiple of :data:`TILE_VALUES`).
 
     ``images`` are b 1-D C-contiguous integer texel arrays of one length P
@@ -31,20 +38,23 @@ def fold_arrays(images: list, table: np.ndarray, channel_scale: np.ndarray, weig
     ``table[images[j][v]]`` when ``table`` (float32, one entry per texel
     value) is not empty, times ``channel_scale[j, v % C]`` (float32 b × C).
     ``weights`` are float32 T × b, every fold's terms one after another;
-    ``results`` the folds' C-contiguous float32 P × M_g arrays.  The arrays
-    are handed to the compiled loop by address (a list of arrays would be a
-    numba container, whose methods compile anew in every process: 1.4 s), so
-    they must stay alive and unchanged in shape until this returns, as they do.
+    ``results`` the folds' C-contiguous float32 M_g × P arrays (term-major:
+    one row of P values per term).  The arrays are handed to the compiled
+    loop by address (a list of arrays would be a numba container, whose
+    methods compile anew in every process: 1.4 s), so they must stay alive
+    and unchanged in shape until this returns, as they do.
     """
-    stop = images[0].shape[0] if stop is None else stop
-    if start % TILE_VALUES or not 0 <= start <= stop <= images[0].shape[0]:
+    values = images[0].shape[0]
+    stop = values if stop is None else stop
+    if start % TILE_VALUES or not 0 <= start <= stop <= values:
         raise ValueError(f"values [{start}, {stop}) are not a run of whole tiles of the images")
+    if any(result.ndim != 2 or result.shape[1] != values or not result.flags.c_contiguous for result in results):
+        raise ValueError(f"the results must be C-contiguous term-major arrays of {values} values a term")
     # A run's tiles start where the whole array's do, so each value's sums are the same bytes.
     addresses = np.array([image.ctypes.data + start * image.itemsize for image in images], np.int64)
-    result_addresses = np.array([result.ctypes.data + start * result.shape[1] * result.itemsize
-                                 for result in results], np.int64)
-    first_terms = np.cumsum([0] + [result.shape[1] for result in results]).astype(np.int64)
-    fold_block(addresses, stop - start, images[0][:0], table, np.ascontiguousarray(channel_scale, np.float32),
+    result_addresses = np.array([result.ctypes.data + start * result.itemsize for result in results], np.int64)
+    first_terms = np.cumsum([0] + [result.shape[0] for result in results]).astype(np.int64)
+    fold_block(addresses, stop - start, values, images[0][:0], table, np.ascontiguousarray(channel_scale, np.float32),
                np.ascontiguousarray(weights, np.float32), result_addresses, first_terms)
 
 
@@ -59,10 +69,10 @@ def _pointer(typingctx, address, witness):
 
 
 @njit(cache=True, nogil=True, fastmath={"contract"})
-def fold_block(addresses, values, texel, table, channel_scale, weights, result_addresses, first_terms):
-    """The loop of :func:`fold_arrays`: ``addresses`` of the images (``values`` texels each, of the dtype of the
-    empty array ``texel``), ``result_addresses`` of the folds' results, ``first_terms`` (G + 1) their rows in
-    ``weights``."""
+def fold_block(addresses, values, row_length, texel, table, channel_scale, weights, result_addresses, first_terms):
+    """The loop of :func:`fold_arrays`: ``addresses`` of the images' first texels (``values`` texels each, of the
+    dtype of the empty array ``texel``), ``result_addresses`` of the folds' first sums (rows of ``row_length``
+    values, term after term), ``first_terms`` (G + 1) their rows in ``weights``."""
     count = addresses.shape[0]
     channels = channel_scale.shape[1]
     terms = weights.shape[0]
@@ -85,9 +95,11 @@ def fold_block(addresses, values, texel, table, channel_scale, weights, result_a
         for t in range(terms):
             _weighted_sum(floats, weights[t], width, sums[t])
         for g in range(result_addresses.shape[0]):
-            terms_g = first_terms[g + 1] - first_terms[g]
-            flat = carray(_pointer(result_addresses[g], witness), (values * terms_g,))
-            _add_transposed(flat, sums, first_terms[g], terms_g, start, width)
+            first = first_terms[g]
+            for m in range(first_terms[g + 1] - first):
+                # This run's values of row m of fold g.
+                row = carray(_pointer(result_addresses[g] + m * row_length * 4, witness), (values,))
+                _add_row(row, sums[first + m], start, width)
 
 
 @njit(nogil=True, inline="always", fastmath={"contract"})
@@ -132,29 +144,11 @@ def _weighted_sum(floats, weight, width, total):
 
 
 @njit(nogil=True, inline="always", fastmath={"contract"})
-def _add_transposed(flat, sums, offset, terms, start, width):
-    """flat[(start + v) · terms + m] += sums[offset + m, v]: with the term counts of the folds the shared pass
-    compiles (the ambient map 1, least-squares PS 3, HSH1 4, PTM 6) as constants, so that the compiler unrolls
-    the terms of a pixel (2.6 times faster than a loop over a run-time count)."""
-    if terms == 1:
-        _add_terms(flat, sums, offset, start, width, 1)
-    elif terms == 3:
-        _add_terms(flat, sums, offset, start, width, 3)
-    elif terms == 4:
-        _add_terms(flat, sums, offset, start, width, 4)
-    elif terms == 6:
-        _add_terms(flat, sums, offset, start, width, 6)
-    else:
-        _add_terms(flat, sums, offset, start, width, terms)
-
-
-@njit(nogil=True, inline="always", fastmath={"contract"})
-def _add_terms(flat, sums, offset, start, width, terms):
-    pixels = flat[start * terms:(start + width) * terms]  # slices indexed from 0 (see _convert)
-    rows = sums[offset:offset + terms]
+def _add_row(row, total, start, width):
+    """row[start + v] += total[v] for v < ``width``: one term's sums of a tile, added along its contiguous row."""
+    target = row[start:start + width]  # a slice indexed from 0 (see _convert)
     for v in range(width):
-        for m in range(terms):
-            pixels[v * terms + m] += rows[m, v]
+        target[v] += total[v]
 
 
 def load_compiled() -> None:
@@ -165,4 +159,4 @@ def load_compiled() -> None:
     before it measures what the process already holds.
     """
     fold_arrays([np.zeros(3, np.uint8)], np.empty(0, np.float32), np.ones((1, 3), np.float32),
-                np.ones((1, 1), np.float32), [np.zeros((3, 1), np.float32)])
+                np.ones((1, 1), np.float32), [np.zeros((1, 3), np.float32)])

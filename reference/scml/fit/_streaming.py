@@ -24,7 +24,7 @@ import scipy.linalg.cython_blas  # noqa: F401
 from threadpoolctl import threadpool_limits
 
 from ..acquisition import Acquisition, linear_lookup_table
-from ._blas import accumulate_product, add_weighted_rows, weighted_row_sum
+from ._blas import accumulate_product, add_weighted_rows
 from ._convert_kernel import convert, gather_converted
 from ._fold_kernel import TILE_VALUES as FOLD_TILE_VALUES, fold_arrays, load_compiled
 from ._idle_core import run_boundaries, share_with_idle_core
@@ -60,12 +60,13 @@ def solve_operator(design: np.ndarray, what: str, ridge: float | None = None) ->
 
 
 class LinearFold:
-    """Consumer of :func:`run_pass`: Σ_i operator[:, i] ⊗ image_i, float32 P·C × M coefficients.
+    """Consumer of :func:`run_pass`: Σ_i operator[:, i] ⊗ image_i, float32 coefficients.
 
     ``operator`` is M×N (M terms, N lights).  ``linear`` folds the linear
     values of sRGB inputs (table look-up), else the texels / their maximum.
-    Per-light intensities are divided out.  After the pass, :meth:`values`
-    gives the H×W×C×M result.
+    Per-light intensities are divided out.  The accumulator ``result`` is
+    term-major, M × P·C (one row per term, see :mod:`scml.fit._fold_kernel`);
+    after the pass, :meth:`values` gives it as H×W×C×M.
     """
 
     def __init__(self, operator: np.ndarray, linear: bool = False):
@@ -76,10 +77,11 @@ class LinearFold:
         self.columns: list = []
 
     def values(self) -> np.ndarray:
-        """The accumulated H×W×C×M float32 coefficients (a view of the accumulator)."""
+        """The accumulated H×W×C×M float32 coefficients: a view of the accumulator, whose terms are its slowest
+        axis (``np.moveaxis(values, -1, 0)`` is C-contiguous)."""
         if self.result is None:
             raise FitError("the acquisition has no images")
-        return self.result.reshape(self.shape + (self.operator.shape[0],))
+        return np.moveaxis(self.result.reshape((self.operator.shape[0],) + self.shape), 0, -1)
 
 
 class MixedFold:
@@ -395,7 +397,7 @@ def _allocate_results(folds: list, mixed: list, shape: tuple) -> Future:
 
     def allocate() -> None:
         for fold in folds:
-            fold.result = populated_zeros((values, fold.operator.shape[0]), np.float32)
+            fold.result = populated_zeros((fold.operator.shape[0], values), np.float32)
         for fold in mixed:
             fold.result = populated_zeros((values // shape[-1], fold.weights.shape[2]), np.float32)
     pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="scml-allocate")
@@ -444,13 +446,12 @@ TILE_VALUES = 64 * 1024
 
 
 # Folds of at most this many terms go through the compiled loop, larger ones through BLAS.  On blocks of ten
-# 8-megapixel photos in the same runs: PTM's 6 terms with the ambient map's 1, 0.90-0.98 s compiled against
-# 0.92-1.13 s through BLAS; HSH2's 9 terms with the ambient map, 1.19-1.35 s compiled against 0.70-1.12 s
-# (OpenBLAS's product gains on the loop as the terms grow).  A one-term fold (the ambient map) joins BLAS's
-# folds when there are any: a second conversion of the texels for it alone made an hsh2 encode's folds 1.4 s
-# slower.  With the compiled loops vectorised (see scml.fit._fold_kernel), HSH2's 9 terms with the ambient map
-# took 0.57-0.67 s compiled (its terms unrolled) against 0.48-0.69 s through BLAS: no reason to move the limit.
-COMPILED_FOLD_TERMS = 8
+# 8-megapixel photos, with the coefficients term-major (see scml.fit._fold_kernel), in the same runs on the 2-core
+# VM: HSH2's 9 terms with the ambient map's 1 took 0.21-0.25 s compiled against 0.35-0.65 s through BLAS, PTM's 6
+# with the ambient map 0.16 s against 0.37-0.45 s, least-squares PS's 3 0.08-0.12 s against 0.34-0.38 s; HSH3's 16
+# terms 0.33-0.52 s against 0.27-0.32 s (OpenBLAS's product gains on the loop as the terms grow).  A one-term fold
+# (the ambient map) joins BLAS's folds when there are any, rather than convert the texels a second time.
+COMPILED_FOLD_TERMS = 9
 
 
 def compiled_folds(folds: list, dtype) -> list:
@@ -468,7 +469,7 @@ IDLE_CORE_RUNS = 16
 
 
 def _fold(folds: list, block: list, channel_scale: np.ndarray, linear: bool, idle=None) -> None:
-    """fold.result (P×M, C order) += float(block)ᵀ (P×b) @ weights (b×M) for every fold, in place.
+    """fold.result (M×P, C order) += weightsᵀ (M×b) @ float(block) (b×P) for every fold, in place.
 
     Integer texels of folds of up to :data:`COMPILED_FOLD_TERMS` terms go to
     the compiled loop of :mod:`scml.fit._fold_kernel`, which converts each
@@ -507,8 +508,8 @@ def _fold_blas(folds: list, block: list, channel_scale: np.ndarray, linear: bool
                stop: int | None = None) -> None:
     """:func:`_fold` through BLAS for the values [first, stop) (``first`` a multiple of the tile), a tile at a time:
     the tile's texels are converted to floats once for all ``folds``, then each fold adds one in-place product
-    (a one-term fold a matrix-vector product, whose tile sum is added to the result afterwards)."""
-    weights = [np.asfortranarray(np.stack(fold.columns, axis=1).astype(np.float32)) for fold in folds]  # M×b
+    to its term-major result."""
+    weights = [np.ascontiguousarray(np.stack(fold.columns, axis=1), np.float32) for fold in folds]  # M×b
     channels = channel_scale.shape[1]
     scaled = not np.all(channel_scale == 1.0)
     dtype = block[0].dtype
@@ -529,13 +530,10 @@ def _fold_blas(folds: list, block: list, channel_scale: np.ndarray, linear: bool
                 np.copyto(row, part, casting="unsafe")
         if scaled:
             out.reshape(len(block), -1, channels)[:] *= channel_scale[:, None, :]
-        # Through ctypes, which leaves the GIL free for a second folding thread: the same BLAS calls as SciPy's
-        # sgemm and sgemv wrappers make (whose wrappers hold the GIL), so the same sums.
+        # Through ctypes, which leaves the GIL free for a second folding thread: the call SciPy's sgemm wrapper
+        # makes (whose wrapper holds the GIL), so the same sums.
         for fold, weight in zip(folds, weights):
-            if weight.shape[0] == 1:
-                fold.result[start:start + width, 0] += weighted_row_sum(out, weight[0])
-            else:
-                add_weighted_rows(weight, out, fold.result[start:start + width])
+            add_weighted_rows(weight, out, fold.result[:, start:start + width])
 
 
 def accumulate_mixed(acquisition, weights: np.ndarray, linear: bool = False, progress=None,

@@ -217,15 +217,24 @@ def _plane_image(values: np.ndarray, bits: int, jpeg_quality: int | None) -> tup
     return encode_png(texels, **PNG_OPTIONS), "image/png", offset, scale, fraction
 
 
-def _submit_planes(pool, coefficients: np.ndarray, bits: int, jpeg_quality: int | None,
-                   terms_per_channel: int | None = None) -> list:
-    """Start quantising and encoding an H×W×K coefficient array's planes (grouped by :func:`channel_groups`).
+def _submit_planes(pool, model, bits: int, jpeg_quality: int | None) -> list:
+    """Start quantising and encoding a model's planes (grouped by :func:`channel_groups`).
 
-    Each group is a strided view of the coefficients (no copy); quantisation
-    works on it a band at a time and the compressors release the GIL, so the
-    planes of every model and the maps encode on all cores at once.
+    Coefficients kept term-major, as the shared pass leaves them (see
+    :func:`term_planes`), have each plane's values side by side already:
+    each plane is quantised and compressed by one task of the pool, without
+    a copy of the coefficients.  Otherwise each group is a strided view of
+    the H×W×K coefficient vector (no copy); quantisation works on it a band
+    at a time and the compressors release the GIL, so the planes of every
+    model and the maps encode on all cores at once.
     """
-    groups = channel_groups(coefficients.shape[-1], terms_per_channel)
+    planes = term_planes(model)
+    if planes is not None:
+        terms = len(planes)
+        return [([k, terms + k, 2 * terms + k], pool.submit(_quantized_plane, planes[k], bits, jpeg_quality))
+                for k in range(terms)]
+    _, coefficients = model_vector(model)
+    groups = channel_groups(coefficients.shape[-1], terms_per_channel(model))
     if coefficients.dtype == np.float32 and coefficients.ndim == 3 and coefficients.flags.c_contiguous:
         # All planes quantised in one pass over the coefficients (on every core, before this returns), then
         # each compressed on the pool: the same texels, offsets and scales as plane by plane.
@@ -233,6 +242,24 @@ def _submit_planes(pool, coefficients: np.ndarray, bits: int, jpeg_quality: int 
         return [(group, pool.submit(_compress_plane, _channels(texels, group), [offsets[i] for i in group],
                                     [scales[i] for i in group], jpeg_quality)) for group in groups]
     return [(group, pool.submit(_plane_image, _channels(coefficients, group), bits, jpeg_quality)) for group in groups]
+
+
+def term_planes(model) -> np.ndarray | None:
+    """n×H×W×3 C-contiguous float32 planes (plane k: term k of R, G and B) when ``model`` is a PTM ``rgb`` or HSH
+    model over 3 channels whose H×W×3×n coefficients are a view of term-major values; else None."""
+    terms = terms_per_channel(model)
+    if terms is None:
+        return None
+    planes = np.moveaxis(model.coefficients, -1, 0)
+    if planes.shape[0] != terms or planes.shape[-1] != 3 or planes.dtype != np.float32 or not planes.flags.c_contiguous:
+        return None
+    return planes
+
+
+def _quantized_plane(values: np.ndarray, bits: int, jpeg_quality: int | None) -> tuple:
+    """:func:`_plane_image` of one C-contiguous float32 H×W×3 plane, quantised on this thread alone."""
+    texels, offsets, scales = quantize_channels(values, 8 if jpeg_quality else bits, workers=1)
+    return _compress_plane(texels, offsets, scales, jpeg_quality)
 
 
 def _compress_plane(texels: np.ndarray, offset: list, scale: list, jpeg_quality: int | None) -> tuple:
@@ -252,10 +279,9 @@ def start_planes(pool, model, bits: int = 8, jpeg_quality: int | None = None) ->
     them itself (the same bytes, in the same order).
     """
     _check_plane_options(bits, jpeg_quality)
-    _, vector = model_vector(model)
-    if vector is None:
+    if isinstance(model, LambertianModel):
         return None
-    return _submit_planes(pool, vector, bits, jpeg_quality, terms_per_channel(model))
+    return _submit_planes(pool, model, bits, jpeg_quality)
 
 
 def _check_plane_options(bits: int, jpeg_quality: int | None) -> None:
@@ -319,27 +345,34 @@ def terms_per_channel(model) -> int | None:
     return None
 
 
-def model_vector(model) -> tuple[dict, np.ndarray | None]:
-    """The spec's JSON properties of a model and its H×W×K coefficient vector (None for Lambertian)."""
+def model_properties(model) -> dict:
+    """The spec's JSON properties of a model (besides its planes or maps)."""
     if isinstance(model, PTMModel):
-        vector = model.coefficients.reshape(model.coefficients.shape[:2] + (-1,))
-        return {"type": "ptm", "colorModel": model.color_model, "signal": model.signal}, vector
+        return {"type": "ptm", "colorModel": model.color_model, "signal": model.signal}
     if isinstance(model, HSHModel):
-        vector = model.coefficients.reshape(model.coefficients.shape[:2] + (-1,))
-        return {"type": "hsh", "order": model.order, "signal": model.signal}, vector
+        return {"type": "hsh", "order": model.order, "signal": model.signal}
     if isinstance(model, RBFModel):
-        properties = {"type": "rbf", "colorModel": model.color_model, "signal": model.signal,
-                      "components": [int(c) for c in model.components], "sigma": float(model.sigma),
-                      "cutoff": float(model.cutoff), "basis": [short_float(v) for v in np.asarray(model.basis, np.float32)]}
-        return properties, model.coefficients
+        return {"type": "rbf", "colorModel": model.color_model, "signal": model.signal,
+                "components": [int(c) for c in model.components], "sigma": float(model.sigma),
+                "cutoff": float(model.cutoff), "basis": [short_float(v) for v in np.asarray(model.basis, np.float32)]}
     if isinstance(model, BilinearModel):
-        properties = {"type": "bilinear", "colorModel": model.color_model, "signal": model.signal,
-                      "components": [int(c) for c in model.components], "resolution": int(model.resolution),
-                      "basis": [short_float(v) for v in np.asarray(model.basis, np.float32)]}
-        return properties, model.coefficients
+        return {"type": "bilinear", "colorModel": model.color_model, "signal": model.signal,
+                "components": [int(c) for c in model.components], "resolution": int(model.resolution),
+                "basis": [short_float(v) for v in np.asarray(model.basis, np.float32)]}
     if isinstance(model, LambertianModel):
-        return {"type": "lambertian", "signal": "linear"}, None
+        return {"type": "lambertian", "signal": "linear"}
     raise ScmlError(f"cannot encode a model of type {type(model).__name__}")
+
+
+def model_vector(model) -> tuple[dict, np.ndarray | None]:
+    """The spec's JSON properties of a model and its H×W×K coefficient vector (None for Lambertian); a copy for
+    term-major coefficients (see :func:`term_planes`)."""
+    properties = model_properties(model)
+    if isinstance(model, (PTMModel, HSHModel)):
+        return properties, model.coefficients.reshape(model.coefficients.shape[:2] + (-1,))
+    if isinstance(model, (RBFModel, BilinearModel)):
+        return properties, model.coefficients
+    return properties, None
 
 
 def _map_image(data: MapData) -> tuple[bytes, dict]:
@@ -396,18 +429,17 @@ def _add_maps(writer: _Writer, submitted: list) -> list:
     return entries
 
 
-def _submit_view(pool, view: ViewContent, vectors: dict, bits: int, jpeg_quality: int | None) -> tuple[list, dict]:
+def _submit_view(pool, view: ViewContent, bits: int, jpeg_quality: int | None) -> tuple[list, dict]:
     """Start encoding a view's maps and the planes of its models: (map work, model id -> plane work)."""
     map_work = [pool.submit(_map_image, data) for data in view.maps]
     plane_work = {}
-    for model_id, (_, vector) in vectors.items():
+    for model_id, model in view.models.items():
         if model_id in view.stored:
             continue
         if model_id in view.exact:
-            plane_work[model_id] = _submit_exact(pool, view.exact[model_id][0], terms_per_channel(view.models[model_id]))
-        elif vector is not None:
-            plane_work[model_id] = view.pending.get(model_id) or _submit_planes(
-                pool, vector, bits, jpeg_quality, terms_per_channel(view.models[model_id]))
+            plane_work[model_id] = _submit_exact(pool, view.exact[model_id][0], terms_per_channel(model))
+        elif not isinstance(model, LambertianModel):
+            plane_work[model_id] = view.pending.get(model_id) or _submit_planes(pool, model, bits, jpeg_quality)
     return map_work, plane_work
 
 
@@ -471,11 +503,10 @@ def build(views: list[ViewContent], *, stem: str, binary: bool, bits: int = 8, j
         if side in sides:
             raise ScmlError(f"two views on side {side!r}")
         sides.append(side)
-    vectors = [{model_id: model_vector(model) for model_id, model in view.models.items()} for view in views]
     # Every map and plane of every view is encoded at once on all cores (a view's last image no longer leaves
     # the other cores idle); textures are still added in a fixed order, view by view.
     with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-        work = [_submit_view(pool, view, view_vectors, bits, jpeg_quality) for view, view_vectors in zip(views, vectors)]
+        work = [_submit_view(pool, view, bits, jpeg_quality) for view in views]
         for index, view in enumerate(views):
             side, (map_work, plane_work) = sides[index], work[index]
             maps = _add_maps(writer, map_work)
@@ -484,7 +515,7 @@ def build(views: list[ViewContent], *, stem: str, binary: bool, bits: int = 8, j
                     entry.setdefault("band", 0)
             models = []
             for model_id, model in view.models.items():
-                properties, vector = vectors[index][model_id]
+                properties = model_properties(model)
                 band = view.model_bands.get(model_id, 0)
                 entry = {"id": model_id, **({"band": band} if band or explicit_bands else {}), **properties}
                 if model_id in view.processing:
@@ -494,7 +525,7 @@ def build(views: list[ViewContent], *, stem: str, binary: bool, bits: int = 8, j
                 elif model_id in view.exact:
                     _, offsets, scales = view.exact[model_id]
                     entry["planes"] = _exact_planes(writer, plane_work[model_id], offsets, scales)
-                elif vector is not None:
+                elif not isinstance(model, LambertianModel):
                     entry["planes"], _ = _add_planes(writer, plane_work[model_id], bits, jpeg_quality)
                 else:
                     entry["normalMap"] = next(i for i, m in enumerate(maps) if m["semantic"] == "normal" and m.get("band", 0) == band)

@@ -52,6 +52,10 @@ def quantize(values: np.ndarray, bits: int, clip_fraction: float = 0.0) -> tuple
     return texels, [short_float(v) for v in low32], [short_float(v) for v in scale32], fraction
 
 
+# Below this many channels quantize_channels quantises whole image rows at a time (see band_texels).
+ROW_CHANNELS = 16
+
+
 def quantize_channels(values: np.ndarray, bits: int, workers: int | None = None) -> tuple[np.ndarray, list, list]:
     """:func:`quantize` of every channel of C-contiguous float32 H×W×K ``values`` in two passes over them.
 
@@ -90,9 +94,15 @@ def quantize_channels(values: np.ndarray, bits: int, workers: int | None = None)
         offset64, scale64 = low32.astype(np.float64), scale32.astype(np.float64)
         levels = float((1 << bits) - 1)
 
+        # A compiled loop over a pixel's few channels stays scalar: an image row's values at once, the offsets
+        # and scales repeated for each pixel of the row, go through vector instructions (the same operations per
+        # value, the same texels).  One 8-megapixel plane of 3 channels took 0.165 s pixel by pixel, 0.033 s this way.
+        span = width if channels < ROW_CHANNELS else 1
+        offset_row, scale_row = np.tile(offset64, span), np.tile(scale64, span)
+
         def band_texels(top: int) -> None:
-            quantize_rows(values[top:top + rows].reshape(-1, channels), offset64, scale64, levels,
-                          texels[top:top + rows].reshape(-1, channels))
+            quantize_rows(values[top:top + rows].reshape(-1, span * channels), offset_row, scale_row, levels,
+                          texels[top:top + rows].reshape(-1, span * channels))
         list(pool.map(band_texels, tops))
     return texels, [short_float(v) for v in low32], [short_float(v) for v in scale32]
 
