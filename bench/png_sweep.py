@@ -3,8 +3,9 @@
 Reads the planes (the PNG images a model's ``planes`` name) of each ``.glb``
 given, decodes them (PNG is lossless: these are the texels the encoder
 deflated) and deflates them again with libdeflate at each level and with
-each row filter, and with zlib-ng's run-length strategy (level "rle", the
-encoder's choice for planes), one thread, timing CPU seconds
+each row filter, and with zlib-ng's run-length and Huffman-only strategies
+(levels "rle" and "huffman"; the encoder's planes take "huffman" after the
+Paeth filter), one thread, timing CPU seconds
 (``time.thread_time``) for the filter and the deflate apart.  Prints one table per file and writes the
 records to ``--output`` (JSON).
 
@@ -96,12 +97,11 @@ def filtered(pixels: np.ndarray, kind: str) -> np.ndarray:
 
 
 def deflated_bytes(data: memoryview, level) -> int:
-    """Bytes of ``data`` deflated in a zlib stream by libdeflate at ``level`` (1-12), or by zlib-ng's run-length
-    strategy for ``level`` "rle" (what :func:`scml.imageio.encode_png` does with ``fast``)."""
-    if level == "rle":
-        from zlib_ng import zlib_ng
-        compressor = zlib_ng.compressobj(6, zlib_ng.DEFLATED, 15, 9, zlib_ng.Z_RLE)
-        return len(compressor.compress(data)) + len(compressor.flush())
+    """Bytes of ``data`` deflated in a zlib stream by libdeflate at ``level`` (1-12), or by zlib-ng's run-length or
+    Huffman-only strategy for ``level`` "rle" or "huffman" (the strategies of :func:`scml.imageio.encode_png`)."""
+    if level in ("rle", "huffman"):
+        from scml.imageio import zlib_ng_deflate
+        return len(zlib_ng_deflate(data, level))
     return len(deflate.zlib_compress(data, level))
 
 
@@ -125,8 +125,9 @@ def main() -> int:
         planes = planes_of(path)
         megapixels = sum(p.shape[0] * p.shape[1] for p in planes) / 1e6
         print(f"{path.name}: {len(planes)} planes, {megapixels:.1f} MP in all")
-        runs = [("up", level) for level in levels] + [("up", "rle")] + [
-            (f, int(level)) for f in filters if f != "up" for level in args.filter_levels.split(",")]
+        runs = [("up", level) for level in levels] + [("up", "rle"), ("up", "huffman")] + [
+            (f, level) for f in filters if f != "up"
+            for level in [int(v) for v in args.filter_levels.split(",")] + ["rle", "huffman"]]
         print(f"{'filter':>9} {'level':>5} {'bytes':>12} {'× up 6':>7} {'filter s':>8} {'deflate s':>9}")
         baseline = None
         for kind, level in runs:

@@ -22,21 +22,24 @@ from zlib_ng import zlib_ng
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
-def encode_png(pixels: np.ndarray, srgb: bool = False, level: int = 6, fast: bool = False,
+def encode_png(pixels: np.ndarray, srgb: bool = False, level: int = 6, strategy: str = "default",
                row_filter: str = "up") -> bytes:
     """PNG bytes of H×W, H×W×1, ×3 or ×4 uint8/uint16 ``pixels``; an ``sRGB`` chunk only when asked.
 
     Every row gets the same ``row_filter``: ``"up"`` (type 2) or ``"paeth"``
     (type 4, compiled; see :mod:`scml.gltf._png_filter_kernel`).
 
-    The image data is deflated by libdeflate at ``level`` (1-12): at level 6
-    its output was 0.8 % smaller than zlib's level 6 on the eight planes of
-    an 8-megapixel PTM encode, and made 3.2 times faster (3.3 s against
-    10.7 s); it releases the GIL, so planes compress on every core.
-    ``fast`` deflates with zlib-ng's run-length strategy instead: on
-    photographic maps (noise defeats long matches) it is 10 times faster
-    than zlib level 6 and within 3 % of its size; imports of large legacy
-    maps use it.
+    With the ``"default"`` strategy the image data is deflated by libdeflate
+    at ``level`` (1-12): at level 6 its output was 0.8 % smaller than zlib's
+    level 6 on the eight planes of an 8-megapixel PTM encode, and made 3.2
+    times faster (3.3 s against 10.7 s); it releases the GIL, so planes
+    compress on every core.  ``"rle"`` and ``"huffman"`` deflate with
+    zlib-ng's run-length or Huffman-only strategy instead (see
+    :func:`zlib_ng_deflate`): on photographic maps (noise defeats long
+    matches) run lengths are 10 times faster than zlib level 6 and within
+    3 % of its size, and imports of large legacy maps use them; coefficient
+    planes take Huffman codes after the Paeth filter (see
+    :data:`scml.gltf.encode.PNG_OPTIONS`).
     """
     pixels = np.asarray(pixels)
     if pixels.ndim == 2:
@@ -44,6 +47,8 @@ def encode_png(pixels: np.ndarray, srgb: bool = False, level: int = 6, fast: boo
     height, width, channels = pixels.shape
     if pixels.dtype not in (np.uint8, np.uint16) or channels not in (1, 3, 4):
         raise ValueError(f"cannot write a PNG of {pixels.dtype} with {channels} channels")
+    if strategy not in ("default", "rle", "huffman"):
+        raise ValueError(f"unknown deflate strategy {strategy!r}")
     depth = 16 if pixels.dtype == np.uint16 else 8
     colour_type = {1: 0, 3: 2, 4: 6}[channels]
     rows = np.ascontiguousarray(pixels.astype(">u2") if depth == 16 else pixels).reshape(height, -1).view(np.uint8)
@@ -59,14 +64,21 @@ def encode_png(pixels: np.ndarray, srgb: bool = False, level: int = 6, fast: boo
     if srgb:
         chunks.append(_chunk(b"sRGB", b"\x00"))
     data = memoryview(filtered.reshape(-1))
-    if fast:
-        compressor = zlib_ng.compressobj(6, zlib_ng.DEFLATED, 15, 9, zlib_ng.Z_RLE)
-        compressed = compressor.compress(data) + compressor.flush()
+    if strategy != "default":
+        compressed = zlib_ng_deflate(data, strategy)
     else:
         chosen = _deflate_level(data, level)
         compressed = deflate.zlib_compress(data, chosen) if chosen else zlib.compress(data, 0)
     chunks += [_chunk(b"IDAT", compressed), _chunk(b"IEND", b"")]
     return PNG_SIGNATURE + b"".join(chunks)
+
+
+def zlib_ng_deflate(data, strategy: str) -> bytes:
+    """A zlib stream of ``data`` by zlib-ng at level 6 with its ``"rle"`` (run lengths of the previous byte only)
+    or ``"huffman"`` (no matches: Huffman codes of the bytes) strategy."""
+    kind = {"rle": zlib_ng.Z_RLE, "huffman": zlib_ng.Z_HUFFMAN_ONLY}[strategy]
+    compressor = zlib_ng.compressobj(6, zlib_ng.DEFLATED, 15, 9, kind)
+    return compressor.compress(data) + compressor.flush()
 
 
 PROBE = 1 << 17

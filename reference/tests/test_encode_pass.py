@@ -264,3 +264,36 @@ def test_the_passs_blas_folds_run_on_one_thread(photos):
                             timeout=300, env={**__import__("os").environ, "OPENBLAS_NUM_THREADS": "2"})
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip().splitlines()[-1] == "[1]", result.stdout
+
+
+FLOAT_CHILD = """
+import sys
+import numpy as np
+from threadpoolctl import threadpool_info
+import scml.fit._streaming as streaming
+from scml.acquisition import ArrayAcquisition
+from scml.fit import fit_hsh
+from scml.scenes import synthrti_dome
+seen = []
+original = streaming._fold_blas
+def recording(*args, **kwargs):
+    original(*args, **kwargs)
+    seen.extend(library["num_threads"] for library in threadpool_info() if library["user_api"] == "blas")
+streaming._fold_blas = recording
+directions = synthrti_dome()
+stack = np.random.default_rng(3).uniform(0.1, 0.9, (len(directions), 40, 40, 3)).astype(np.float32)
+loaded = "scipy.linalg.cython_blas" in sys.modules
+fit_hsh(ArrayAcquisition(directions, stack), 2)  # nine terms, compiled for integer texels: BLAS for float ones
+print(loaded, sorted(set(seen)))
+"""
+
+
+def test_float_texels_load_scipys_blas_within_the_passs_thread_limit():
+    """A pass whose folds are all compiled does not import SciPy's BLAS up front; float texels then fold through
+    it, loaded once the first image shows them, and held to one thread like the rest."""
+    import subprocess
+    import sys
+    result = subprocess.run([sys.executable, "-c", FLOAT_CHILD], capture_output=True, text=True, timeout=300,
+                            env={**__import__("os").environ, "OPENBLAS_NUM_THREADS": "2"})
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip().splitlines()[-1] == "False [1]", result.stdout

@@ -42,13 +42,14 @@ def test_paeth_filter_matches_the_specification(shape, step):
     np.testing.assert_array_equal(out, paeth_by_the_book(noise, step))
 
 
+@pytest.mark.parametrize("strategy", ["default", "rle", "huffman"])
 @pytest.mark.parametrize("row_filter", ["up", "paeth"])
 @pytest.mark.parametrize("shape, dtype", [((13, 17, 3), np.uint8), ((11, 6), np.uint8), ((9, 10, 4), np.uint8),
                                           ((8, 7, 3), np.uint16), ((6, 5, 1), np.uint16)])
-def test_png_round_trips_with_either_filter(row_filter, shape, dtype):
+def test_png_round_trips_with_either_filter_and_every_strategy(row_filter, strategy, shape, dtype):
     rng = np.random.default_rng(7)
     pixels = rng.integers(0, np.iinfo(dtype).max + 1, shape).astype(dtype)
-    data = encode_png(pixels, row_filter=row_filter, level=2)
+    data = encode_png(pixels, row_filter=row_filter, level=2, strategy=strategy)
     # pypng undoes every filter type itself and reads 16-bit colour, which Pillow narrows to 8 bits.
     width, height, rows, info = png.Reader(bytes=data).read()
     decoded = np.vstack([np.asarray(row, np.int64) for row in rows]).reshape(shape)
@@ -59,6 +60,8 @@ def test_png_round_trips_with_either_filter(row_filter, shape, dtype):
             np.testing.assert_array_equal(np.asarray(image).reshape(shape), pixels)
 
 
-def test_an_unknown_filter_is_refused():
+def test_an_unknown_filter_or_strategy_is_refused():
     with pytest.raises(ValueError):
         encode_png(np.zeros((2, 2), np.uint8), row_filter="average")
+    with pytest.raises(ValueError, match="strategy"):
+        encode_png(np.zeros((2, 2), np.uint8), strategy="fixed")

@@ -41,6 +41,10 @@ def paeth_filter(rows, step, out):
         current, above, target = rows[y], rows[y - 1], out[y]
         for i in range(lead):  # no left neighbour: the predictor is the byte above (Up)
             target[1 + i] = np.uint8((np.int32(current[i]) - np.int32(above[i])) & 0xFF)
-        for i in range(lead, length):
-            predictor = _predict(np.int32(current[i - step]), np.int32(above[i]), np.int32(above[i - step]))
-            target[1 + i] = np.uint8((np.int32(current[i]) - predictor) & 0xFF)
+        # Slices indexed from 0 rather than rows indexed at i - step: the compiler must otherwise allow for
+        # negative indices, and left the loop scalar.
+        byte, left, up, corner = current[lead:], current[:length - lead], above[lead:], above[:length - lead]
+        filtered = target[1 + lead:]
+        for i in range(length - lead):
+            predictor = _predict(np.int32(left[i]), np.int32(up[i]), np.int32(corner[i]))
+            filtered[i] = np.uint8((np.int32(byte[i]) - predictor) & 0xFF)

@@ -34,11 +34,14 @@ NEAREST, LINEAR, LINEAR_MIPMAP_LINEAR, CLAMP = 9728, 9729, 9987, 33071
 SOURCES_FOLDER = "sources"
 CUBE_NET = {"front": (0, 0), "top": (0, 1), "bottom": (0, -1), "left": (-1, 0), "right": (1, 0), "back": (2, 0)}
 GENERATOR = f"scml {__version__} (EXT_scml reference encoder)"
-# How the encoder deflates the PNGs of fitted models' coefficient planes: chosen from bench/png_sweep.py on the
-# planes of 8-megapixel encodes (see the Performance page): zlib-ng's run-length strategy wrote 3.9-4.0 % fewer
-# bytes than libdeflate level 2 (the earlier choice) in 0-45 % less CPU time.  Maps, which legacy imports derive
-# too, keep encode_png's defaults, so that imports stay byte-for-byte and free of the compiled filter.
-PNG_OPTIONS = {"fast": True, "row_filter": "up"}
+# How the encoder deflates the PNGs of fitted models' coefficient planes, chosen from bench/png_sweep.py (see the
+# Performance page; docs/evidence/png_sweep.json): the Paeth filter with zlib-ng's Huffman-only strategy wrote
+# fewer bytes than the Up filter with its run-length strategy (the earlier choice) on all nine files measured,
+# 8-megapixel encodes of the benchmark stack and encodes of three RealRTI captures (1.6-14 % fewer; 2.8 % on the
+# stack's hsh2 planes, 14 % on item1 upscaled 6x), in 9-35 % less deflate CPU time on the large ones.  The
+# compiled Paeth filter takes 0.02 s per 8-megapixel plane.  Maps, which legacy imports derive too, keep
+# encode_png's defaults, so that imports stay byte-for-byte.
+PNG_OPTIONS = {"strategy": "huffman", "row_filter": "paeth"}
 
 
 @dataclass
@@ -389,7 +392,7 @@ def _map_image(data: MapData) -> tuple[bytes, dict]:
         colour = data.semantic in ("albedo", "ambient")
         if colour and data.transfer != "srgb":
             entry["transfer"] = data.transfer
-        return encode_png(texels, srgb=colour and data.transfer == "srgb", fast=True), entry
+        return encode_png(texels, srgb=colour and data.transfer == "srgb", strategy="rle"), entry
     if data.semantic == "normal":
         texels = _map_texels(data.values, lambda v: np.rint((np.clip(v, -1, 1) + 1) * np.float32(127.5)))
         return encode_png(texels), entry
