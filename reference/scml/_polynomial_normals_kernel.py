@@ -91,3 +91,43 @@ def hsh_normals_rows(coefficients, basis, inverse, out):
             out[p, 0], out[p, 1], out[p, 2] = x / length, y / length, z / length
         else:
             out[p, 0], out[p, 1], out[p, 2] = 0.0, 0.0, 1.0
+
+
+@njit(cache=True, nogil=True)
+def hsh_normals_planes(planes, start, stop, basis, inverse, out):
+    """:func:`hsh_normals_rows` of the pixels [start, stop) of term-major coefficients, the same floats.
+
+    ``planes`` float32 n × (P·3), C-contiguous: row k holds term k of every
+    pixel's R, G and B side by side (the shared pass's layout, see
+    :func:`scml.gltf.encode.term_planes`); ``out`` float32 (stop − start) × 3.
+    The sums run term by term along the pixels, each pixel's in the same
+    order as :func:`hsh_normals_rows`, so the compiler spreads pixels over
+    vector lanes (0.17 against 0.31 s on one core for an 8-megapixel HSH2 model).
+    """
+    terms = planes.shape[0]
+    count = stop - start
+    three = np.float32(3.0)
+    s0, s1, s2 = np.zeros(count, np.float32), np.zeros(count, np.float32), np.zeros(count, np.float32)
+    for k in range(terms):
+        values = planes[k, 3 * start:3 * stop]  # a slice indexed from 0: the loop vectorises
+        b0, b1, b2 = basis[k, 0], basis[k, 1], basis[k, 2]
+        for p in range(count):
+            total = values[3 * p]
+            total += values[3 * p + 1]
+            total += values[3 * p + 2]
+            luminance = total / three
+            s0[p] += luminance * b0
+            s1[p] += luminance * b1
+            s2[p] += luminance * b2
+    i00, i10, i20 = inverse[0, 0], inverse[1, 0], inverse[2, 0]
+    i01, i11, i21 = inverse[0, 1], inverse[1, 1], inverse[2, 1]
+    i02, i12, i22 = inverse[0, 2], inverse[1, 2], inverse[2, 2]
+    for p in range(count):
+        x = s0[p] * i00 + s1[p] * i10 + s2[p] * i20
+        y = s0[p] * i01 + s1[p] * i11 + s2[p] * i21
+        z = s0[p] * i02 + s1[p] * i12 + s2[p] * i22
+        length = np.sqrt(x * x + y * y + z * z)
+        if length > np.float32(1e-12):
+            out[p, 0], out[p, 1], out[p, 2] = x / length, y / length, z / length
+        else:
+            out[p, 0], out[p, 1], out[p, 2] = 0.0, 0.0, 1.0

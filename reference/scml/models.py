@@ -184,6 +184,10 @@ class HSHModel:
         basis = hsh_basis(lights, self.order).T.astype(np.float32)
         inverse = np.linalg.inv(lights).T.astype(np.float32)
         height, width = self.coefficients.shape[:2]
+        planes = np.moveaxis(self.coefficients, -1, 0)
+        if compiled_normals(height * width) and planes.shape[-1] == 3 and planes.flags.c_contiguous and \
+                planes.dtype == np.float32:
+            return _hsh_normals_of_planes(planes.reshape(planes.shape[0], -1), height, width, basis, inverse)
         if compiled_normals(height * width):
             from ._polynomial_normals_kernel import hsh_normals_rows
 
@@ -195,6 +199,25 @@ class HSHModel:
             def band(rows: np.ndarray) -> np.ndarray:
                 return _hsh_normals_chunk(channel_mean(rows).reshape(-1, basis.shape[0]), basis, inverse)
         return map_row_bands(band, self.coefficients, 3)
+
+
+def _hsh_normals_of_planes(planes: np.ndarray, height: int, width: int, basis: np.ndarray,
+                           inverse: np.ndarray) -> np.ndarray:
+    """float32 H×W×3 normals of term-major RGB coefficients (n × H·W·3, as the shared pass leaves them), chunks
+    of :data:`PIXEL_CHUNK` pixels on every core: the floats of the pixel-major loop."""
+    from concurrent.futures import ThreadPoolExecutor
+    import os
+
+    from ._polynomial_normals_kernel import hsh_normals_planes
+    pixels = height * width
+    out = np.empty((pixels, 3), np.float32)
+
+    def chunk(start: int) -> None:
+        stop = min(pixels, start + PIXEL_CHUNK)
+        hsh_normals_planes(planes, start, stop, basis, inverse, out[start:stop])
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        list(pool.map(chunk, range(0, pixels, PIXEL_CHUNK)))
+    return out.reshape(height, width, 3)
 
 
 def _hsh_normals_chunk(luminance: np.ndarray, basis: np.ndarray, inverse: np.ndarray) -> np.ndarray:

@@ -95,6 +95,11 @@ def test_hsh_normals_are_the_same_floats_compiled_and_in_numpy(monkeypatch):
     coefficients[2, 3] = 0.0
     monkeypatch.setattr(models, "COMPILED_NORMALS_PIXELS", 0)
     compiled = HSHModel(coefficients, 3).normals()
+    # Term-major coefficients, as the shared pass leaves them, take the loop along each term's plane: the same floats.
+    term_major = np.moveaxis(np.ascontiguousarray(np.moveaxis(coefficients, -1, 0)), 0, -1)
+    assert np.array_equal(HSHModel(term_major, 3).normals(), compiled)
+    monkeypatch.setattr(models, "PIXEL_CHUNK", 500)  # several chunks, the last one part-filled
+    assert np.array_equal(HSHModel(term_major, 3).normals(), compiled)
     monkeypatch.setattr(models, "COMPILED_NORMALS_PIXELS", 1 << 40)
     monkeypatch.delitem(sys.modules, "numba", raising=False)
     assert np.array_equal(HSHModel(coefficients, 3).normals(), compiled)
