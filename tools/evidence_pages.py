@@ -413,18 +413,24 @@ def encode_section() -> list[str]:
               "rbf 4.62 → 4.53×, bilinear 5.43 → 4.45×, hsh2,ps 4.24 → 4.35× (CPU s 17.1 → 15.9, 20.8 → 16.8, "
               "34.8 → 34.5, 41.2 → 33.5, 33.0 → 32.3).  The machine was slower that day than the day before (the "
               "same decode floor took 4.2-6.6 s against 3.8 s, and varied by half between rounds), and the ratios "
-              "of the same code were higher.  The table at the top of this section (2026-12-17 11:43-11:53 UTC on a "
-              "fresh VM of the same type, load 2.0-2.6, best of two after an untimed warm-up run of every job) "
-              "times the package before the last three changes below (idle-core folding, early decoding for "
-              "photometric stereo, the vectorised fold) as \"before\": ptm 2.26 → 1.68× (1.98× in its other "
-              "round), hsh2 2.28 → 2.22×, rbf 3.87 → 4.10×, bilinear 4.71 → 4.57×, hsh2,ps 5.01 → 4.88×, every "
-              "file the same size.  An earlier run that day (10:55-11:06, load 1.9-2.9), before the vectorised "
+              "of the same code were higher.  The table at the top of this section (2026-12-17 13:55-14:05 UTC, load 1.3-1.9, best of two after an "
+              "untimed warm-up run of every job, floor 3.16 s) times the package before the term-major fold, the "
+              "Paeth and Huffman planes and the lazy SciPy import (below) as \"before\": hsh2 2.74 → 2.01× (2.012 "
+              "and 2.013 in its two rounds; CPU 15.7 → 11.2 s), hsh2,ps 5.02 → 4.28× (CPU 28.2 → 24.1 s), ptm "
+              "1.92 → 2.00× (1.75 and 2.18 before, 1.83 and 2.10 after: the same fold, within the rounds' spread), "
+              "rbf 4.18 → 4.14×, bilinear 4.12 → 4.39× (4.60 and 4.01 in its rounds), hsh2 with JPEG planes and no "
+              "maps 2.14 → 2.15×; peaks hsh2 1674 → 1563 MiB, hsh2,ps 1768 → 1564 MiB.  The HSH normals along the "
+              "planes came after that run.  The run before it (11:43-11:53 UTC, load 2.0-2.6, floor 3.36 s) timed "
+              "the package before the idle-core folding, early decoding for photometric stereo and the vectorised "
+              "fold as \"before\": ptm 2.26 → 1.68× (1.98× in its other round), hsh2 2.28 → 2.22×, rbf 3.87 → "
+              "4.10×, bilinear 4.71 → 4.57×, hsh2,ps 5.01 → 4.88×, every file the same size.  An earlier run that day (10:55-11:06, load 1.9-2.9), before the vectorised "
               "fold, gave ptm 2.40 → 2.14×, hsh2 2.78 → 2.32×, rbf 4.42 → 4.47×, bilinear 5.04 → 4.85×, "
               "hsh2,ps 5.26 → 5.18×.  On that VM two decoding "
               "processes took 0.91-0.94 of one's wall time (5.5 against 3.5 CPU s), and a pure-Python loop took 1.9 s "
               "alone at 10:48 (2.3 and 3.7 s two at once) and 3.5 s alone at 11:07 (3.6 s two at once): the host's share of the cores, "
-              "not the code, set much of the spread between runs.  ptm's target (2×) held in both rounds of the last "
-              "run; those of hsh2 (2×), rbf (3×) and hsh2,ps (3.5×) are still not met.  PCA-RBF and bilinear encodes decode the photos twice: once at a quarter of their "
+              "not the code, set much of the spread between runs.  In the last run ptm's target (2×) held in one round "
+              "and not in the other, hsh2 missed its 2× by 0.6 % in both rounds, and rbf (3×) and hsh2,ps (3.5×) "
+              "are still far from theirs.  PCA-RBF and bilinear encodes decode the photos twice: once at a quarter of their "
               "size for the sample that chooses the basis, which must exist before the shared pass can project onto "
               "it, and once in full in that pass.", "",
               "Later changes, each measured on this stack (8 MP x 60) against the code before it:", "",
@@ -460,7 +466,8 @@ def encode_section() -> list[str]:
               "thread while its sample decodes (the sampling 5.26 → 3.93 s).  Importing SciPy's BLAS only when a "
               "BLAS fold runs would save a PTM encode 0.4 s, but it then loads after the pass has limited BLAS to "
               "one thread, and threadpoolctl limits only the libraries loaded by then: HSH2's folds ran on two "
-              "threads against the decoding process (26.8 against 20.7 CPU s for the job); a test now guards it.",
+              "threads against the decoding process (26.8 against 20.7 CPU s for the job); a test now guards it "
+              "(since done the safe way, see below).",
               "- **The pass folds on the decoder's idle core** (`scml.fit._idle_core`): the decoding process counts "
               "the photos it has decoded in shared memory, and while it has decoded every photo asked of it (its core "
               "idle until the pass asks for the next block) a second thread of the encoder folds part of the block.  "
@@ -489,7 +496,45 @@ def encode_section() -> list[str]:
               "megapixel band); its solves and weights run across the pixels of a chunk rather than per pixel (within "
               "4e-7, but 1.64 against 1.26 CPU s: the per-pixel sums no longer stay in registers); huge pages for "
               "the coefficient arrays (the first allocation took 0.98 s against 0.28 s with 4 KiB pages, later ones "
-              "0.14 s; three sweeps over the array took the same 0.26-0.27 s).", "",
+              "0.14 s; three sweeps over the array took the same 0.26-0.27 s).",
+              "- **Linear folds accumulate term-major** (`scml.fit._fold_kernel`; one row of all values per term, "
+              "where a pixel's terms had been side by side).  A tile's sums are then added along contiguous rows in "
+              "vector instructions; added to pixel-major coefficients each sum had been a scalar load and store, "
+              "0.31 s of the 0.53 s that a block of ten 8 MP photos took to fold into HSH2 and the ambient map "
+              "compiled.  Term-major, that block takes 0.21-0.25 s compiled against 0.35-0.65 s through BLAS, so "
+              "HSH2's nine terms now take the compiled loop (`COMPILED_FOLD_TERMS` 9; HSH3's 16 stay with BLAS, "
+              "0.27-0.32 s against 0.33-0.52 s compiled); PTM with the ambient map 0.16 s against 0.22 s, with "
+              "a tile of 384 values instead of 1536.  The coefficients are never rearranged: a model's H×W×C×M "
+              "array is a view of the accumulator, and each PTM or HSH plane (term k of R, G and B) is already "
+              "contiguous, so each is quantised and compressed by one task of the pool; `quantize_channels` "
+              "quantises whole image rows of such a 3-channel plane at once (0.033 s against 0.165 s per 8 MP "
+              "plane, the same texels), and HSH normals sum term by term along the pixels (0.26 against 0.56 CPU s "
+              "for 8 MP, the same floats).  hsh2 8 MP encodes took 7.21-7.76 s against 7.76-8.80 s (3 interleaved "
+              "rounds, CPU 12.3-13.4 against 14.3-16.0 s), the fit PSNR 33.16 dB both.  The compiled sums run in "
+              "another order than OpenBLAS's: 23-1536 of each hsh2 plane's 24 million texels move by one level, "
+              "offsets and scales in their 7th-8th digit.  ptm files are the same bytes.",
+              "- **Planes take the Paeth filter and zlib-ng's Huffman-only strategy** (`scml.gltf.encode.PNG_OPTIONS`). "
+              "`bench/png_sweep.py` now sweeps the run-length and Huffman-only strategies after each filter "
+              "(`docs/evidence/png_sweep.json`, table below): on all nine files measured Paeth with Huffman codes "
+              "wrote 1.6-14 % fewer plane bytes than Up with run lengths, the earlier choice, in 9-35 % less "
+              "deflate CPU on the large files.  The compiled Paeth filter now indexes slices from 0 and vectorises: "
+              "0.020 s against 0.09-0.12 s per 8 MP RGB plane, the same bytes.  PCA-RBF and bilinear files shrank "
+              "most (71.1 → 64.5 MB and 72.1 → 65.5 MB on the benchmark stack).  Maps keep libdeflate level 6: "
+              "Paeth with run lengths made the normal maps 7-9 % smaller and 2-3 times faster, but the real "
+              "ambient maps 1-3 % larger, and legacy imports derive the same maps.",
+              "- **SciPy's BLAS loads only for passes that fold through it** (mixed folds, more than "
+              "`COMPILED_FOLD_TERMS` terms, float texels), before the pass limits BLAS to one thread, or for float "
+              "texels as soon as the first image shows them, under a limit of its own "
+              "(`reference/tests/test_encode_pass.py` runs a float stack in a fresh process; it fails without that "
+              "limit).  ptm and hsh2 encodes no longer import `scipy.linalg` (0.34 s while the decoder waited for "
+              "the first fold).",
+              "- **Tried and dropped, this time**: populating the coefficient pages 16 MB per `madvise` call on "
+              "a thread, so that numba would load the fold meanwhile.  `MAP_POPULATE` holds the process's memory map "
+              "for its whole 0.3-0.4 s and every other thread that maps memory waits, but the chunked population "
+              "slowed numba's load just as much (0.78-0.96 s against 0.41 s alone and 0.58-0.60 s beside one "
+              "`MAP_POPULATE`).  The decoding process still idles for about 0.55 s at the start of an hsh2 pass: "
+              "it has filled its 21 slots before the encoder's imports (0.6-1.1 s), the pages of the coefficients "
+              "(0.3-0.4 s) and numba's first load (0.4 s) are done.", "",
               "Deflate levels against zlib-ng's run-length strategy, on the planes of this stack's files (one run on "
               "the idle machine, `bench/png_sweep.py --levels 1,2,6`; one thread, CPU seconds of the deflate):", "",
               "| planes | Up 1 | Up 2 | Up 6 | **Up, run-length (default)** |",
@@ -498,6 +543,19 @@ def encode_section() -> list[str]:
               "| hsh2: bytes × Up 6, deflate CPU s | 1.104, 2.20 | 1.073, 3.62 | 1.000, 7.02 | **1.032, 2.05** |",
               "", "Two more runs of Up 2 against run-length, CPU s: ptm 1.71 / 1.70 and 2.70 / 1.81; hsh2 3.83 / 2.84 "
               "and 3.64 / 2.63.", "",
+              "Row filters against zlib-ng's strategies on the planes of nine files (`bench/png_sweep.py --levels 1,6 "
+              "--filters up,paeth`, 2026-12-17; one thread; bytes × Up at libdeflate level 6, then deflate CPU s; "
+              "`docs/evidence/png_sweep.json`):", "",
+              "| planes | Up, run-length (before) | Up, Huffman | Paeth, run-length | **Paeth, Huffman (default)** |",
+              "|---|---|---|---|---|",
+              "| benchmark stack ptm, 6 planes, 47.9 MP | 1.028, 1.18 | 1.185, 1.02 | 0.924, 1.14 | **1.011, 1.01** |",
+              "| benchmark stack hsh2, 9 planes, 71.9 MP | 1.032, 1.75 | 1.162, 1.68 | 0.932, 1.80 | **1.003, 1.59** |",
+              "| RealRTI item1 upscaled 6× hsh2, 69.3 MP | 1.075, 2.46 | 1.124, 1.37 | 0.943, 2.65 | **0.923, 1.59** |",
+              "| RealRTI item1 hsh2, ptm (1.9, 1.3 MP) | 1.056, 1.071 | 1.059, 1.074 | 0.995, 0.992 | **0.996, 0.995** |",
+              "| RealRTI item4 hsh2, ptm (1.4, 0.9 MP) | 1.060, 1.073 | 1.069, 1.082 | 0.976, 0.981 | **0.980, 0.986** |",
+              "| RealRTI item8 hsh2, ptm (1.0, 0.7 MP) | 1.035, 1.059 | 1.038, 1.064 | 0.989, 1.000 | **0.990, 1.002** |",
+              "", "(the small files' deflate took 0.02-0.07 s each way; Paeth's filter 0.02 s per 8 MP plane, Up's "
+              "0.006 s.)", "",
               "Fit PSNR over every row against the sampled one (`bench/psnr_sample.py`, PTM, HSH order 2 and "
               "least-squares photometric stereo fitted in one pass; CPU seconds of the scoring of the three models; "
               "at load 8-15):", "",
