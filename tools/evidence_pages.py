@@ -415,7 +415,8 @@ def encode_section() -> list[str]:
               "same decode floor took 4.2-6.6 s against 3.8 s, and varied by half between rounds), and the ratios "
               "of the same code were higher.  The table at the top of this section (2026-12-17 13:55-14:05 UTC, load 1.3-1.9, best of two after an "
               "untimed warm-up run of every job, floor 3.16 s) times the package before the term-major fold, the "
-              "Paeth and Huffman planes and the lazy SciPy import (below) as \"before\": hsh2 2.74 → 2.01× (2.012 "
+              "Paeth and Huffman planes (below) and a deferred SciPy import (since reverted: it gained nothing) "
+              "as \"before\": hsh2 2.74 → 2.01× (2.012 "
               "and 2.013 in its two rounds; CPU 15.7 → 11.2 s), hsh2,ps 5.02 → 4.28× (CPU 28.2 → 24.1 s), ptm "
               "1.92 → 2.00× (1.75 and 2.18 before, 1.83 and 2.10 after: the same fold, within the rounds' spread), "
               "rbf 4.18 → 4.14×, bilinear 4.12 → 4.39× (4.60 and 4.01 in its rounds), hsh2 with JPEG planes and no "
@@ -466,8 +467,7 @@ def encode_section() -> list[str]:
               "thread while its sample decodes (the sampling 5.26 → 3.93 s).  Importing SciPy's BLAS only when a "
               "BLAS fold runs would save a PTM encode 0.4 s, but it then loads after the pass has limited BLAS to "
               "one thread, and threadpoolctl limits only the libraries loaded by then: HSH2's folds ran on two "
-              "threads against the decoding process (26.8 against 20.7 CPU s for the job); a test now guards it "
-              "(since done the safe way, see below).",
+              "threads against the decoding process (26.8 against 20.7 CPU s for the job); a test now guards it.",
               "- **The pass folds on the decoder's idle core** (`scml.fit._idle_core`): the decoding process counts "
               "the photos it has decoded in shared memory, and while it has decoded every photo asked of it (its core "
               "idle until the pass asks for the next block) a second thread of the encoder folds part of the block.  "
@@ -522,13 +522,9 @@ def encode_section() -> list[str]:
               "most (71.1 → 64.5 MB and 72.1 → 65.5 MB on the benchmark stack).  Maps keep libdeflate level 6: "
               "Paeth with run lengths made the normal maps 7-9 % smaller and 2-3 times faster, but the real "
               "ambient maps 1-3 % larger, and legacy imports derive the same maps.",
-              "- **SciPy's BLAS loads only for passes that fold through it** (mixed folds, more than "
-              "`COMPILED_FOLD_TERMS` terms, float texels), before the pass limits BLAS to one thread, or for float "
-              "texels as soon as the first image shows them, under a limit of its own "
-              "(`reference/tests/test_encode_pass.py` runs a float stack in a fresh process; it fails without that "
-              "limit).  ptm and hsh2 encodes no longer import `scipy.linalg` (0.34 s while the decoder waited for "
-              "the first fold).",
-              "- **Tried and dropped, this time**: populating the coefficient pages 16 MB per `madvise` call on "
+              "- **Tried and dropped, this time**: importing SciPy's BLAS only for passes that fold through it "
+              "(0.34 s of the imports while the decoder waits for the first fold): numba's first compiled call "
+              "imports it anyway, so the time only moved.  Populating the coefficient pages 16 MB per `madvise` call on "
               "a thread, so that numba would load the fold meanwhile.  `MAP_POPULATE` holds the process's memory map "
               "for its whole 0.3-0.4 s and every other thread that maps memory waits, but the chunked population "
               "slowed numba's load just as much (0.78-0.96 s against 0.41 s alone and 0.58-0.60 s beside one "

@@ -282,18 +282,17 @@ def recording(*args, **kwargs):
 streaming._fold_blas = recording
 directions = synthrti_dome()
 stack = np.random.default_rng(3).uniform(0.1, 0.9, (len(directions), 40, 40, 3)).astype(np.float32)
-loaded = "scipy.linalg.cython_blas" in sys.modules
 fit_hsh(ArrayAcquisition(directions, stack), 2)  # nine terms, compiled for integer texels: BLAS for float ones
-print(loaded, sorted(set(seen)))
+print(sorted(set(seen)))
 """
 
 
-def test_float_texels_load_scipys_blas_within_the_passs_thread_limit():
-    """A pass whose folds are all compiled does not import SciPy's BLAS up front; float texels then fold through
-    it, loaded once the first image shows them, and held to one thread like the rest."""
+def test_float_texels_fold_through_blas_on_one_thread():
+    """Float texels fold through BLAS whatever the term count (into the term-major results), held to one thread
+    like the rest of the pass."""
     import subprocess
     import sys
     result = subprocess.run([sys.executable, "-c", FLOAT_CHILD], capture_output=True, text=True, timeout=300,
                             env={**__import__("os").environ, "OPENBLAS_NUM_THREADS": "2"})
     assert result.returncode == 0, result.stderr
-    assert result.stdout.strip().splitlines()[-1] == "False [1]", result.stdout
+    assert result.stdout.strip().splitlines()[-1] == "[1]", result.stdout

@@ -12,14 +12,16 @@ from __future__ import annotations
 
 import functools
 import os
-import sys
 import warnings
-from contextlib import ExitStack
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+# Imported with the module, before run_pass limits BLAS to one thread: threadpoolctl limits only the BLAS
+# libraries loaded when its limit is set, and SciPy's OpenBLAS (the one scml.fit._blas calls) is not numpy's.
+# (Importing it lazily gains nothing: numba's first compiled call imports it anyway.)
+import scipy.linalg.cython_blas  # noqa: F401
 from threadpoolctl import threadpool_limits
 
 from ..acquisition import Acquisition, linear_lookup_table
@@ -311,28 +313,11 @@ def run_pass(acquisition, folds=(), mixed=(), spool: ImageSpool | None = None, p
     0.30 s with one.
     """
     folds, mixed = list(folds), list(mixed)
-    if mixed or any(fold.operator.shape[0] > COMPILED_FOLD_TERMS for fold in folds):
-        _load_scipy_blas()
-    with ExitStack() as limits:
-        limits.enter_context(threadpool_limits(limits=1, user_api="blas"))
-        _run_pass(acquisition, folds, mixed, spool, progress, block_bytes, limits)
+    with threadpool_limits(limits=1, user_api="blas"):
+        _run_pass(acquisition, folds, mixed, spool, progress, block_bytes)
 
 
-def _load_scipy_blas() -> bool:
-    """Import SciPy's BLAS, the library :mod:`scml.fit._blas` calls (not numpy's OpenBLAS); True if this loaded it.
-
-    threadpoolctl limits only the BLAS libraries loaded when its limit is
-    set, so a pass that folds through BLAS loads it first.  Passes whose
-    folds are all compiled never import it: ``scipy.linalg`` took 0.34 s of
-    an encode's imports, while the decoder waited for the first fold.
-    """
-    if "scipy.linalg.cython_blas" in sys.modules:
-        return False
-    import scipy.linalg.cython_blas  # noqa: F401
-    return True
-
-
-def _run_pass(acquisition, folds: list, mixed: list, spool, progress, block_bytes: int, limits: ExitStack) -> None:
+def _run_pass(acquisition, folds: list, mixed: list, spool, progress, block_bytes: int) -> None:
     lights = len(acquisition)
     hold = block_images_for(acquisition, block_bytes)
     block, shape, dtype, first, filled = [], None, None, 0, 0
@@ -342,8 +327,6 @@ def _run_pass(acquisition, folds: list, mixed: list, spool, progress, block_byte
     for index, pixels in enumerate(images):
         if shape is None:
             shape, dtype = pixels.shape, pixels.dtype
-            if folds and dtype == np.float32 and _load_scipy_blas():  # float texels fold through BLAS
-                limits.enter_context(threadpool_limits(limits=1, user_api="blas"))
             allocating = _allocate_results(folds, mixed, shape)
             channel_scale = np.ones((hold, shape[-1]), np.float32)
             if compiled_folds(folds, dtype) or np.prod(shape[:2]) >= COMPILED_NORMALS_PIXELS:
