@@ -184,9 +184,8 @@ class HSHModel:
         basis = hsh_basis(lights, self.order).T.astype(np.float32)
         inverse = np.linalg.inv(lights).T.astype(np.float32)
         height, width = self.coefficients.shape[:2]
-        planes = np.moveaxis(self.coefficients, -1, 0)
-        if compiled_normals(height * width) and planes.shape[-1] == 3 and planes.flags.c_contiguous and \
-                planes.dtype == np.float32:
+        planes = term_major_planes(self.coefficients)
+        if compiled_normals(height * width) and planes is not None:
             return _hsh_normals_of_planes(planes.reshape(planes.shape[0], -1), height, width, basis, inverse)
         if compiled_normals(height * width):
             from ._polynomial_normals_kernel import hsh_normals_rows
@@ -199,6 +198,15 @@ class HSHModel:
             def band(rows: np.ndarray) -> np.ndarray:
                 return _hsh_normals_chunk(channel_mean(rows).reshape(-1, basis.shape[0]), basis, inverse)
         return map_row_bands(band, self.coefficients, 3)
+
+
+def term_major_planes(coefficients: np.ndarray) -> np.ndarray | None:
+    """n×H×W×3 C-contiguous float32 planes (plane k: term k of R, G and B) when H×W×3×n ``coefficients`` are a
+    view of term-major values, as the shared pass leaves them; else None."""
+    planes = np.moveaxis(coefficients, -1, 0)
+    if planes.ndim != 4 or planes.shape[-1] != 3 or planes.dtype != np.float32 or not planes.flags.c_contiguous:
+        return None
+    return planes
 
 
 def _hsh_normals_of_planes(planes: np.ndarray, height: int, width: int, basis: np.ndarray,

@@ -27,7 +27,7 @@ from ..atomic_write import check_output_path, current_umask  # noqa: F401 - also
 from ..bases import linear_to_srgb
 from ..errors import ScmlError
 from ..imageio import encode_jpeg, encode_png
-from ..models import BilinearModel, HSHModel, LambertianModel, PTMModel, RBFModel
+from ..models import BilinearModel, HSHModel, LambertianModel, PTMModel, RBFModel, term_major_planes
 from .quantize import quantize, quantize_channels, short_float
 
 NEAREST, LINEAR, LINEAR_MIPMAP_LINEAR, CLAMP = 9728, 9729, 9987, 33071
@@ -248,15 +248,10 @@ def _submit_planes(pool, model, bits: int, jpeg_quality: int | None) -> list:
 
 
 def term_planes(model) -> np.ndarray | None:
-    """n×H×W×3 C-contiguous float32 planes (plane k: term k of R, G and B) when ``model`` is a PTM ``rgb`` or HSH
-    model over 3 channels whose H×W×3×n coefficients are a view of term-major values; else None."""
+    """The :func:`~scml.models.term_major_planes` of a PTM ``rgb`` or HSH model's coefficients, or None."""
     terms = terms_per_channel(model)
-    if terms is None:
-        return None
-    planes = np.moveaxis(model.coefficients, -1, 0)
-    if planes.shape[0] != terms or planes.shape[-1] != 3 or planes.dtype != np.float32 or not planes.flags.c_contiguous:
-        return None
-    return planes
+    planes = None if terms is None else term_major_planes(model.coefficients)
+    return planes if planes is not None and len(planes) == terms else None
 
 
 def _quantized_plane(values: np.ndarray, bits: int, jpeg_quality: int | None) -> tuple:
